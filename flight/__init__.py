@@ -1,0 +1,4 @@
+"""Aircraft that fly: JSBSim models, CasADi reference trajectories, tracking guidance, envelopes.
+
+Imports nothing from ``planner`` or ``bridge``.
+"""
