@@ -1,0 +1,184 @@
+"""Learned occupancy estimators: centralized (CL), decentralized (DL), opportunistic (OCL), Sec. 7.
+
+Each implements ``planner.estimators.OccupancyEstimator``: ``predict(ctx)`` gives the
+predicted ``nu_k(t+2)`` (``(n, 3)``, >= 1, incl. the vehicle) from the state features of
+Sec. 5.2, and ``learn(obs, rng)`` trains on the true ``nu_k(t+2)`` observed at ``t + 2``.
+
+- **CL**: one network set; every live vehicle's sample goes to its window; one LM update.
+- **DL**: one set per vehicle (stable id = row), trained on its own samples only; all sets'
+  LM updates run in one batched call.
+- **OCL**: DL plus opportunistic copying. Each vehicle keeps the running reward average
+  ``rho_bar <- (1 - alpha) rho_bar + alpha rho`` of the Eq. 7 rewards it actually received
+  (``Observation.reward``; ``rho_bar`` starts at 0). After the step's training, two live
+  vehicles are *neighbours* when their cells at ``t + 2`` are at Chebyshev distance <= 1 --
+  we count the same cell (distance 0) as well: vehicles there are even closer, and the
+  paper's rationale is the opportunity proximity gives. A vehicle with a neighbour of strictly
+  higher ``rho_bar`` copies, with probability ``pi``, from its best such neighbour: the three
+  networks, their LM damping, the sample window (the copied model comes with the data it was
+  fitted to, so the next update does not immediately pull it back towards the discarded
+  model; the vehicle's own samples replace the copied ones as it flies), and ``rho_bar``.
+  All copies of a step read the state from before any copy of that step, so the result does
+  not depend on vehicle order. One uniform number per vehicle with a better neighbour is
+  drawn from the ``rng`` passed to ``learn``; with ``pi = 0`` nothing is drawn, so OCL with
+  ``pi = 0`` is DL exactly, draw for draw.
+
+Learning is switched off (``learning = False``) for the evaluation phase of Sec. 8; then
+``learn`` does nothing. Network weights are initialised from a torch generator seeded from
+the numpy generator given to the constructor. Threads are left to the caller
+(``torch.set_num_threads``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Final, Literal
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from planner.levenberg_marquardt import LMSettings, SampleWindow, lm_train
+from planner.predictor import DTYPE, N_CANDIDATES, OccupancyNetworks
+
+if TYPE_CHECKING:
+    from planner.decision import DecisionContext
+    from planner.estimators import Observation
+
+LearningMode = Literal["cl", "dl", "ocl"]
+LEARNING_MODES: Final = ("cl", "dl", "ocl")
+
+
+@dataclass(frozen=True)
+class LearningSettings:
+    """Settings of a learned estimator (defaults ours: the paper gives none but ``beta = 8``).
+
+    ``mode`` cl/dl/ocl; ``hidden`` tanh units per sub-network; ``pi`` copy probability and
+    ``alpha`` reward-average rate (OCL only; ``0 <= pi <= 1``, ``0 < alpha <= 1``); ``lm``
+    the Levenberg-Marquardt settings.
+    """
+
+    mode: LearningMode = "ocl"
+    hidden: int = 6
+    pi: float = 0.5
+    alpha: float = 0.1
+    lm: LMSettings = field(default_factory=LMSettings)
+
+    def __post_init__(self) -> None:
+        if self.mode not in LEARNING_MODES:
+            raise ValueError(f"mode must be one of {LEARNING_MODES}, got {self.mode!r}")
+        if self.hidden < 1:
+            raise ValueError(f"hidden must be >= 1 unit, got {self.hidden}")
+        if not 0.0 <= self.pi <= 1.0:
+            raise ValueError(f"pi must be in [0, 1], got {self.pi}")
+        if not 0.0 < self.alpha <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
+
+
+class LearnedEstimator:
+    """Occupancy estimator with online-trained networks; CL, DL or OCL by ``settings.mode``.
+
+    ``n_vehicles`` is the team size (rows of every context, dead vehicles included).
+    Attributes: ``rho_bar`` ``(n,)`` running reward averages (OCL), ``copies`` number of
+    network copies so far, ``learning`` whether ``learn`` trains.
+    """
+
+    def __init__(
+        self, n_vehicles: int, settings: LearningSettings, rng: np.random.Generator
+    ) -> None:
+        if n_vehicles < 1:
+            raise ValueError(f"n_vehicles must be >= 1, got {n_vehicles}")
+        self.n_vehicles = n_vehicles
+        self.settings = settings
+        self.shared = settings.mode == "cl"
+        n_sets = 1 if self.shared else n_vehicles
+        generator = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
+        self.nets = OccupancyNetworks(n_sets, settings.hidden, generator)
+        self.window = SampleWindow(n_sets, settings.lm.window)
+        self.mu = torch.full((N_CANDIDATES * n_sets,), settings.lm.mu_init, dtype=DTYPE)
+        self.rho_bar = np.zeros(n_vehicles)
+        self.copies = 0
+        self.learning = True
+
+    def predict(self, ctx: DecisionContext) -> NDArray[np.float64]:
+        """Predicted ``nu_k(t+2)`` ``(n, 3)`` (>= 1) from the state features (Sec. 5.2)."""
+        feats = torch.as_tensor(np.asarray(ctx.features), dtype=DTYPE)
+        with torch.no_grad():
+            if self.shared:
+                out = self.nets.predict(feats[None])[0]
+            else:
+                out = self.nets.predict(feats[:, None])[:, 0]
+        return np.asarray(out.numpy(), dtype=np.float64)
+
+    def learn(self, obs: Observation, rng: np.random.Generator) -> None:
+        """Store the live vehicles' samples, run the LM update, then (OCL) average and copy."""
+        if not self.learning:
+            return
+        live = np.asarray(obs.alive, dtype=bool) & np.asarray(obs.ctx.alive, dtype=bool)
+        if not live.any():
+            return
+        rows = np.flatnonzero(live)
+        feats = np.asarray(obs.ctx.features, dtype=np.float64)[rows]
+        targets = np.asarray(obs.nu2_true, dtype=np.float64)[rows]
+        if self.shared:
+            sets = np.zeros(len(rows), dtype=np.int64)
+            active_sets = np.array([True])
+        else:
+            sets = rows
+            active_sets = live
+        self.window.push(sets, feats, targets)
+        self._train(active_sets)
+        if self.settings.mode == "ocl":
+            a = self.settings.alpha
+            reward = np.asarray(obs.reward, dtype=np.float64)
+            self.rho_bar[rows] = (1.0 - a) * self.rho_bar[rows] + a * reward[rows]
+            self._copy(np.asarray(obs.x), np.asarray(obs.y), live, rng)
+
+    def _train(self, active_sets: NDArray[np.bool_]) -> None:
+        """One LM update (``lm.iterations`` iterations) of the sets marked active, batched."""
+        inputs, targets, mask = self.window.per_network()
+        active = torch.as_tensor(np.repeat(active_sets, N_CANDIDATES))
+        self.nets.params, self.mu = lm_train(
+            self.nets.params,
+            self.mu,
+            inputs,
+            targets,
+            mask,
+            active,
+            self.settings.hidden,
+            self.settings.lm,
+        )
+
+    def _copy(
+        self,
+        x: NDArray[np.int64],
+        y: NDArray[np.int64],
+        live: NDArray[np.bool_],
+        rng: np.random.Generator,
+    ) -> None:
+        """OCL copy rule: lower ``rho_bar`` copies its best neighbour's with probability ``pi``."""
+        pi = self.settings.pi
+        if pi <= 0.0:
+            return
+        ids = np.flatnonzero(live)
+        dist = np.maximum(
+            np.abs(x[ids][:, None] - x[ids][None, :]), np.abs(y[ids][:, None] - y[ids][None, :])
+        )
+        rho = self.rho_bar[ids]
+        better = (dist <= 1) & (rho[None, :] > rho[:, None])
+        has = better.any(axis=1)
+        if not has.any():
+            return
+        best = np.argmax(np.where(better, rho[None, :], -np.inf), axis=1)
+        take = rng.random(int(has.sum())) < pi
+        dst = ids[has][take]
+        src = ids[best[has]][take]
+        if dst.size == 0:
+            return
+        dst_rows = (N_CANDIDATES * dst[:, None] + np.arange(N_CANDIDATES)).reshape(-1)
+        src_rows = (N_CANDIDATES * src[:, None] + np.arange(N_CANDIDATES)).reshape(-1)
+        d, s = torch.as_tensor(dst_rows), torch.as_tensor(src_rows)
+        self.nets.params[d] = self.nets.params[s].clone()
+        self.mu[d] = self.mu[s].clone()
+        self.window.copy_sets(dst, src)
+        self.rho_bar[dst] = self.rho_bar[src].copy()
+        self.copies += int(dst.size)
