@@ -1,0 +1,643 @@
+"""Scenario files: the validated, frozen schema of a grid search, parsed once from TOML.
+
+A scenario file is TOML (or the JSON a run folder writes as ``scenario.resolved.json``) with
+top-level ``name``, ``description``, ``seed``, ``steps`` and the sections ``[area]``,
+``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]`` and ``[targets]``. Every key is
+checked when the file is read; a bad file raises :class:`ScenarioError` whose message is one
+line naming the field path, the value given and what is accepted. Derived objects (the
+planner's ``Area``, the a priori map, start states, the strategy) are built from the
+validated model by its properties and ``build_*`` methods.
+
+Conventions (SPEC.md): cells ``(x, y)``, ``x`` east in ``0..lx-1``, ``y`` north in
+``0..ly-1``; headings ``0..7`` (or names ``N, NE, E, SE, S, SW, W, NW``) clockwise from north;
+moves ``l``, ``f``, ``r``.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from collections.abc import Mapping
+from functools import cached_property
+from pathlib import Path
+from types import UnionType
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    StrictStr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+from pydantic.fields import FieldInfo
+
+from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
+from planner.viability import Area
+
+STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
+"""Values accepted by ``strategy.kind``."""
+
+ESTIMATOR_KINDS = ("alone", "uniform")
+"""Values accepted by ``strategy.estimator`` (used by ``kind = "cooperative"`` only)."""
+
+LAYOUTS = ("south-edge",)
+"""Values accepted by ``team.layout``: ``south-edge`` spreads the vehicles evenly along the
+southern row (``y = 0``) heading north, the paper's Figs. 8-9 set-up."""
+
+CERTAINTY_LEVELS = (50, 75, 90, 98)
+"""Certainty levels (percent) whose first step every run reports."""
+
+
+class ScenarioError(ValueError):
+    """A scenario the schema refuses; one-line message naming field, value and what is accepted."""
+
+
+class _FieldProblem(ValueError):
+    """A check that failed: ``path`` relative to where pydantic raised it ("" = that field)."""
+
+    def __init__(self, path: str, value: Any, accepted: str) -> None:
+        super().__init__(f"{path} = {_show(value)}: expected {accepted}")
+        self.path = path
+        self.value = value
+        self.accepted = accepted
+
+
+class _Model(BaseModel):
+    """Base of every section: unknown keys refused, values frozen once validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+PositiveInt = Annotated[StrictInt, Field(ge=1)]
+
+
+class Rectangle(_Model):
+    """An a priori rectangle of cells ``x_min..x_max`` by ``y_min..y_max`` (inclusive)."""
+
+    x_min: StrictInt = Field(description="an integer cell column 0 <= x_min < area.lx")
+    x_max: StrictInt = Field(description="an integer cell column x_min <= x_max < area.lx")
+    y_min: StrictInt = Field(description="an integer cell row 0 <= y_min < area.ly")
+    y_max: StrictInt = Field(description="an integer cell row y_min <= y_max < area.ly")
+    value: StrictFloat | None = Field(
+        default=None,
+        description="a start uncertainty in [sensor.C, 1] (default sensor.C: of no interest)",
+    )
+
+
+class AreaSpec(_Model):
+    """``[area]``: the searched cells, the flyable margin and the a priori map."""
+
+    lx: PositiveInt = Field(description="an integer number of cells >= 1 (east-west)")
+    ly: PositiveInt = Field(description="an integer number of cells >= 1 (north-south)")
+    margin: StrictInt = Field(
+        default=1, ge=0, description="an integer number of flyable margin cells >= 0"
+    )
+    prior: tuple[Rectangle, ...] = Field(
+        default=(), description="a list of rectangles {x_min, x_max, y_min, y_max, value}"
+    )
+    prior_mask: StrictStr | None = Field(
+        default=None,
+        description=(
+            "a path (relative to the scenario file) of a .csv or .npy 0/1 table of shape "
+            "(ly, lx), first row northernmost, 1 = of no interest"
+        ),
+    )
+
+    @field_validator("prior_mask")
+    @classmethod
+    def _resolve_mask(cls, value: str | None, info: ValidationInfo) -> str | None:
+        """Resolve the mask path against the scenario file's folder and check that it exists."""
+        if value is None:
+            return None
+        base = Path((info.context or {}).get("base_dir", "."))
+        path = (base / value).resolve()
+        if not path.is_file():
+            raise _FieldProblem("", value, f"an existing file (looked for {path})")
+        if path.suffix.lower() not in (".csv", ".npy"):
+            raise _FieldProblem("", value, "a file ending in .csv or .npy")
+        return str(path)
+
+    @model_validator(mode="after")
+    def _check_prior(self) -> AreaSpec:
+        """Rectangles lie inside the area; the mask has the area's shape and holds only 0/1."""
+        for i, r in enumerate(self.prior):
+            if not (0 <= r.x_min <= r.x_max < self.lx and 0 <= r.y_min <= r.y_max < self.ly):
+                raise _FieldProblem(
+                    f"prior[{i}]",
+                    r.model_dump(exclude_none=True),
+                    f"0 <= x_min <= x_max < {self.lx} and 0 <= y_min <= y_max < {self.ly} "
+                    "(cells inside the area)",
+                )
+        if self.prior_mask is not None:
+            mask = read_mask(Path(self.prior_mask))
+            if mask.shape != (self.ly, self.lx):
+                raise _FieldProblem(
+                    "prior_mask",
+                    f"table of shape {mask.shape}",
+                    f"shape (ly, lx) = {(self.ly, self.lx)}",
+                )
+            if not np.isin(mask, (0, 1)).all():
+                raise _FieldProblem(
+                    "prior_mask", "values other than 0/1", "a table of 0 and 1 only"
+                )
+        return self
+
+
+class SensorSpec(_Model):
+    """``[sensor]``: the uncertainty reduction per scan and the full-search threshold."""
+
+    eta: StrictFloat = Field(gt=0, le=1, description="a number in (0, 1] (z <- eta**m z, Eq. 2)")
+    C: StrictFloat = Field(
+        gt=0, lt=1, description="a number in (0, 1) (fully searched when z <= C)"
+    )
+
+
+class StartState(_Model):
+    """One vehicle's start cell and heading."""
+
+    x: StrictInt = Field(description="an integer cell column inside the area")
+    y: StrictInt = Field(description="an integer cell row inside the area")
+    heading: StrictInt = Field(
+        ge=0, le=7, description="a heading 0..7 or one of N, NE, E, SE, S, SW, W, NW"
+    )
+
+    @field_validator("heading", mode="before")
+    @classmethod
+    def _heading_name(cls, value: Any) -> Any:
+        """Accept heading names (``"N"`` ... ``"NW"``) as well as indices."""
+        if isinstance(value, str) and value.upper() in HEADING_NAMES:
+            return HEADING_NAMES.index(value.upper())
+        return value
+
+
+class TeamSpec(_Model):
+    """``[team]``: vehicle count and start states (a named layout or explicit ``starts``)."""
+
+    count: PositiveInt | None = Field(
+        default=None, description="an integer number of vehicles >= 1 (required with layout)"
+    )
+    layout: Literal["south-edge"] | None = Field(
+        default=None, description="one of: " + ", ".join(f'"{n}"' for n in LAYOUTS)
+    )
+    starts: tuple[StartState, ...] | None = Field(
+        default=None, description="a list of {x, y, heading}, one per vehicle"
+    )
+    first_move: Literal["l", "f", "r"] = Field(
+        default="f", description='one of "l", "f", "r" (every vehicle\'s move from step 0 to 1)'
+    )
+
+    @model_validator(mode="after")
+    def _layout_or_starts(self) -> TeamSpec:
+        """Exactly one of ``layout`` and ``starts``; ``count`` agrees with ``starts``."""
+        if (self.layout is None) == (self.starts is None):
+            raise _FieldProblem(
+                "layout/starts",
+                "both" if self.layout is not None else "neither",
+                "exactly one of team.layout and team.starts",
+            )
+        if self.layout is not None and self.count is None:
+            raise _FieldProblem("count", None, "an integer number of vehicles >= 1 with a layout")
+        if self.starts is not None:
+            if len(self.starts) == 0:
+                raise _FieldProblem("starts", [], "at least one start state")
+            if self.count is not None and self.count != len(self.starts):
+                raise _FieldProblem(
+                    "count",
+                    self.count,
+                    f"the number of starts given ({len(self.starts)}) or no count",
+                )
+        return self
+
+    @property
+    def n_vehicles(self) -> int:
+        """Number of vehicles in the team."""
+        if self.starts is not None:
+            return len(self.starts)
+        if self.count is None:  # excluded by validation
+            raise ScenarioError("team.count: missing")
+        return self.count
+
+
+class StrategySpec(_Model):
+    """``[strategy]``: how each vehicle picks its next move."""
+
+    kind: Literal["greedy", "cooperative", "random", "lawnmower"] = Field(
+        description="one of: " + ", ".join(f'"{k}"' for k in STRATEGY_KINDS)
+    )
+    estimator: Literal["alone", "uniform"] | None = Field(
+        default=None,
+        description='one of "alone" (nu2 = 1), "uniform" (competitors pick uniformly); '
+        'cooperative only, default "uniform"',
+    )
+    tie_break: Literal["random", "first"] = Field(
+        default="random", description='one of "random" (seeded) or "first" (fixed order l, f, r)'
+    )
+    plan_ahead: StrictInt = Field(
+        default=1, ge=1, le=4, description="an integer q in 1..4 (steps decided ahead)"
+    )
+
+    @model_validator(mode="after")
+    def _estimator_only_cooperative(self) -> StrategySpec:
+        """Refuse an estimator unless the strategy is cooperative (the only one that uses it)."""
+        if self.estimator is not None and self.kind != "cooperative":
+            raise _FieldProblem(
+                "estimator", self.estimator, 'no estimator unless kind = "cooperative"'
+            )
+        return self
+
+    @property
+    def estimator_kind(self) -> str | None:
+        """The estimator used (the default ``uniform`` for cooperative), or None."""
+        if self.kind != "cooperative":
+            return None
+        return self.estimator or "uniform"
+
+
+class LossSpec(_Model):
+    """``[[losses]]``: vehicle ``vehicle`` (its id) is lost at step ``step``."""
+
+    vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
+    step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it is lost")
+
+
+class TargetsSpec(_Model):
+    """``[targets]``: ground-truth target cells and the detection model of the sensor."""
+
+    cells: tuple[tuple[StrictInt, StrictInt], ...] = Field(
+        min_length=1, description="a non-empty list of [x, y] cells inside the area"
+    )
+    p_detect: StrictFloat = Field(
+        default=0.9, gt=0, le=1, description="a probability of detection in (0, 1]"
+    )
+    p_false_alarm: StrictFloat = Field(
+        default=0.05, ge=0, lt=1, description="a false-alarm probability in [0, 1)"
+    )
+    confirm_belief: StrictFloat = Field(
+        default=0.95,
+        gt=0,
+        lt=1,
+        description="a belief m(F) in (0, 1) at which a target counts as confirmed",
+    )
+
+    @model_validator(mode="after")
+    def _detect_beats_false_alarm(self) -> TargetsSpec:
+        """Require a detection to be evidence for a target: ``p_detect > p_false_alarm``."""
+        if self.p_detect <= self.p_false_alarm:
+            raise _FieldProblem(
+                "p_detect", self.p_detect, f"a value > p_false_alarm ({self.p_false_alarm})"
+            )
+        return self
+
+
+class Scenario(_Model):
+    """A whole grid-search scenario, validated and frozen; derived objects as properties."""
+
+    name: StrictStr = Field(
+        min_length=1, pattern=r"^[A-Za-z0-9._-]+$", description="a name of letters, digits, . _ -"
+    )
+    description: StrictStr = Field(default="", description="a free text")
+    seed: StrictInt = Field(default=0, ge=0, description="an integer seed >= 0")
+    steps: PositiveInt = Field(description="an integer number of steps >= 1")
+    area: AreaSpec
+    sensor: SensorSpec
+    team: TeamSpec
+    strategy: StrategySpec
+    losses: tuple[LossSpec, ...] = Field(default=(), description="a list of {vehicle, step}")
+    targets: TargetsSpec | None = None
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        """Check across sections: starts inside the area and viable, losses, priors, targets."""
+        area = Area(self.area.lx, self.area.ly, self.area.margin)
+        x, y, o = self.start_states
+        inside = area.inside(x, y)
+        viable = area.is_viable(x, y, o)
+        first = area.allowed_moves(x, y, o)[:, MOVE_INDEX[self.team.first_move]]
+        where = (
+            "team.starts" if self.team.starts is not None else f"team.layout ({self.team.layout})"
+        )
+        for i in range(len(x)):
+            state = {"x": int(x[i]), "y": int(y[i]), "heading": HEADING_NAMES[int(o[i])]}
+            if not inside[i]:
+                raise _FieldProblem(
+                    f"{where}[{i}]",
+                    state,
+                    f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly} (inside the area)",
+                )
+            if not viable[i]:
+                raise _FieldProblem(
+                    f"{where}[{i}]",
+                    state,
+                    f"a viable state (one that can keep flying inside the area plus a margin of "
+                    f"{area.margin}); turn the heading towards the area",
+                )
+            if not first[i]:
+                raise _FieldProblem(
+                    "team.first_move",
+                    self.team.first_move,
+                    f"a move that keeps vehicle {i} at {_show(state)} viable",
+                )
+        n = self.team.n_vehicles
+        seen: set[int] = set()
+        for i, loss in enumerate(self.losses):
+            if loss.vehicle >= n:
+                raise _FieldProblem(
+                    f"losses[{i}].vehicle", loss.vehicle, f"a vehicle id 0..{n - 1}"
+                )
+            if loss.vehicle in seen:
+                raise _FieldProblem(
+                    f"losses[{i}].vehicle", loss.vehicle, "each vehicle lost at most once"
+                )
+            if loss.step > self.steps:
+                raise _FieldProblem(
+                    f"losses[{i}].step", loss.step, f"a step 1..{self.steps} (steps)"
+                )
+            seen.add(loss.vehicle)
+        for i, rect in enumerate(self.area.prior):
+            if rect.value is not None and not self.sensor.C <= rect.value <= 1:
+                raise _FieldProblem(
+                    f"area.prior[{i}].value",
+                    rect.value,
+                    f"a start uncertainty in [C, 1] = [{self.sensor.C}, 1]",
+                )
+        if self.targets is not None:
+            for i, (tx, ty) in enumerate(self.targets.cells):
+                if not (0 <= tx < area.lx and 0 <= ty < area.ly):
+                    raise _FieldProblem(
+                        f"targets.cells[{i}]",
+                        [tx, ty],
+                        f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly}",
+                    )
+        return self
+
+    # ----- derived objects -------------------------------------------------------------
+
+    @cached_property
+    def grid(self) -> Area:
+        """The planner's area (searched cells plus margin, viable set)."""
+        return Area(self.area.lx, self.area.ly, self.area.margin)
+
+    @cached_property
+    def start_states(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+        """Start cells and headings ``(x, y, o)``, each (n,) int64, in vehicle-id order."""
+        if self.team.starts is not None:
+            s = self.team.starts
+            return (
+                np.array([v.x for v in s], dtype=np.int64),
+                np.array([v.y for v in s], dtype=np.int64),
+                np.array([v.heading for v in s], dtype=np.int64),
+            )
+        return south_edge_layout(self.team.n_vehicles, self.area.lx)
+
+    @cached_property
+    def prior(self) -> NDArray[np.float64]:
+        """A priori start values, (lx, ly) float64 in [C, 1]: 1 unless a rectangle/the mask says."""
+        z0 = np.ones((self.area.lx, self.area.ly), dtype=np.float64)
+        if self.area.prior_mask is not None:
+            mask = read_mask(Path(self.area.prior_mask))
+            z0[mask[::-1, :].T == 1] = self.sensor.C
+        for r in self.area.prior:
+            value = self.sensor.C if r.value is None else r.value
+            z0[r.x_min : r.x_max + 1, r.y_min : r.y_max + 1] = value
+        return z0
+
+    @property
+    def has_prior(self) -> bool:
+        """Whether the scenario gives any a priori information."""
+        return bool(self.area.prior) or self.area.prior_mask is not None
+
+    @property
+    def cells_of_no_interest(self) -> int:
+        """``I`` of Eq. 11: cells whose start value is already ``C``."""
+        return int(np.count_nonzero(self.prior <= self.sensor.C))
+
+    @property
+    def first_moves(self) -> NDArray[np.int64]:
+        """Every vehicle's move from step 0 to 1, (n,) int64 move indices (0 l, 1 f, 2 r)."""
+        return np.full(self.team.n_vehicles, MOVE_INDEX[self.team.first_move], dtype=np.int64)
+
+    @property
+    def loss_schedule(self) -> dict[int, int]:
+        """Scheduled losses as ``{vehicle id: step}``."""
+        return {loss.vehicle: loss.step for loss in self.losses}
+
+    def with_overrides(self, *, seed: int | None = None, steps: int | None = None) -> Scenario:
+        """Return a copy with ``seed`` and/or ``steps`` replaced, validated again."""
+        data = self.model_dump(mode="python")
+        if seed is not None:
+            data["seed"] = seed
+        if steps is not None:
+            data["steps"] = steps
+            data["losses"] = [loss for loss in data["losses"] if loss["step"] <= steps]
+        return scenario_from_dict(data, source="overrides")
+
+    def resolved(self) -> dict[str, Any]:
+        """Return the scenario as resolved (defaults, start states, absolute paths), JSON-ready."""
+        data = self.model_dump(mode="json")
+        x, y, o = self.start_states
+        data["resolved"] = {
+            "n_vehicles": self.team.n_vehicles,
+            "start_states": [
+                {"x": int(a), "y": int(b), "heading": int(c)}
+                for a, b, c in zip(x, y, o, strict=True)
+            ],
+            "estimator": self.strategy.estimator_kind,
+            "cells_of_no_interest": self.cells_of_no_interest,
+        }
+        return data
+
+
+def south_edge_layout(
+    n: int, lx: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """``n`` vehicles spread evenly along the southern row ``y = 0``, heading north (0).
+
+    Vehicle ``i`` sits at the centre of the ``i``-th of ``n`` equal slices of ``0..lx-1``
+    (several share a column when ``n > lx``).
+    """
+    x = np.floor((np.arange(n) + 0.5) * lx / n).astype(np.int64)
+    return x, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+
+
+def read_mask(path: Path) -> NDArray[np.int64]:
+    """Read a 0/1 table from a ``.csv`` (comma-separated) or ``.npy`` file: (rows, columns)."""
+    try:
+        if path.suffix.lower() == ".npy":
+            table = np.load(path, allow_pickle=False)
+        else:
+            table = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as err:
+        raise _FieldProblem("prior_mask", str(path), f"a readable table of 0/1 ({err})") from err
+    table = np.asarray(table)
+    if table.ndim != 2:
+        raise _FieldProblem(
+            "prior_mask", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)"
+        )
+    if not np.isfinite(table).all() or not np.array_equal(table, np.round(table)):
+        raise _FieldProblem("prior_mask", "non-integer values", "a table of 0 and 1 only")
+    return table.astype(np.int64)
+
+
+# ----- reading files and turning pydantic errors into one line ---------------------------
+
+
+def load_scenario(path: str | Path, seed: int | None = None, steps: int | None = None) -> Scenario:
+    """Read and validate a scenario file (``.toml``, or ``.json`` as a run folder resolves it).
+
+    ``seed`` and ``steps`` override the file's values. The scenario's ``name`` defaults to the
+    file's stem. Raises :class:`ScenarioError` with a one-line message on any problem.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({err.strerror})") from None
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        raise ScenarioError(f"{path}: not valid {path.suffix.lstrip('.').upper()}: {err}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a table of keys at the top level")
+    data.pop("resolved", None)  # derived values a run folder adds; recomputed on load
+    data.setdefault("name", path.stem)
+    if seed is not None:
+        data["seed"] = seed
+    if steps is not None:
+        data["steps"] = steps
+    return scenario_from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], *, source: str = "scenario", base_dir: str | Path = "."
+) -> Scenario:
+    """Validate a parsed scenario; ``base_dir`` resolves relative file paths (the mask)."""
+    try:
+        return Scenario.model_validate(dict(data), context={"base_dir": str(base_dir)})
+    except ValidationError as err:
+        raise ScenarioError(f"{source}: {describe_validation_error(err)}") from None
+    except _FieldProblem as err:  # raised outside pydantic's wrapping (defensive)
+        raise ScenarioError(f"{source}: {err}") from None
+
+
+def describe_validation_error(err: ValidationError) -> str:
+    """One line for the first problem pydantic found: field path, value given, what is accepted."""
+    errors = err.errors(include_url=False)
+    first = errors[0]
+    loc = tuple(first["loc"])
+    text = _describe(first, loc)
+    if len(errors) > 1:
+        text += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
+    return text
+
+
+def _describe(error: Mapping[str, Any], loc: tuple[Any, ...]) -> str:
+    kind = error["type"]
+    ctx = error.get("ctx") or {}
+    problem = ctx.get("error")
+    if isinstance(problem, _FieldProblem):
+        prefix = _path(loc)
+        path = ".".join(part for part in (prefix, problem.path) if part)
+        return f"{path} = {_show(problem.value)}: expected {problem.accepted}"
+    path = _path(loc)
+    if kind == "extra_forbidden":
+        parent = _model_at(loc[:-1])
+        keys = ", ".join(parent.model_fields) if parent is not None else "?"
+        return f"{path} = {_show(error['input'])}: unknown key; accepted keys here: {keys}"
+    accepted = _accepted(loc) or error["msg"]
+    if kind == "missing":
+        return f"{path}: required key missing; expected {accepted}"
+    return f"{path} = {_show(error['input'])}: expected {accepted}"
+
+
+def _path(loc: tuple[Any, ...]) -> str:
+    """``('team', 'starts', 3, 'x')`` -> ``team.starts[3].x``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """Find the schema model reached by following field names in ``loc`` from the root."""
+    model: type[BaseModel] | None = Scenario
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if model is None or part not in model.model_fields:
+            return None
+        model = _inner_model(model.model_fields[part].annotation)
+    return model
+
+
+def _field_info(loc: tuple[Any, ...]) -> FieldInfo | None:
+    """Find the field reached by ``loc`` (list indices skipped), or None."""
+    names = [p for p in loc if isinstance(p, str)]
+    if not names:
+        return None
+    model = _model_at(tuple(names[:-1]))
+    if model is None:
+        return None
+    return model.model_fields.get(names[-1])
+
+
+def _accepted(loc: tuple[Any, ...]) -> str | None:
+    """Say what a field accepts (its description); for a nested model, its keys."""
+    info = _field_info(loc)
+    if info is None:
+        return None
+    if info.description:
+        return info.description
+    model = _inner_model(info.annotation)
+    if model is not None:
+        return "a table with keys " + ", ".join(model.model_fields)
+    return None
+
+
+def _inner_model(annotation: Any) -> type[BaseModel] | None:
+    """Find the BaseModel inside an annotation such as ``X``, ``X | None``, ``tuple[X, ...]``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    origin = get_origin(annotation)
+    if origin in (Union, UnionType, tuple, list) or origin is Annotated:
+        for arg in get_args(annotation):
+            found = _inner_model(arg)
+            if found is not None:
+                return found
+    return None
+
+
+def _show(value: Any) -> str:
+    """Render a value given in a scenario shortly, TOML-like."""
+    try:
+        text = json.dumps(value, default=str)
+    except (TypeError, ValueError):
+        text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+__all__ = [
+    "CERTAINTY_LEVELS",
+    "ESTIMATOR_KINDS",
+    "LAYOUTS",
+    "MOVE_NAMES",
+    "STRATEGY_KINDS",
+    "Scenario",
+    "ScenarioError",
+    "load_scenario",
+    "read_mask",
+    "scenario_from_dict",
+    "south_edge_layout",
+]
