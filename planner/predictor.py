@@ -34,7 +34,7 @@ DTYPE: Final = torch.float64
 
 def n_params(hidden: int) -> int:
     """Count the parameters of one sub-network with ``hidden`` tanh units."""
-    return hidden * N_FEATURES + 3 * hidden + 1
+    return hidden * N_FEATURES + 2 * hidden + 1
 
 
 def _unpack(
