@@ -1,0 +1,159 @@
+"""PNG plots of a finished (or interrupted) run, drawn only from the files in its run folder.
+
+matplotlib is imported lazily, with the non-interactive Agg backend, so importing this module
+(or the CLI) costs nothing and needs no display.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from bridge.run_folder import RESOLVED_NAME, SUMMARY_NAME, read_metrics, read_paths
+from bridge.scenario import CERTAINTY_LEVELS
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    """Make a figure on the Agg backend (no display, no global pyplot state)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=120, layout="constrained")
+
+
+def plot_certainty(run_dir: str | Path, out: str | Path | None = None) -> Path:
+    """Plot certainty ``1 - Z(t)/Z(0)`` vs step with the 50/75/90/98 % levels; return the PNG."""
+    run_dir = Path(run_dir)
+    out = Path(out) if out is not None else run_dir / "certainty.png"
+    metrics = read_metrics(run_dir)
+    summary = _read_json(run_dir / SUMMARY_NAME) if (run_dir / SUMMARY_NAME).exists() else {}
+    name = _read_json(run_dir / RESOLVED_NAME).get("name", run_dir.name)
+    fig = _new_figure(6.4, 4.0)
+    ax = fig.add_subplot()
+    ax.plot(metrics["step"], 100.0 * metrics["certainty"], color="C0", lw=1.6, label="certainty")
+    reached = summary.get("steps_to_certainty", {})
+    for level in CERTAINTY_LEVELS:
+        ax.axhline(level, color="0.75", lw=0.8, ls="--", zorder=0)
+        step = reached.get(str(level))
+        if step is not None:
+            ax.plot([step], [level], "o", color="C3", ms=4)
+            ax.annotate(
+                f"{level}% at {step}",
+                (step, level),
+                textcoords="offset points",
+                xytext=(5, -11),
+                fontsize=7,
+                color="C3",
+            )
+    ax.set_xlabel("step")
+    ax.set_ylabel("certainty 1 - Z(t)/Z(0) [%]")
+    ax.set_ylim(0, 101)
+    ax.set_xlim(0, max(1, int(metrics["step"].max(initial=1))))
+    status = summary.get("status", "")
+    ax.set_title(f"{name}" + (f" ({status})" if status and status != "complete" else ""))
+    ax.grid(alpha=0.3)
+    fig.savefig(out)
+    return out
+
+
+def plot_paths(
+    run_dir: str | Path,
+    out: str | Path | None = None,
+    vehicles: Sequence[int] | None = None,
+) -> Path:
+    """Plot the vehicles' paths over the final uncertainty map, margin drawn; return the PNG.
+
+    Start cells are marked with circles, end cells with triangles, lost vehicles with a red
+    cross where they were last alive. ``vehicles`` picks vehicle ids to draw (default all).
+    """
+    run_dir = Path(run_dir)
+    out = Path(out) if out is not None else run_dir / "paths.png"
+    resolved = _read_json(run_dir / RESOLVED_NAME)
+    lx, ly, m = resolved["area"]["lx"], resolved["area"]["ly"], resolved["area"]["margin"]
+    map_file = run_dir / "final_map.npy"
+    z = np.load(map_file) if map_file.exists() else np.full((lx, ly), np.nan)
+    paths = read_paths(run_dir)
+    ids = np.unique(paths["vehicle_id"]) if vehicles is None else np.asarray(vehicles)
+
+    from matplotlib.patches import Rectangle
+
+    fig = _new_figure(6.4, 6.4 * (ly + 2 * m) / (lx + 2 * m) * 0.9 + 0.6)
+    ax = fig.add_subplot()
+    image = ax.imshow(
+        z.T,
+        origin="lower",
+        extent=(-0.5, lx - 0.5, -0.5, ly - 0.5),
+        cmap="viridis",
+        vmin=0.0,
+        vmax=1.0,
+        interpolation="nearest",
+    )
+    fig.colorbar(image, ax=ax, label="uncertainty z (final)", shrink=0.8)
+    ax.add_patch(Rectangle((-0.5, -0.5), lx, ly, fill=False, ec="black", lw=1.2))
+    ax.add_patch(
+        Rectangle(
+            (-m - 0.5, -m - 0.5),
+            lx + 2 * m,
+            ly + 2 * m,
+            fill=False,
+            ec="0.4",
+            lw=1.0,
+            ls="--",
+            label=f"flyable margin ({m} cell)",
+        )
+    )
+    colours = _colours(len(ids))
+    lost_label = "lost"
+    for colour, vid in zip(colours, ids.tolist(), strict=True):
+        rows = paths["vehicle_id"] == vid
+        step, x, y, alive = (paths[k][rows] for k in ("step", "x", "y", "alive"))
+        order = np.argsort(step)
+        x, y, alive = x[order], y[order], alive[order].astype(bool)
+        live = alive if alive.any() else np.ones_like(alive)
+        last = int(np.flatnonzero(live)[-1])
+        ax.plot(x[: last + 1], y[: last + 1], "-", color=colour, lw=1.0, alpha=0.85)
+        ax.plot(x[0], y[0], "o", color=colour, ms=5, mec="black", mew=0.5)
+        if alive[-1]:
+            ax.plot(x[last], y[last], "^", color=colour, ms=6, mec="black", mew=0.5)
+        else:
+            ax.plot(x[last], y[last], "x", color="red", ms=9, mew=2.0, label=lost_label)
+            lost_label = "_nolegend_"
+    ax.plot([], [], "o", color="0.6", mec="black", mew=0.5, label="start")
+    ax.plot([], [], "^", color="0.6", mec="black", mew=0.5, label="end")
+    ax.set_xlim(-m - 1, lx + m)
+    ax.set_ylim(-m - 1, ly + m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cells, east)")
+    ax.set_ylabel("y (cells, north)")
+    ax.set_title(f"{resolved.get('name', run_dir.name)}: paths of {len(ids)} vehicles")
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08), ncol=4, fontsize=8, frameon=False)
+    fig.savefig(out)
+    return out
+
+
+def plot_run(run_dir: str | Path) -> list[Path]:
+    """Draw both plots of a run folder: ``certainty.png`` and ``paths.png``."""
+    return [plot_certainty(run_dir), plot_paths(run_dir)]
+
+
+def _colours(n: int) -> list[Any]:
+    """Pick ``n`` distinguishable colours."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab20" if n > 10 else "tab10"]
+    return [cmap(i % cmap.N) for i in range(n)]
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    """Parse a JSON file of the run folder."""
+    data: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+    return data
