@@ -1,0 +1,568 @@
+"""Timed waypoints to flyable references: a receding-horizon CasADi trajectory generator.
+
+Each :meth:`TrajectoryGenerator.plan` call optimises the next ``horizon_waypoints`` waypoints
+from the current aircraft state with the model in :mod:`flight.trajectory_model`: every
+envelope limit (usable bank, bank rate, speed band above stall, load factor, longitudinal
+acceleration) is a hard bound, the waypoint boxes are soft with a heavy exact penalty. The solver
+is built once, and each solve is warm-started from the previous solution shifted in time.
+
+A solve that fails, comes back outside the envelope, misses a box by more than
+``max_box_miss_m``, or takes longer than ``time_budget_s`` is replaced by the safe fallback
+(:func:`pursuit_rollout`, a bank- and speed-limited turn toward the next waypoint) with
+``fallback=True``; every such event is counted in :attr:`TrajectoryGenerator.stats`.
+
+Diagonal steps (decision): the planner's step lasts one ``dt`` whether the move is straight or
+diagonal (``sqrt(2)`` longer between cell centres). The generator keeps both on schedule by
+letting the optimiser (a) schedule airspeed within the envelope and the acceleration limit,
+looking several steps ahead, and (b) place the aircraft anywhere inside each cell's box at the
+scan instant, so corners are cut and a lone diagonal is absorbed by the box. A box that still
+cannot be reached is a counted, reported ``box miss`` (soft constraint), not a silent failure.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flight.envelope import G0, Envelope
+from flight.reference import Reference, TimedWaypoints
+from flight.trajectory_model import NU, NX, Ocp, OcpWeights, build_ocp
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """Settings of the generator (SI units).
+
+    ``horizon_waypoints``: waypoints optimised per replan (K). ``nodes_per_waypoint``: shooting
+    intervals per waypoint step (M). ``substeps``: RK4 steps per interval (also the dense output
+    resolution). ``accel_max_mps2``: longitudinal acceleration limit; the default 0.5 m/s^2
+    (about 0.05 g) is conservative for light aircraft, whose excess thrust at cruise and drag
+    at idle are both worth roughly 0.1 g. ``stall_margin``: airspeed is kept at or above
+    ``v_min * (1 + stall_margin)``. ``time_budget_s``: wall time allowed per solve.
+    ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
+    tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
+    ``solver``: ``"ipopt"`` or ``"sqpmethod"`` (with ``qrqp``). ``up_m``: altitude of the
+    reference, m ENU.
+    """
+
+    horizon_waypoints: int = 3
+    nodes_per_waypoint: int = 6
+    substeps: int = 2
+    accel_max_mps2: float = 0.5
+    stall_margin: float = 0.2
+    time_budget_s: float = 0.05
+    max_iter: int = 100
+    max_box_miss_m: float = 25.0
+    solver: str = "ipopt"
+    weights: OcpWeights = field(default_factory=OcpWeights)
+
+    def __post_init__(self) -> None:
+        if self.horizon_waypoints < 1:
+            raise ValueError(f"horizon_waypoints must be >= 1, got {self.horizon_waypoints}")
+        if self.nodes_per_waypoint < 2:
+            raise ValueError(f"nodes_per_waypoint must be >= 2, got {self.nodes_per_waypoint}")
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {self.substeps}")
+        if self.accel_max_mps2 <= 0.0:
+            raise ValueError(f"accel_max_mps2 must be positive, got {self.accel_max_mps2}")
+        if self.stall_margin < 0.0:
+            raise ValueError(f"stall_margin must be >= 0, got {self.stall_margin}")
+        if self.time_budget_s <= 0.0:
+            raise ValueError(f"time_budget_s must be positive, got {self.time_budget_s}")
+        if self.max_iter < 1:
+            raise ValueError(f"max_iter must be >= 1, got {self.max_iter}")
+        if self.max_box_miss_m < 0.0:
+            raise ValueError(f"max_box_miss_m must be >= 0, got {self.max_box_miss_m}")
+        if self.solver not in ("ipopt", "sqpmethod"):
+            raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {self.solver!r}")
+
+
+@dataclass(frozen=True)
+class FlightLimits:
+    """The hard limits a reference satisfies, derived from an envelope and the settings.
+
+    ``bank_max_rad``: usable bank (bank and load-factor limits); ``bank_rate_max_rad_s``;
+    ``v_lo_mps = v_min * (1 + stall_margin)``; ``v_hi_mps = v_max``; ``accel_max_mps2``.
+    """
+
+    bank_max_rad: float
+    bank_rate_max_rad_s: float
+    v_lo_mps: float
+    v_hi_mps: float
+    accel_max_mps2: float
+
+    @classmethod
+    def from_envelope(cls, envelope: Envelope, settings: TrajectorySettings) -> FlightLimits:
+        """Limits for ``envelope`` under ``settings``; raises if no speed band is left."""
+        v_lo = envelope.v_min_mps * (1.0 + settings.stall_margin)
+        if v_lo >= envelope.v_max_mps:
+            raise ValueError(
+                f"stall_margin {settings.stall_margin} leaves no speed band: v_min*(1+margin) = "
+                f"{v_lo:.1f} m/s >= v_max = {envelope.v_max_mps:.1f} m/s"
+            )
+        return cls(
+            bank_max_rad=envelope.usable_bank_rad,
+            bank_rate_max_rad_s=envelope.bank_rate_max_rad_s,
+            v_lo_mps=v_lo,
+            v_hi_mps=envelope.v_max_mps,
+            accel_max_mps2=settings.accel_max_mps2,
+        )
+
+
+@dataclass
+class SolverStats:
+    """Counters and per-solve records of one generator; nothing is dropped or hidden.
+
+    ``solves``: optimiser calls. ``failures``: solver did not report success.
+    ``over_budget``: solves slower than the budget. ``envelope_violations``: solutions that broke
+    a hard limit beyond tolerance. ``infeasible``: solutions missing a box by more than
+    ``max_box_miss_m``. ``box_misses``: accepted solutions that missed a box by a smaller
+    positive amount (graceful degradation). ``fallbacks``: references replaced by the fallback
+    (each with ``fallback_reasons`` entry). Lists hold one entry per solve: wall time (s),
+    iterations, whether it was warm-started.
+    """
+
+    solves: int = 0
+    failures: int = 0
+    over_budget: int = 0
+    envelope_violations: int = 0
+    infeasible: int = 0
+    box_misses: int = 0
+    fallbacks: int = 0
+    solve_times_s: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    warm: list[bool] = field(default_factory=list)
+    fallback_reasons: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float]:
+        """Median, p99 and max solve time (s), mean iterations, and the counters."""
+        t = np.asarray(self.solve_times_s) if self.solve_times_s else np.zeros(1)
+        it = np.asarray(self.iterations) if self.iterations else np.zeros(1)
+        return {
+            "solves": float(self.solves),
+            "median_s": float(np.median(t)),
+            "p99_s": float(np.percentile(t, 99)),
+            "max_s": float(np.max(t)),
+            "mean_iterations": float(np.mean(it)),
+            "failures": float(self.failures),
+            "over_budget": float(self.over_budget),
+            "envelope_violations": float(self.envelope_violations),
+            "infeasible": float(self.infeasible),
+            "box_misses": float(self.box_misses),
+            "fallbacks": float(self.fallbacks),
+        }
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """What happened in the last :meth:`TrajectoryGenerator.plan` call.
+
+    ``status``: solver return status. ``box_miss_m``: (k,) m outside each optimised box (0
+    inside). ``reason``: why the fallback was used ("" when it was not).
+    """
+
+    status: str
+    iterations: int
+    solve_time_s: float
+    warm: bool
+    box_miss_m: NDArray[np.float64]
+    fallback: bool
+    reason: str
+
+
+class TrajectoryGenerator:
+    """Receding-horizon generator for one aircraft (the warm start is per aircraft).
+
+    Build once per vehicle: ``TrajectoryGenerator(envelope, settings)``; then call
+    :meth:`plan` at each replan with the aircraft's state and its upcoming timed waypoints.
+    """
+
+    def __init__(self, envelope: Envelope, settings: TrajectorySettings | None = None) -> None:
+        self.envelope = envelope
+        self.settings = settings or TrajectorySettings()
+        s = self.settings
+        self.limits = FlightLimits.from_envelope(envelope, s)
+        lim = self.limits
+        self.v_ref = min(max(envelope.v_cruise_mps, lim.v_lo_mps), lim.v_hi_mps)
+        self.ocp: Ocp = build_ocp(
+            n_seg=s.horizon_waypoints,
+            per_seg=s.nodes_per_waypoint,
+            substeps=s.substeps,
+            bank_max=lim.bank_max_rad,
+            bank_rate_max=lim.bank_rate_max_rad_s,
+            accel_max=s.accel_max_mps2,
+            weights=s.weights,
+            solver=s.solver,
+            solver_options=_solver_options(s),
+        )
+        self.stats = SolverStats()
+        self.last: PlanInfo | None = None
+        self._prev: _Solution | None = None
+        n = self.ocp.n_int
+        self._lbx = self.ocp.pack(
+            np.tile(
+                np.array([-np.inf, -np.inf, -np.inf, -lim.bank_max_rad, lim.v_lo_mps])[:, None],
+                n + 1,
+            ),
+            np.tile(np.array([-lim.bank_rate_max_rad_s, -lim.accel_max_mps2])[:, None], n),
+            np.zeros(s.horizon_waypoints),
+        )
+        self._ubx = self.ocp.pack(
+            np.tile(
+                np.array([np.inf, np.inf, np.inf, lim.bank_max_rad, lim.v_hi_mps])[:, None], n + 1
+            ),
+            np.tile(np.array([lim.bank_rate_max_rad_s, lim.accel_max_mps2])[:, None], n),
+            np.full(s.horizon_waypoints, np.inf),
+        )
+
+    def reset(self) -> None:
+        """Forget the warm start (the next solve is cold); statistics are kept."""
+        self._prev = None
+
+    def clip_state(self, bank: float, airspeed: float) -> tuple[float, float]:
+        """Clip an initial bank (rad) and airspeed (m/s) into the envelope the optimiser uses."""
+        lim = self.limits
+        return (
+            float(np.clip(bank, -lim.bank_max_rad, lim.bank_max_rad)),
+            float(np.clip(airspeed, lim.v_lo_mps, lim.v_hi_mps)),
+        )
+
+    def plan(
+        self,
+        t0: float,
+        east: float,
+        north: float,
+        heading: float,
+        bank: float,
+        airspeed: float,
+        waypoints: TimedWaypoints,
+        *,
+        up: float = 0.0,
+    ) -> Reference:
+        """Plan a reference from the state at ``t0`` (s) through the next waypoints after it.
+
+        State: ``east``, ``north`` m ENU, ``heading`` rad clockwise from north, ``bank`` rad
+        (right wing down positive), ``airspeed`` m/s; bank and airspeed outside the usable
+        envelope are clipped into it first. ``up``: altitude held by the reference, m. Only
+        waypoints with ``time > t0`` are used, the first ``horizon_waypoints`` of them.
+        """
+        sel = np.flatnonzero(waypoints.time > t0 + 1e-6)[: self.settings.horizon_waypoints]
+        if sel.size == 0:
+            raise ValueError(
+                f"no waypoint after t0 = {t0:.3f} s (last waypoint time "
+                f"{float(waypoints.time[-1]) if len(waypoints.time) else float('nan'):.3f} s)"
+            )
+        bank0, v0 = self.clip_state(bank, airspeed)
+        x0 = np.array([east, north, heading, bank0, v0], dtype=np.float64)
+        problem = self._problem(t0, x0, waypoints, sel)
+        warm = self._prev is not None
+        w0, lam_x0, lam_g0 = self._initial_guess(problem)
+
+        t_start = time.perf_counter()
+        lbx = self._lbx.copy()
+        ubx = self._ubx.copy()
+        lbx[:NX] = x0
+        ubx[:NX] = x0
+        args: dict[str, Any] = {
+            "x0": w0,
+            "p": problem.p,
+            "lbx": lbx,
+            "ubx": ubx,
+            "lbg": self.ocp.lbg,
+            "ubg": self.ocp.ubg,
+        }
+        if lam_x0 is not None and lam_g0 is not None:
+            args["lam_x0"] = lam_x0
+            args["lam_g0"] = lam_g0
+        sol = self.ocp.solver(**args)
+        elapsed = time.perf_counter() - t_start
+        st = self.ocp.solver.stats()
+        status = str(st.get("return_status", "unknown"))
+        iters = int(st.get("iter_count", -1))
+        self.stats.solves += 1
+        self.stats.solve_times_s.append(elapsed)
+        self.stats.iterations.append(iters)
+        self.stats.warm.append(warm)
+
+        w = np.asarray(sol["x"], dtype=np.float64).ravel()
+        xs, us, _ = self.ocp.split(w)
+        miss = self._box_miss(xs, problem)
+        reason = ""
+        if not bool(st.get("success", False)):
+            self.stats.failures += 1
+            reason = f"solver: {status}"
+        elif not self._within_envelope(xs, us):
+            self.stats.envelope_violations += 1
+            reason = "solution outside the envelope"
+        elif float(miss.max(initial=0.0)) > self.settings.max_box_miss_m:
+            self.stats.infeasible += 1
+            reason = f"box missed by {float(miss.max()):.1f} m"
+        if elapsed > self.settings.time_budget_s:
+            self.stats.over_budget += 1
+            reason = reason or f"over budget: {elapsed * 1e3:.1f} ms"
+
+        if reason:
+            self.stats.fallbacks += 1
+            self.stats.fallback_reasons.append(reason)
+            self._prev = None
+            ref = self._fallback(t0, x0, waypoints, sel, problem, up)
+        else:
+            if float(miss.max(initial=0.0)) > 1e-3:
+                self.stats.box_misses += 1
+            self._prev = _Solution(
+                t=problem.node_t,
+                w=w,
+                lam_x=np.asarray(sol["lam_x"], dtype=np.float64).ravel(),
+                lam_g=np.asarray(sol["lam_g"], dtype=np.float64).ravel(),
+            )
+            ref = self._reference(xs, us, problem, up)
+        self.last = PlanInfo(
+            status=status,
+            iterations=iters,
+            solve_time_s=elapsed,
+            warm=warm,
+            box_miss_m=miss,
+            fallback=bool(reason),
+            reason=reason,
+        )
+        return ref
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _problem(
+        self, t0: float, x0: NDArray[np.float64], wps: TimedWaypoints, sel: NDArray[np.int64]
+    ) -> _Problem:
+        """Parameter vector and node times for the selected waypoints, padded to K segments."""
+        k = self.settings.horizon_waypoints
+        m = self.settings.nodes_per_waypoint
+        times = wps.time[sel].astype(np.float64)
+        pos = wps.position[sel].astype(np.float64)
+        tol = wps.tolerance[sel].astype(np.float64)
+        wgt = np.ones(k)
+        n_real = sel.size
+        if n_real < k:
+            # Pad with weightless segments continuing the last leg (or the current heading).
+            last_t = times[-1]
+            step = float(times[-1] - (times[-2] if n_real > 1 else t0))
+            if n_real > 1:
+                vec = pos[-1] - pos[-2]
+            else:
+                vec = self.v_ref * step * np.array([math.sin(x0[2]), math.cos(x0[2])])
+            extra = np.arange(1, k - n_real + 1)
+            times = np.concatenate([times, last_t + step * extra])
+            pos = np.concatenate([pos, pos[-1] + vec[None, :] * extra[:, None]])
+            tol = np.concatenate([tol, np.full(k - n_real, 1e4)])
+            wgt[n_real:] = 0.0
+        dur = np.diff(np.concatenate([[t0], times]))
+        h = np.repeat(dur / m, m)
+        node_t = t0 + np.concatenate([[0.0], np.cumsum(h)])
+        p = np.concatenate([dur, pos.ravel(), tol, wgt, [self.v_ref]])
+        return _Problem(
+            t0=t0, x0=x0, p=p, h=h, node_t=node_t, wp=pos, tol=tol, n_real=n_real, wp_t=times
+        )
+
+    def _initial_guess(
+        self, pr: _Problem
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64] | None]:
+        """Previous solution shifted to the new node times, else the pursuit rollout."""
+        prev = self._prev
+        if prev is None:
+            xs = pursuit_rollout(pr.x0, pr.node_t, pr.wp, pr.wp_t, self.limits)
+            us = _controls_from_states(xs, pr.h)
+            s = np.zeros(self.settings.horizon_waypoints)
+            return self.ocp.pack(xs, us, s), None, None
+        pxs, _, ps = self.ocp.split(prev.w)
+        # Nodes inside the previous horizon: interpolate; beyond it: roll out pursuit from there.
+        inside = pr.node_t <= prev.t[-1] + 1e-9
+        xs = np.empty((NX, pr.node_t.size))
+        psi_t0 = float(np.interp(pr.t0, prev.t, pxs[2]))
+        psi_prev = pxs[2] + TWO_PI * np.round((pr.x0[2] - psi_t0) / TWO_PI)
+        for i, row in enumerate((pxs[0], pxs[1], psi_prev, pxs[3], pxs[4])):
+            xs[i, inside] = np.interp(pr.node_t[inside], prev.t, row)
+        xs[:, 0] = pr.x0
+        if not inside.all():
+            j = int(np.flatnonzero(~inside)[0]) - 1
+            xs[:, j:] = pursuit_rollout(xs[:, j], pr.node_t[j:], pr.wp, pr.wp_t, self.limits)
+        us = _controls_from_states(xs, pr.h)
+        w0 = self.ocp.pack(xs, us, np.zeros_like(ps))
+        return w0, None, None
+
+    def _box_miss(self, xs: NDArray[np.float64], pr: _Problem) -> NDArray[np.float64]:
+        """Distance (m) outside each real waypoint's box, Chebyshev, at its node."""
+        nodes = self.ocp.waypoint_nodes()[: pr.n_real]
+        d = np.abs(xs[0:2, nodes].T - pr.wp[: pr.n_real])
+        return np.maximum(d.max(axis=1) - pr.tol[: pr.n_real], 0.0)
+
+    def _within_envelope(self, xs: NDArray[np.float64], us: NDArray[np.float64]) -> bool:
+        """Hard limits at every node and control interval, to 1e-6 relative tolerance."""
+        return within_limits(xs, us, self.limits)
+
+    def _reference(
+        self, xs: NDArray[np.float64], us: NDArray[np.float64], pr: _Problem, up: float
+    ) -> Reference:
+        """Dense reference at the RK4 substeps of the solved trajectory."""
+        dense = np.asarray(self.ocp.dense(xs, us, pr.h), dtype=np.float64)
+        sub = self.settings.substeps
+        t = pr.t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
+        return _make_reference(t, dense, up, fallback=False)
+
+    def _fallback(
+        self,
+        t0: float,
+        x0: NDArray[np.float64],
+        wps: TimedWaypoints,
+        sel: NDArray[np.int64],
+        pr: _Problem,
+        up: float,
+    ) -> Reference:
+        """Safe reference: the pursuit rollout, sampled at the dense output times."""
+        sub = self.settings.substeps
+        t = t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
+        xs = pursuit_rollout(x0, t, wps.position[sel], wps.time[sel], self.limits)
+        return _make_reference(t, xs, up, fallback=True)
+
+
+@dataclass(frozen=True)
+class _Problem:
+    t0: float
+    x0: NDArray[np.float64]
+    p: NDArray[np.float64]
+    h: NDArray[np.float64]
+    node_t: NDArray[np.float64]
+    wp: NDArray[np.float64]
+    tol: NDArray[np.float64]
+    n_real: int
+    wp_t: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class _Solution:
+    t: NDArray[np.float64]
+    w: NDArray[np.float64]
+    lam_x: NDArray[np.float64]
+    lam_g: NDArray[np.float64]
+
+
+def _solver_options(s: TrajectorySettings) -> dict[str, Any]:
+    """Quiet, bounded solver options for ``ipopt`` or ``sqpmethod``."""
+    if s.solver == "ipopt":
+        return {
+            "print_time": False,
+            "error_on_fail": False,
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": s.max_iter,
+                "max_wall_time": 4.0 * s.time_budget_s,
+                "tol": 1e-6,
+                "acceptable_tol": 1e-4,
+                "mu_strategy": "adaptive",
+                "linear_solver": "mumps",
+            },
+        }
+    return {
+        "print_time": False,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "error_on_fail": False,
+        "max_iter": s.max_iter,
+        "qpsol": "qrqp",
+        "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+        "convexify_strategy": "regularize",
+    }
+
+
+def _controls_from_states(xs: NDArray[np.float64], h: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Piecewise-constant bank rate and acceleration that reproduce bank and speed: (NU, N)."""
+    u = np.empty((NU, h.size))
+    u[0] = np.diff(xs[3]) / h
+    u[1] = np.diff(xs[4]) / h
+    return u
+
+
+def _make_reference(
+    t: NDArray[np.float64], xs: NDArray[np.float64], up: float, fallback: bool
+) -> Reference:
+    return Reference(
+        t=np.asarray(t, dtype=np.float64),
+        east=xs[0].copy(),
+        north=xs[1].copy(),
+        up=np.full(t.size, float(up)),
+        heading=np.mod(xs[2], TWO_PI),
+        bank=xs[3].copy(),
+        airspeed=xs[4].copy(),
+        fallback=fallback,
+    )
+
+
+def within_limits(
+    xs: NDArray[np.float64], us: NDArray[np.float64], limits: FlightLimits, rel_tol: float = 1e-6
+) -> bool:
+    """Whether states (NX, n) and controls (NU, n-1) respect every hard limit to ``rel_tol``."""
+    lim = limits
+    k = 1.0 + rel_tol
+    return bool(
+        np.all(np.isfinite(xs))
+        and np.all(np.isfinite(us))
+        and np.all(np.abs(xs[3]) <= lim.bank_max_rad * k)
+        and np.all(xs[4] >= lim.v_lo_mps / k)
+        and np.all(xs[4] <= lim.v_hi_mps * k)
+        and np.all(np.abs(us[0]) <= lim.bank_rate_max_rad_s * k)
+        and np.all(np.abs(us[1]) <= lim.accel_max_mps2 * k)
+    )
+
+
+def pursuit_rollout(
+    x0: NDArray[np.float64],
+    times: NDArray[np.float64],
+    wp: NDArray[np.float64],
+    wp_t: NDArray[np.float64],
+    limits: FlightLimits,
+    *,
+    gain_per_s: float = 0.4,
+    dt_max: float = 0.1,
+) -> NDArray[np.float64]:
+    """Safe, envelope-respecting rollout steering toward the next waypoint: (NX, len(times)).
+
+    Heading command: bearing to the first waypoint not yet due (by time); turn-rate command
+    ``gain * heading error`` converted to bank ``atan(V r / g)``, clipped to the usable bank and
+    reached at the bank-rate limit. Speed command: distance over time left, clipped to the speed
+    band and reached at the acceleration limit. ``x0`` (NX,) must lie within ``limits``;
+    ``wp`` (k, 2) m, ``wp_t`` (k,) s. Integrated with explicit Euler at most
+    ``dt_max`` s per step; bank and speed stay within their limits at every step.
+    """
+    out = np.empty((NX, times.size))
+    e, n, psi, phi, v = (float(c) for c in x0)
+    out[:, 0] = x0
+    bank_max, rate_max = limits.bank_max_rad, limits.bank_rate_max_rad_s
+    v_lo, v_hi, accel_max = limits.v_lo_mps, limits.v_hi_mps, limits.accel_max_mps2
+    t = float(times[0])
+    for i in range(1, times.size):
+        t_next = float(times[i])
+        while t < t_next - 1e-12:
+            dt = min(dt_max, t_next - t)
+            due = np.flatnonzero(wp_t > t + 1e-9)
+            j = int(due[0]) if due.size else wp_t.size - 1
+            de, dn = float(wp[j, 0] - e), float(wp[j, 1] - n)
+            err = (math.atan2(de, dn) - psi + math.pi) % TWO_PI - math.pi
+            phi_cmd = math.atan(v * gain_per_s * err / G0)
+            phi_cmd = min(max(phi_cmd, -bank_max), bank_max)
+            phi += min(max(phi_cmd - phi, -rate_max * dt), rate_max * dt)
+            left = float(wp_t[j]) - t
+            v_cmd = math.hypot(de, dn) / left if due.size and left > 1e-3 else v
+            v_cmd = min(max(v_cmd, v_lo), v_hi)
+            v += min(max(v_cmd - v, -accel_max * dt), accel_max * dt)
+            psi += G0 * math.tan(phi) / v * dt
+            e += v * math.sin(psi) * dt
+            n += v * math.cos(psi) * dt
+            t += dt
+        out[:, i] = (e, n, psi, phi, v)
+    return out

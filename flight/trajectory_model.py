@@ -1,0 +1,204 @@
+"""The optimal-control problem behind the trajectory generator, built once in CasADi.
+
+Model: a kinematic coordinated-turn point mass in level flight, state
+``x = (east, north, heading psi, bank phi, airspeed V)`` (m, m, rad, rad, m/s), control
+``u = (bank rate p, longitudinal acceleration a)`` (rad/s, m/s^2)::
+
+    east' = V sin(psi)    north' = V cos(psi)    psi' = g tan(phi) / V    phi' = p    V' = a
+
+Transcription: direct multiple shooting over ``K`` waypoint segments of ``M`` intervals each,
+piecewise-constant controls, ``substeps`` RK4 steps per interval. Segment ``j`` ends exactly at
+waypoint ``j``'s scheduled time, so each box constraint sits on a node. Segment durations,
+waypoint positions, tolerances and weights are parameters, so one solver serves every replan.
+
+Because ``phi`` and ``V`` are linear in time inside an interval, node bounds on them (and the
+control bounds) hold along the whole continuous trajectory, not only at nodes. The load-factor
+limit of a level turn, ``1 / cos(phi) <= n_max``, is a bank bound and is folded into it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from flight.envelope import G0
+
+NX = 5
+"""State size: east, north, heading, bank, airspeed."""
+NU = 2
+"""Control size: bank rate, longitudinal acceleration."""
+
+
+@dataclass(frozen=True)
+class OcpWeights:
+    """Cost weights (dimensionless; each term is scaled by its limit or tolerance)."""
+
+    bank_rate: float = 1.0
+    accel: float = 1.0
+    bank: float = 0.05
+    speed: float = 0.02
+    centre: float = 0.5
+    slack_linear: float = 200.0
+    slack_quadratic: float = 20.0
+
+
+@dataclass
+class Ocp:
+    """A built solver and the layout of its decision vector ``w`` and parameter vector ``p``.
+
+    ``w = [X (NX, N+1) column-major, U (NU, N) column-major, S (K,)]``;
+    ``p = [segment durations (K,), waypoint east/north (2K,), tolerances (K,), weights (K,),
+    cruise speed]``. ``dense(X, U, H)`` returns the (NX, N*substeps + 1) substep states.
+    """
+
+    solver: ca.Function
+    dense: ca.Function
+    n_seg: int
+    per_seg: int
+    substeps: int
+    lbg: NDArray[np.float64]
+    ubg: NDArray[np.float64]
+
+    @property
+    def n_int(self) -> int:
+        """Number of shooting intervals ``N = K * M``."""
+        return self.n_seg * self.per_seg
+
+    @property
+    def n_w(self) -> int:
+        """Length of the decision vector."""
+        return NX * (self.n_int + 1) + NU * self.n_int + self.n_seg
+
+    def split(
+        self, w: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Unpack ``w`` into X (NX, N+1), U (NU, N) and slacks S (K,)."""
+        nx_all = NX * (self.n_int + 1)
+        nu_all = NU * self.n_int
+        x = w[:nx_all].reshape(self.n_int + 1, NX).T
+        u = w[nx_all : nx_all + nu_all].reshape(self.n_int, NU).T
+        return x, u, w[nx_all + nu_all :]
+
+    def pack(
+        self, x: NDArray[np.float64], u: NDArray[np.float64], s: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Inverse of :meth:`split`."""
+        return np.concatenate([x.T.ravel(), u.T.ravel(), s])
+
+    def waypoint_nodes(self) -> NDArray[np.int64]:
+        """Node index at which each waypoint's box is imposed: (K,)."""
+        return (np.arange(1, self.n_seg + 1) * self.per_seg).astype(np.int64)
+
+
+def _rk4_substeps(x: ca.SX, u: ca.SX, h: ca.SX, substeps: int) -> list[ca.SX]:
+    """States after each of ``substeps`` RK4 steps of length ``h / substeps``."""
+
+    def f(s: ca.SX) -> ca.SX:
+        return ca.vertcat(
+            s[4] * ca.sin(s[2]),
+            s[4] * ca.cos(s[2]),
+            G0 * ca.tan(s[3]) / s[4],
+            u[0],
+            u[1],
+        )
+
+    dt = h / substeps
+    out = []
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + dt / 2 * k1)
+        k3 = f(x + dt / 2 * k2)
+        k4 = f(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out.append(x)
+    return out
+
+
+def build_ocp(
+    *,
+    n_seg: int,
+    per_seg: int,
+    substeps: int,
+    bank_max: float,
+    bank_rate_max: float,
+    accel_max: float,
+    weights: OcpWeights,
+    solver: str,
+    solver_options: dict[str, Any],
+) -> Ocp:
+    """Build the parametric multiple-shooting NLP and its solver once.
+
+    Bounds (envelope, initial state) are not baked in: they go in as ``lbx``/``ubx`` per solve.
+    ``bank_max`` (rad), ``bank_rate_max`` (rad/s) and ``accel_max`` (m/s^2) only scale the cost.
+    """
+    n_int = n_seg * per_seg
+    xs = ca.SX.sym("x", NX, n_int + 1)
+    us = ca.SX.sym("u", NU, n_int)
+    sl = ca.SX.sym("s", n_seg)
+    dur = ca.SX.sym("dur", n_seg)
+    wp = ca.SX.sym("wp", 2, n_seg)
+    tol = ca.SX.sym("tol", n_seg)
+    wgt = ca.SX.sym("wgt", n_seg)
+    v_ref = ca.SX.sym("v_ref")
+
+    xk = ca.SX.sym("xk", NX)
+    uk = ca.SX.sym("uk", NU)
+    hk = ca.SX.sym("hk")
+    steps = _rk4_substeps(xk, uk, hk, substeps)
+    step_fn = ca.Function("step", [xk, uk, hk], [steps[-1]])
+    sub_fn = ca.Function("sub", [xk, uk, hk], [ca.horzcat(*steps)])
+
+    cost = ca.SX(0)
+    g = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    for k in range(n_int):
+        seg = k // per_seg
+        h = dur[seg] / per_seg
+        g.append(step_fn(xs[:, k], us[:, k], h) - xs[:, k + 1])
+        lbg += [0.0] * NX
+        ubg += [0.0] * NX
+        cost += h * (
+            weights.bank_rate * (us[0, k] / bank_rate_max) ** 2
+            + weights.accel * (us[1, k] / accel_max) ** 2
+            + weights.bank * (xs[3, k + 1] / bank_max) ** 2
+            + weights.speed * ((xs[4, k + 1] - v_ref) / v_ref) ** 2
+        )
+    for j in range(n_seg):
+        node = (j + 1) * per_seg
+        d = xs[0:2, node] - wp[:, j]
+        # |d_e|, |d_n| <= tol + s, written as four one-sided linear rows.
+        g.append(ca.vertcat(d - tol[j] - sl[j], -d - tol[j] - sl[j]))
+        lbg += [-np.inf] * 4
+        ubg += [0.0] * 4
+        cost += wgt[j] * (
+            weights.centre * ca.sumsqr(d) / tol[j] ** 2
+            + weights.slack_linear * sl[j]
+            + weights.slack_quadratic * sl[j] ** 2
+        )
+
+    w = ca.vertcat(ca.vec(xs), ca.vec(us), sl)
+    p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref)
+    nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
+    nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
+
+    xd = ca.SX.sym("X", NX, n_int + 1)
+    ud = ca.SX.sym("U", NU, n_int)
+    hd = ca.SX.sym("H", n_int)
+    cols = [xd[:, 0]]
+    for k in range(n_int):
+        cols.append(sub_fn(xd[:, k], ud[:, k], hd[k]))
+    dense = ca.Function("dense", [xd, ud, hd], [ca.horzcat(*cols)])
+    return Ocp(
+        solver=nlp_solver,
+        dense=dense,
+        n_seg=n_seg,
+        per_seg=per_seg,
+        substeps=substeps,
+        lbg=np.asarray(lbg),
+        ubg=np.asarray(ubg),
+    )
