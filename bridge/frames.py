@@ -75,8 +75,8 @@ class GridFrame:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):
             raise ValueError(f"cell_size_m must be a positive length in m, got {self.cell_size_m}")
-        if not -90.0 <= self.origin_lat_deg <= 90.0:
-            raise ValueError(f"origin_lat_deg must be in [-90, 90], got {self.origin_lat_deg}")
+        if not -90.0 < self.origin_lat_deg < 90.0:
+            raise ValueError(f"origin_lat_deg must be in (-90, 90), got {self.origin_lat_deg}")
         if not -180.0 <= self.origin_lon_deg <= 180.0:
             raise ValueError(f"origin_lon_deg must be in [-180, 180], got {self.origin_lon_deg}")
         if self.layer_spacing_m < 0.0:
