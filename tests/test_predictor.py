@@ -121,3 +121,34 @@ def test_network_sets_route_candidates(n_sets: int) -> None:
     j, k = n_sets - 1, 2
     row = nets.params[3 * j + k : 3 * j + k + 1]
     assert torch.allclose(out[j, :, k], forward(row, feats[j][None], HIDDEN)[0])
+
+
+def test_state_features_hand_built_example() -> None:
+    """s_i(t) of Sec. 5.2 for a hand-built team (all moves allowed in a 10 x 10 interior).
+
+    At t+1: A (4,5) N and B (4,5) E share a cell, C (5,6) S, D (2,8) N far away, E lost.
+    A's candidates (3,6) (4,6) (5,6); B's (5,6) (5,5) (5,4); C's (6,5) (5,5) (4,5).
+    """
+    from planner.decision import build_context
+    from planner.team import make_team
+    from planner.viability import Area
+
+    area = Area(10, 10, margin=1)
+    x = np.array([4, 3, 5, 2, 4])
+    y = np.array([4, 5, 7, 7, 4])
+    o = np.array([0, 2, 4, 0, 0])
+    state = make_team(area, x, y, o, first_moves=1)
+    state.alive[4] = False
+    ctx = build_context(state, np.ones((10, 10)), area)
+    expected = np.array(
+        [
+            [0, 0, 1, 0, 0, 1 / 8],  # A: C is in (5,6) at t+1; B can reach (5,6)
+            [1, 0, 0, 1 / 8, 1 / 8, 0],  # B: (5,6) held by C, reachable by A; (5,5) by C
+            [0, 0, 2, 0, 1 / 8, 0],  # C: A and B are in (4,5) at t+1; B can reach (5,5)
+            [0, 0, 0, 0, 0, 0],  # D: alone
+            [0, 0, 0, 0, 0, 0],  # E: lost, counted nowhere
+        ],
+        dtype=np.float32,
+    )
+    assert ctx.features.dtype == np.float32
+    np.testing.assert_allclose(ctx.features, expected, rtol=0, atol=1e-7)
