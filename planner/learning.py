@@ -78,12 +78,18 @@ class LearnedEstimator:
     """Occupancy estimator with online-trained networks; CL, DL or OCL by ``settings.mode``.
 
     ``n_vehicles`` is the team size (rows of every context, dead vehicles included).
-    Attributes: ``rho_bar`` ``(n,)`` running reward averages (OCL), ``copies`` number of
-    network copies so far, ``learning`` whether ``learn`` trains.
+    ``batched = False`` trains the sets one at a time (the twin of the batched update, for
+    tests and benchmarks). Attributes: ``rho_bar`` ``(n,)`` running reward averages (OCL),
+    ``copies`` number of network copies so far, ``learning`` whether ``learn`` trains.
     """
 
     def __init__(
-        self, n_vehicles: int, settings: LearningSettings, rng: np.random.Generator
+        self,
+        n_vehicles: int,
+        settings: LearningSettings,
+        rng: np.random.Generator,
+        *,
+        batched: bool = True,
     ) -> None:
         if n_vehicles < 1:
             raise ValueError(f"n_vehicles must be >= 1, got {n_vehicles}")
@@ -98,6 +104,7 @@ class LearnedEstimator:
         self.rho_bar = np.zeros(n_vehicles)
         self.copies = 0
         self.learning = True
+        self.batched = batched
 
     def predict(self, ctx: DecisionContext) -> NDArray[np.float64]:
         """Predicted ``nu_k(t+2)`` ``(n, 3)`` (>= 1) from the state features (Sec. 5.2)."""

@@ -19,7 +19,7 @@ HIDDEN = 6
 
 
 def _toy(n_nets: int, n_samples: int, seed: int) -> tuple[torch.Tensor, ...]:
-    """A smooth toy regression with targets >= 1, like occupancies."""
+    """Make a smooth toy regression with targets >= 1, like occupancies."""
     g = torch.Generator().manual_seed(seed)
     x = torch.rand(n_nets, n_samples, 6, generator=g, dtype=DTYPE)
     t = 1.0 + 2.0 * x[..., 0] ** 2 + x[..., 3] - 0.5 * x[..., 1] * x[..., 5]
