@@ -9,6 +9,7 @@ straight edge, ``s sqrt(2)`` for a diagonal one) is at least ``2 R tan(22.5 deg)
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -65,3 +66,127 @@ def min_cell_size(v_mps: float, bank_rad: float, diagonal: bool = False) -> floa
     """
     edge = 2.0 * turn_radius(v_mps, bank_rad) * math.tan(math.pi / 8.0)
     return edge / math.sqrt(2.0) if diagonal else edge
+
+
+@dataclass(frozen=True)
+class TrimRange:
+    """Level-flight speeds measured by trimming a JSBSim model (true airspeed, m/s).
+
+    ``v_low_mps`` is the lowest airspeed at which level trim succeeds (power on, clean), an
+    upper estimate of the stall speed; ``alpha_low_rad`` is the angle of attack there, used as
+    the stall angle of attack; ``v_high_mps`` is the highest level-trim speed at full power.
+    Measured at ``altitude_m`` above sea level.
+    """
+
+    model: str
+    v_low_mps: float
+    alpha_low_rad: float
+    v_high_mps: float
+    altitude_m: float
+
+
+@dataclass(frozen=True)
+class _ModelLimits:
+    """The documented (not measured) part of a supported model's envelope."""
+
+    bank_max_deg: float
+    bank_rate_max_deg_s: float
+    load_factor_max: float
+    v_cruise_mps: float
+    v_cap_mps: float
+
+
+MEASURE_ALTITUDE_M = 500.0
+"""Altitude (m above sea level) of the trim sweeps that measure the speed range."""
+
+_LIMITS: dict[str, _ModelLimits] = {
+    # Cessna 172 (normal category, +3.8 g): gentle 45 deg bank for a training aircraft, Vne 158 kt.
+    "c172x": _ModelLimits(45.0, 30.0, 3.8, 50.0, 81.0),
+    # Beechcraft T-6A Texan II (aerobatic trainer, +7 g), max operating 316 kt.
+    "t6texan2": _ModelLimits(60.0, 45.0, 7.0, 90.0, 160.0),
+    # F-16 (+9 g): speed capped at 250 m/s for low-altitude search work, not by the airframe.
+    "f16": _ModelLimits(60.0, 60.0, 9.0, 160.0, 250.0),
+}
+_GENERIC = _ModelLimits(30.0, 15.0, 2.5, math.nan, math.nan)
+
+SUPPORTED_MODELS: tuple[str, ...] = tuple(_LIMITS)
+"""Bundled JSBSim models that trim, fly and track references in this project's tests."""
+
+
+def _trims(fdm: object, v_mps: float) -> float | None:
+    """Angle of attack (rad) of a level trim at ``v_mps``, or None when trim fails."""
+    from flight.models import TrimError, trim_level
+
+    try:
+        trim_level(fdm, 45.0, 8.0, MEASURE_ALTITUDE_M, 0.0, 0.0, v_mps)  # type: ignore[arg-type]
+    except TrimError:
+        return None
+    return float(fdm["aero/alpha-rad"])  # type: ignore[index]
+
+
+@functools.lru_cache(maxsize=32)
+def measure_trim_range(model: str, aircraft_dir: str | None = None) -> TrimRange:
+    """Measure a model's level-trim speed range by bisection on trims (cached per model).
+
+    Scans up from 15 m/s by factors of 1.25 for a first trimmable speed, then bisects the low
+    and high edges to 1 %. Takes well under a second for the bundled models.
+    """
+    from flight.models import make_fdm
+
+    fdm = make_fdm(model, aircraft_dir)
+    v, ok_v, ok_alpha = 15.0, None, None
+    while v < 400.0:
+        alpha = _trims(fdm, v)
+        if alpha is not None:
+            ok_v, ok_alpha = v, alpha
+            break
+        v *= 1.25
+    if ok_v is None or ok_alpha is None:
+        raise RuntimeError(f"model {model!r} trims in level flight at no speed 15-400 m/s")
+    lo_fail, lo_ok, lo_alpha = ok_v / 1.25, ok_v, ok_alpha
+    while lo_ok - lo_fail > 0.01 * lo_ok:
+        mid = 0.5 * (lo_fail + lo_ok)
+        alpha = _trims(fdm, mid)
+        if alpha is None:
+            lo_fail = mid
+        else:
+            lo_ok, lo_alpha = mid, alpha
+    hi_ok, hi_fail = ok_v, ok_v * 1.25
+    while hi_fail < 400.0 and _trims(fdm, hi_fail) is not None:
+        hi_ok, hi_fail = hi_fail, hi_fail * 1.25
+    while hi_fail - hi_ok > 0.01 * hi_ok:
+        mid = 0.5 * (hi_ok + hi_fail)
+        if _trims(fdm, mid) is None:
+            hi_fail = mid
+        else:
+            hi_ok = mid
+    return TrimRange(model, lo_ok, lo_alpha, hi_ok, MEASURE_ALTITUDE_M)
+
+
+@functools.lru_cache(maxsize=32)
+def envelope_for(model: str, aircraft_dir: str | None = None) -> Envelope:
+    """Envelope of a JSBSim model: speeds measured by trimming, limits from a documented table.
+
+    ``v_min`` is the lowest level-trim speed (see ``measure_trim_range``), ``v_max`` the lower
+    of the highest level-trim speed and the table's cap. Bank, bank-rate and load-factor limits
+    and the cruise speed come from the table for ``SUPPORTED_MODELS``; any other loadable model
+    gets conservative generic limits (30 deg, 15 deg/s, 2.5 g) and a cruise speed 40 % of the
+    way from ``v_min`` to ``v_max``.
+    """
+    measured = measure_trim_range(model, aircraft_dir)
+    limits = _LIMITS.get(model, _GENERIC) if aircraft_dir is None else _GENERIC
+    v_max = measured.v_high_mps
+    if not math.isnan(limits.v_cap_mps):
+        v_max = min(v_max, limits.v_cap_mps)
+    v_cruise = limits.v_cruise_mps
+    if math.isnan(v_cruise):
+        v_cruise = measured.v_low_mps + 0.4 * (v_max - measured.v_low_mps)
+    return Envelope(
+        model=model,
+        bank_max_rad=math.radians(limits.bank_max_deg),
+        bank_rate_max_rad_s=math.radians(limits.bank_rate_max_deg_s),
+        v_min_mps=measured.v_low_mps,
+        v_max_mps=v_max,
+        v_cruise_mps=v_cruise,
+        load_factor_max=limits.load_factor_max,
+    )

@@ -1,0 +1,335 @@
+"""One JSBSim aircraft: trimmed start, stepping, fast state reads and loss detection.
+
+Each ``Aircraft`` owns one ``FGFDMExec``. Positions are in a ``LocalFrame`` (ENU, m); the
+terrain is flat at the frame origin's altitude, so ``up`` is height above ground near the
+origin. Heading is radians clockwise from north, bank (roll) positive right wing down.
+An aircraft that touches down or sinks below ``floor_m``, stalls, leaves its altitude band or
+returns NaN is flagged lost (``lost``); stepping it again raises ``AircraftLost``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import jsbsim
+import numpy as np
+
+from flight.envelope import Envelope, envelope_for, measure_trim_range
+from flight.frame import LocalFrame
+from flight.models import FT, engine_count, make_fdm, trim_level
+
+KT = 1852.0 / 3600.0
+"""Metres per second per knot."""
+
+LOST_REASONS = ("ground", "stall", "altitude band", "nan")
+"""The reasons an aircraft can be lost, in the order they are checked."""
+
+# Order of the values returned by Aircraft.sample(); guidance indexes this tuple.
+_SAMPLE_PROPS = (
+    "simulation/sim-time-sec",
+    "position/lat-geod-deg",
+    "position/long-gc-deg",
+    "position/geod-alt-ft",
+    "velocities/v-east-fps",
+    "velocities/v-north-fps",
+    "velocities/v-down-fps",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "velocities/vtrue-fps",
+    "aero/alpha-rad",
+    "aero/beta-rad",
+    "accelerations/Nz",
+    "position/h-agl-ft",
+)
+
+
+def _node(pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
+    """Look up a JSBSim property node once, so reads skip the name lookup."""
+    node = pm.get_node(name, False)
+    if node is None:
+        raise KeyError(f"JSBSim model has no property {name!r}")
+    return node
+
+
+class AircraftLost(RuntimeError):
+    """Raised when stepping an aircraft that has been flagged lost; carries the status."""
+
+    def __init__(self, status: LostStatus) -> None:
+        super().__init__(
+            f"aircraft lost at t={status.time_s:.2f} s: {status.reason} ({status.detail})"
+        )
+        self.status = status
+
+
+@dataclass(frozen=True)
+class LostStatus:
+    """Why and when an aircraft was lost: ``reason`` one of ``LOST_REASONS``, ``time_s`` s."""
+
+    reason: str
+    time_s: float
+    detail: str
+
+
+@dataclass(frozen=True)
+class AircraftState:
+    """A snapshot of the aircraft: SI units, ENU in the aircraft's frame, angles in rad."""
+
+    time: float
+    east: float
+    north: float
+    up: float
+    lat: float
+    lon: float
+    alt: float
+    v_east: float
+    v_north: float
+    v_up: float
+    roll: float
+    pitch: float
+    heading: float
+    airspeed: float
+    load_factor: float
+    alpha: float
+
+
+@dataclass(frozen=True)
+class Controls:
+    """Normalised JSBSim commands: aileron, elevator, rudder in [-1, 1], throttle in [0, 1]."""
+
+    aileron: float
+    elevator: float
+    rudder: float
+    throttle: float
+
+
+class Aircraft:
+    """A JSBSim model flying in a local frame, with loss detection.
+
+    ``model`` is a bundled model name (default ``c172x``) or one in ``aircraft_dir``;
+    ``rate_hz`` the integration rate. Loss limits: ``floor_m`` height above ground (m) below
+    which the aircraft counts as crashed; ``altitude_band_m`` optional (low, high) band of
+    ``up`` (m) it must stay in; stall when alpha exceeds the model's stall angle of attack
+    (the angle at its lowest level-trim speed, ``measure_trim_range``) plus
+    ``stall_alpha_margin_rad``, or airspeed drops below ``stall_speed_factor * v_min``, for
+    ``stall_hold_s`` seconds.
+    """
+
+    def __init__(
+        self,
+        model: str = "c172x",
+        frame: LocalFrame | None = None,
+        *,
+        aircraft_dir: str | os.PathLike[str] | None = None,
+        rate_hz: float = 120.0,
+        envelope: Envelope | None = None,
+        floor_m: float = 20.0,
+        altitude_band_m: tuple[float, float] | None = None,
+        stall_hold_s: float = 1.0,
+        stall_alpha_margin_rad: float = math.radians(2.0),
+        stall_speed_factor: float = 0.9,
+    ) -> None:
+        self.model = model
+        self.frame = frame if frame is not None else LocalFrame(0.0, 0.0, 0.0)
+        folder = str(aircraft_dir) if aircraft_dir is not None else None
+        self.fdm = make_fdm(model, folder, rate_hz)
+        self.envelope = envelope if envelope is not None else envelope_for(model, folder)
+        trim_range = measure_trim_range(model, folder)
+        self.dt = 1.0 / rate_hz
+        self.floor_m = floor_m
+        if altitude_band_m is not None and not altitude_band_m[0] < altitude_band_m[1]:
+            raise ValueError(
+                f"altitude_band_m must be (low, high) with low < high, got {altitude_band_m}"
+            )
+        self.altitude_band_m = altitude_band_m
+        self.stall_alpha_rad = trim_range.alpha_low_rad + stall_alpha_margin_rad
+        self.stall_speed_mps = stall_speed_factor * self.envelope.v_min_mps
+        self.stall_hold_s = stall_hold_s
+        pm = self.fdm.get_property_manager()
+        self._nodes = [_node(pm, name) for name in _SAMPLE_PROPS]
+        self._aileron = _node(pm, "fcs/aileron-cmd-norm")
+        self._elevator = _node(pm, "fcs/elevator-cmd-norm")
+        self._rudder = _node(pm, "fcs/rudder-cmd-norm")
+        self._throttles = [
+            _node(pm, f"fcs/throttle-cmd-norm[{i}]") for i in range(engine_count(self.fdm))
+        ]
+        self._lost: LostStatus | None = None
+        self._stall_time = 0.0
+        self._trimmed = False
+        self.trim_controls = Controls(0.0, 0.0, 0.0, 0.0)
+        self._anchor = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._jac: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+    @property
+    def lost(self) -> LostStatus | None:
+        """Why and when the aircraft was lost, or None while it flies."""
+        return self._lost
+
+    @property
+    def time(self) -> float:
+        """Simulation time, s (0 at trim)."""
+        return float(self._nodes[0].get_double_value())
+
+    def trim(
+        self, east: float, north: float, up: float, heading_rad: float, airspeed_mps: float
+    ) -> AircraftState:
+        """Start trimmed in wings-level level flight at an ENU position, heading, true airspeed.
+
+        Resets the simulation clock and the loss status. Raises TrimError when JSBSim cannot
+        trim (for example an airspeed outside the model's level-flight range).
+        """
+        lat, lon, alt = self.frame.to_geodetic(east, north, up)
+        trim_level(self.fdm, lat, lon, alt, self.frame.alt0_m, heading_rad, airspeed_mps)
+        self.fdm.set_sim_time(0.0)
+        self._lost = None
+        self._stall_time = 0.0
+        self._trimmed = True
+        self.trim_controls = Controls(
+            self._aileron.get_double_value(),
+            self._elevator.get_double_value(),
+            self._rudder.get_double_value(),
+            self._throttles[0].get_double_value() if self._throttles else 0.0,
+        )
+        self._set_anchor(lat, lon, alt)
+        return self.state
+
+    def set_controls(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
+        """Command the control surfaces and all throttles (clipped to their ranges)."""
+        self._aileron.set_double_value(min(1.0, max(-1.0, aileron)))
+        self._elevator.set_double_value(min(1.0, max(-1.0, elevator)))
+        self._rudder.set_double_value(min(1.0, max(-1.0, rudder)))
+        thr = min(1.0, max(0.0, throttle))
+        for node in self._throttles:
+            node.set_double_value(thr)
+
+    def step(self, n: int = 1) -> LostStatus | None:
+        """Advance ``n`` integration steps, then check for loss; returns the loss status.
+
+        Raises AircraftLost if the aircraft was already lost, RuntimeError before ``trim``.
+        """
+        if self._lost is not None:
+            raise AircraftLost(self._lost)
+        if not self._trimmed:
+            raise RuntimeError("call trim() before stepping the aircraft")
+        run = self.fdm.run
+        for _ in range(n):
+            run()
+        self._check(n * self.dt)
+        return self._lost
+
+    def sample(self) -> tuple[float, ...]:
+        """Fast raw read for guidance (floats, SI): the values named in the tuple below.
+
+        ``(t, east, north, up, v_east, v_north, v_up, roll, pitch, heading, p, q, r,
+        airspeed, alpha, beta, load_factor, h_agl)``. East/north/up use a local linearisation
+        of the frame, re-anchored (exactly, via pymap3d) every ~500 m, good to centimetres.
+        """
+        v = [node.get_double_value() for node in self._nodes]
+        lat, lon, alt = v[1], v[2], v[3] * FT
+        a = self._anchor
+        dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
+        if abs(dlat) > 0.005 or abs(dlon) > 0.005:
+            self._set_anchor(lat, lon, alt)
+            a = self._anchor
+            dlat, dlon, dalt = 0.0, 0.0, 0.0
+        j = self._jac
+        return (
+            v[0],
+            a[3] + j[0] * dlat + j[1] * dlon + j[2] * dalt,
+            a[4] + j[3] * dlat + j[4] * dlon + j[5] * dalt,
+            a[5] + j[6] * dlat + j[7] * dlon + j[8] * dalt,
+            v[4] * FT,
+            v[5] * FT,
+            -v[6] * FT,
+            v[7],
+            v[8],
+            v[9],
+            v[10],
+            v[11],
+            v[12],
+            v[13] * FT,
+            v[14],
+            v[15],
+            v[16],
+            v[17] * FT,
+        )
+
+    def geodetic(self) -> tuple[float, float, float]:
+        """Return the current latitude (deg), longitude (deg), ellipsoid height (m)."""
+        return (
+            self._nodes[1].get_double_value(),
+            self._nodes[2].get_double_value(),
+            self._nodes[3].get_double_value() * FT,
+        )
+
+    @property
+    def state(self) -> AircraftState:
+        """The current state, ENU position converted exactly with the frame (pymap3d)."""
+        s = self.sample()
+        lat, lon, alt = self.geodetic()
+        e, n, u = self.frame.to_enu(lat, lon, alt)
+        return AircraftState(
+            time=s[0], east=e, north=n, up=u, lat=lat, lon=lon, alt=alt,
+            v_east=s[4], v_north=s[5], v_up=s[6], roll=s[7], pitch=s[8],
+            heading=s[9] % (2.0 * math.pi), airspeed=s[13], load_factor=s[16], alpha=s[14],
+        )  # fmt: skip
+
+    def _set_anchor(self, lat: float, lon: float, alt: float) -> None:
+        """Linearise geodetic -> ENU at (lat, lon, alt) by central differences through pymap3d."""
+        h_deg, h_m = 1e-4, 1.0
+        pts = np.array(
+            [[lat, lon, alt], [lat + h_deg, lon, alt], [lat - h_deg, lon, alt],
+             [lat, lon + h_deg, alt], [lat, lon - h_deg, alt], [lat, lon, alt + h_m],
+             [lat, lon, alt - h_m]]
+        )  # fmt: skip
+        e, n, u = self.frame.to_enu(pts[:, 0], pts[:, 1], pts[:, 2])
+        enu = np.stack([e, n, u])
+        d_lat = (enu[:, 1] - enu[:, 2]) / (2 * h_deg)
+        d_lon = (enu[:, 3] - enu[:, 4]) / (2 * h_deg)
+        d_alt = (enu[:, 5] - enu[:, 6]) / (2 * h_m)
+        self._anchor = (lat, lon, alt, float(enu[0, 0]), float(enu[1, 0]), float(enu[2, 0]))
+        self._jac = tuple(
+            float(x) for row in range(3) for x in (d_lat[row], d_lon[row], d_alt[row])
+        )
+
+    def _check(self, elapsed_s: float) -> None:
+        """Flag loss after a step: ground/floor, stall (sustained), altitude band, NaN."""
+        nodes = self._nodes
+        t = nodes[0].get_double_value()
+        agl = nodes[17].get_double_value() * FT
+        tas = nodes[13].get_double_value() * FT
+        alpha = nodes[14].get_double_value()
+        if math.isnan(
+            agl + tas + alpha + nodes[7].get_double_value() + nodes[1].get_double_value()
+        ):
+            self._lost = LostStatus("nan", t, "JSBSim returned NaN state values")
+            return
+        if agl < self.floor_m:
+            self._lost = LostStatus(
+                "ground", t, f"{agl:.1f} m above ground, floor {self.floor_m:.1f} m"
+            )
+            return
+        if alpha > self.stall_alpha_rad or tas < self.stall_speed_mps:
+            self._stall_time += elapsed_s
+            if self._stall_time >= self.stall_hold_s - 1e-9:
+                detail = (
+                    f"alpha {math.degrees(alpha):.1f} deg (limit "
+                    f"{math.degrees(self.stall_alpha_rad):.1f}), airspeed {tas:.1f} m/s (limit "
+                    f"{self.stall_speed_mps:.1f}) for {self._stall_time:.1f} s"
+                )
+                self._lost = LostStatus("stall", t, detail)
+                return
+        else:
+            self._stall_time = 0.0
+        if self.altitude_band_m is not None:
+            up = nodes[3].get_double_value() * FT - self.frame.alt0_m
+            low, high = self.altitude_band_m
+            if not low <= up <= high:
+                self._lost = LostStatus(
+                    "altitude band", t, f"up {up:.1f} m outside [{low:.1f}, {high:.1f}] m"
+                )
