@@ -1,0 +1,335 @@
+"""The team's flight stacks: per vehicle one JSBSim aircraft, its autopilot and its generator.
+
+A :class:`VehicleStack` is the stateful lower level of the paper's Fig. 1 for one vehicle: each
+planner step it turns timed waypoints into a reference (the CasADi generator, receding horizon,
+warm-started) and flies the aircraft along it until the step's end (JSBSim under the
+autopilot). :class:`Fleet` steps all stacks, in this process or spread over worker processes
+(each worker owns whole stacks, so only waypoints go out and flown samples come back).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flight.envelope import Envelope
+from flight.reference import Reference, TimedWaypoints
+
+FT = 0.3048
+"""Metres per foot."""
+
+TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
+"""MIL-F-8785C probability-of-exceedance index JSBSim uses for each turbulence level."""
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Steady wind (m/s, direction blown from, rad clockwise from north) and turbulence level."""
+
+    speed_mps: float
+    from_rad: float
+    turbulence: str = "none"
+
+
+@dataclass(frozen=True)
+class VehicleSetup:
+    """What a worker needs to build one vehicle's stack (picklable).
+
+    ``start``: ``(east, north, up)`` m and ``heading`` rad of the trimmed start, at
+    ``airspeed_mps``. ``origin``: ``(lat deg, lon deg, alt m)`` of the local frame.
+    """
+
+    vehicle_id: int
+    model: str
+    aircraft_dir: str | None
+    envelope: Envelope
+    origin: tuple[float, float, float]
+    start: tuple[float, float, float]
+    heading_rad: float
+    airspeed_mps: float
+    wind: Wind | None = None
+    trajectory: dict[str, Any] = field(default_factory=dict)
+    rate_hz: float = 60.0
+
+
+Fault = Literal["engine", "guidance"]
+
+
+@dataclass(frozen=True)
+class StepOrder:
+    """One vehicle's order for one step: reach ``waypoints`` and fly until ``t_end`` s.
+
+    ``faults``: failures switched on at the start of this step (they stay on).
+    """
+
+    vehicle_id: int
+    waypoints: TimedWaypoints
+    t_end: float
+    up: float
+    faults: tuple[Fault, ...] = ()
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one vehicle did in one step (SI units, ENU m, rad).
+
+    ``flown``: samples ``t, east, north, up, heading, bank, airspeed, load_factor`` (k,) of the
+    step (first sample at the step's start). ``reference``: the reference used, cut to the step.
+    ``end``: ``(east, north, up)`` at the last sample. ``lost``: ``(reason, time_s)`` or None.
+    """
+
+    vehicle_id: int
+    flown: dict[str, NDArray[np.float64]]
+    reference: dict[str, NDArray[np.float64]]
+    fallback: bool
+    fallback_reason: str
+    solve_time_s: float
+    fly_time_s: float
+    report: dict[str, float]
+    lost: tuple[str, float] | None
+
+
+class VehicleStack:
+    """Aircraft + autopilot + trajectory generator of one vehicle."""
+
+    def __init__(self, setup: VehicleSetup) -> None:
+        from flight.guidance import Autopilot
+
+        from flight.aircraft import Aircraft
+        from flight.frame import LocalFrame
+        from flight.trajectory import TrajectoryGenerator, TrajectorySettings
+
+        self.setup = setup
+        frame = LocalFrame(*setup.origin)
+        self.aircraft = Aircraft(
+            setup.model, frame, aircraft_dir=setup.aircraft_dir, rate_hz=setup.rate_hz,
+            envelope=setup.envelope,
+        )
+        e, n, u = setup.start
+        self.aircraft.trim(e, n, u, setup.heading_rad, setup.airspeed_mps)
+        if setup.wind is not None:
+            set_wind(self.aircraft.fdm, setup.wind)
+        self.autopilot = Autopilot(self.aircraft, setup.envelope)
+        self.generator = TrajectoryGenerator(setup.envelope, TrajectorySettings(**setup.trajectory))
+        self.faults: set[str] = set()
+        self.lost: tuple[str, float] | None = None
+        self._last = self.aircraft.state
+
+    def step(self, order: StepOrder) -> StepResult:
+        """Plan the reference, fly it until ``order.t_end``; a lost aircraft flies no more."""
+        from flight.checks import track_report
+
+        for fault in order.faults:
+            if fault not in self.faults:
+                self.faults.add(fault)
+                if fault == "engine":
+                    cut_engines(self.aircraft.fdm)
+        st = self._last
+        t0 = st.time
+        bank = float(st.roll)
+        solve_start = time.perf_counter()
+        if "guidance" in self.faults:
+            ref = hold_heading(t0, order.t_end, st.east, st.north, order.up, st.heading,
+                               st.airspeed)
+            fallback, reason = False, ""
+        else:
+            ref = self.generator.plan(
+                t0, st.east, st.north, st.heading, bank, st.airspeed, order.waypoints,
+                up=order.up,
+            )
+            info = self.generator.last
+            fallback = bool(ref.fallback)
+            reason = info.reason if info is not None else ""
+        solve_s = time.perf_counter() - solve_start
+        fly_start = time.perf_counter()
+        track = self.autopilot.fly(ref, order.t_end)
+        fly_s = time.perf_counter() - fly_start
+        status = self.aircraft.lost
+        if status is not None:
+            self.lost = (status.reason, float(status.time_s))
+        else:
+            self._last = self.aircraft.state
+        flown = {k: np.asarray(getattr(track, k), dtype=np.float64)
+                 for k in ("t", "east", "north", "up", "heading", "bank", "airspeed",
+                           "load_factor")}
+        report = _report_dict(track_report(track, ref, self.setup.envelope)) if flown[
+            "t"].size > 1 else {}
+        return StepResult(
+            vehicle_id=self.setup.vehicle_id,
+            flown=flown,
+            reference=_cut(ref, t0, order.t_end),
+            fallback=fallback,
+            fallback_reason=reason,
+            solve_time_s=solve_s,
+            fly_time_s=fly_s,
+            report=report,
+            lost=self.lost,
+        )
+
+    def solver_stats(self) -> dict[str, float]:
+        """The generator's counters and solve-time figures."""
+        return self.generator.stats.summary()
+
+
+def _report_dict(report: Any) -> dict[str, float]:
+    """A TrackReport's numeric fields as a plain dict."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(report):
+        out = {}
+        for f in dataclasses.fields(report):
+            v = getattr(report, f.name)
+            if isinstance(v, int | float | np.floating | np.integer):
+                out[f.name] = float(v)
+        return out
+    return {}
+
+
+def _cut(ref: Reference, t0: float, t1: float) -> dict[str, NDArray[np.float64]]:
+    """Reference samples with ``t0 <= t <= t1`` (at least the interpolated end points)."""
+    keep = (ref.t >= t0 - 1e-9) & (ref.t <= t1 + 1e-9)
+    return {k: np.asarray(getattr(ref, k))[keep]
+            for k in ("t", "east", "north", "up", "heading", "bank", "airspeed")}
+
+
+def hold_heading(
+    t0: float, t1: float, east: float, north: float, up: float, heading: float, airspeed: float
+) -> Reference:
+    """A straight, level reference along ``heading`` (rad) at ``airspeed`` (m/s) from ``t0`` to ``t1``.
+
+    What a vehicle whose guidance has failed flies: it ignores its waypoints.
+    """
+    t = np.linspace(t0, max(t1, t0 + 1e-3), 21)
+    d = airspeed * (t - t0)
+    return Reference(
+        t=t, east=east + d * math.sin(heading), north=north + d * math.cos(heading),
+        up=np.full(t.size, up), heading=np.full(t.size, heading % (2 * math.pi)),
+        bank=np.zeros(t.size), airspeed=np.full(t.size, airspeed), fallback=False,
+    )
+
+
+def set_wind(fdm: Any, wind: Wind) -> None:
+    """Steady wind (and turbulence) through JSBSim's atmosphere properties.
+
+    JSBSim's ``atmosphere/wind-north-fps``/``wind-east-fps`` give the velocity the air moves
+    *to*; a wind from ``from_rad`` blows towards ``from_rad + pi``.
+    """
+    v = wind.speed_mps / FT
+    fdm["atmosphere/wind-north-fps"] = -v * math.cos(wind.from_rad)
+    fdm["atmosphere/wind-east-fps"] = -v * math.sin(wind.from_rad)
+    fdm["atmosphere/wind-down-fps"] = 0.0
+    if wind.turbulence != "none":
+        fdm["atmosphere/turb-type"] = 3  # MIL-F-8785C / Tustin (ttMilspec)
+        fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = max(v, 1.0)
+        fdm["atmosphere/turbulence/milspec/severity"] = TURBULENCE_SEVERITY[wind.turbulence]
+
+
+def cut_engines(fdm: Any) -> None:
+    """Induced engine failure: mixture to cut-off (piston) and fuel cut-off (turbine), all engines."""
+    n = int(fdm.get_propulsion().get_num_engines())
+    for i in range(n):
+        fdm[f"fcs/mixture-cmd-norm[{i}]"] = 0.0
+        fdm[f"propulsion/engine[{i}]/set-running"] = 0
+        try:
+            fdm[f"propulsion/engine[{i}]/cutoff_cmd"] = 1
+        except (KeyError, RuntimeError):
+            pass
+    fdm["propulsion/cutoff_cmd"] = 1
+
+
+# ----- the team of stacks, in process or in workers ---------------------------------------
+
+
+def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
+    """Worker process: own the stacks of ``setups``; answer step orders until told to stop."""
+    try:
+        stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
+        conn.send(("ready", None))
+    except Exception as err:  # report construction errors to the parent
+        conn.send(("error", f"{type(err).__name__}: {err}"))
+        return
+    while True:
+        kind, payload = conn.recv()
+        if kind == "stop":
+            conn.send(("stats", {vid: st.solver_stats() for vid, st in stacks.items()}))
+            return
+        try:
+            out = [stacks[o.vehicle_id].step(o) for o in payload]
+            conn.send(("step", out))
+        except Exception as err:
+            conn.send(("error", f"{type(err).__name__}: {err}"))
+
+
+class Fleet:
+    """All vehicles' stacks; ``workers > 1`` spreads them over that many processes."""
+
+    def __init__(self, setups: list[VehicleSetup], workers: int = 1) -> None:
+        self.workers = max(1, min(workers, len(setups)))
+        self._stacks: dict[int, VehicleStack] = {}
+        self._conns: list[Connection] = []
+        self._procs: list[Any] = []
+        self._owner: dict[int, int] = {}
+        if self.workers == 1:
+            self._stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
+            return
+        ctx = mp.get_context("spawn")
+        groups = [setups[k :: self.workers] for k in range(self.workers)]
+        for k, group in enumerate(groups):
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
+            proc.start()
+            self._conns.append(parent)
+            self._procs.append(proc)
+            for s in group:
+                self._owner[s.vehicle_id] = k
+        for conn in self._conns:
+            kind, payload = conn.recv()
+            if kind == "error":
+                self.close()
+                raise RuntimeError(f"a flight worker failed to start: {payload}")
+
+    def step(self, orders: list[StepOrder]) -> dict[int, StepResult]:
+        """Fly every ordered vehicle through one step; results keyed by vehicle id."""
+        if not self._conns:
+            return {o.vehicle_id: self._stacks[o.vehicle_id].step(o) for o in orders}
+        per: list[list[StepOrder]] = [[] for _ in self._conns]
+        for o in orders:
+            per[self._owner[o.vehicle_id]].append(o)
+        for conn, batch in zip(self._conns, per, strict=True):
+            conn.send(("step", batch))
+        out: dict[int, StepResult] = {}
+        for conn in self._conns:
+            kind, payload = conn.recv()
+            if kind == "error":
+                raise RuntimeError(f"a flight worker failed: {payload}")
+            for r in payload:
+                out[r.vehicle_id] = r
+        return out
+
+    def solver_stats(self) -> dict[int, dict[str, float]]:
+        """Per vehicle, the trajectory generator's counters (collected when workers stop)."""
+        if not self._conns:
+            return {vid: st.solver_stats() for vid, st in self._stacks.items()}
+        return dict(self._final_stats)
+
+    def close(self) -> None:
+        """Stop the workers (collecting their solver statistics)."""
+        self._final_stats: dict[int, dict[str, float]] = getattr(self, "_final_stats", {})
+        for conn in self._conns:
+            try:
+                conn.send(("stop", None))
+                kind, payload = conn.recv()
+                if kind == "stats":
+                    self._final_stats.update(payload)
+            except (EOFError, OSError, BrokenPipeError):
+                pass
+        for proc in self._procs:
+            proc.join(timeout=5)
+        self._conns, self._procs = [], []

@@ -1,0 +1,215 @@
+"""What a flown run records, and the files it writes: track tables (Parquet) and the summary.
+
+The closed loop fills one :class:`FlightRecord`; everything shown afterwards (Parquet tracks,
+the ``flight`` section of ``summary.json``, the rerun recording, the 3D PNG) is computed from
+it, never from live simulator state.
+
+Track tables have one row per sample and vehicle, columns :data:`TRACK_COLUMNS`: ``time`` s
+from the start of the mission, ``vehicle_id``, ``lat``/``lon`` deg, ``alt`` m, ``east``/
+``north``/``up`` m (local ENU, origin the area's south-west corner, see :mod:`bridge.frames`),
+``heading`` rad clockwise from north, ``bank`` rad (right wing down positive), ``airspeed``
+m/s, ``cell_x``/``cell_y`` the cell under the sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bridge.frames import GridFrame
+
+TRACK_COLUMNS = (
+    "time", "vehicle_id", "lat", "lon", "alt", "east", "north", "up",
+    "heading", "bank", "airspeed", "cell_x", "cell_y",
+)
+"""Columns of ``planned_tracks.parquet`` and ``flown_tracks.parquet``."""
+
+FLIGHT_FILES = {
+    "planned": "planned_tracks.parquet",
+    "flown": "flown_tracks.parquet",
+    "recording": "run.rrd",
+    "tracks_png": "tracks3d.png",
+}
+"""File names a flown run adds to its run folder."""
+
+
+@dataclass(frozen=True)
+class LossRecord:
+    """An aircraft that left the team: id, the step it was lost in, time (s), reason, place (m)."""
+
+    vehicle_id: int
+    step: int
+    time_s: float
+    reason: str
+    east: float
+    north: float
+    up: float
+
+
+@dataclass
+class TrackBuffer:
+    """Columns of a track table being filled step by step (lists of arrays, joined at the end)."""
+
+    parts: dict[str, list[NDArray[Any]]] = field(
+        default_factory=lambda: {c: [] for c in TRACK_COLUMNS}
+    )
+
+    def add(
+        self,
+        frame: GridFrame,
+        vehicle_id: int,
+        t: NDArray[np.float64],
+        east: NDArray[np.float64],
+        north: NDArray[np.float64],
+        up: NDArray[np.float64],
+        heading: NDArray[np.float64],
+        bank: NDArray[np.float64],
+        airspeed: NDArray[np.float64],
+    ) -> None:
+        """Append samples (all ``(k,)``, SI units) of one vehicle; geodetic and cell derived here."""
+        lat, lon, alt = frame.to_geodetic(east, north, up)
+        cx, cy = frame.cell_of(east, north)
+        cols: dict[str, NDArray[Any]] = {
+            "time": t, "vehicle_id": np.full(t.shape, vehicle_id, dtype=np.int64),
+            "lat": lat, "lon": lon, "alt": alt, "east": east, "north": north, "up": up,
+            "heading": heading, "bank": bank, "airspeed": airspeed, "cell_x": cx, "cell_y": cy,
+        }
+        for name, values in cols.items():
+            self.parts[name].append(np.asarray(values))
+
+    def table(self) -> dict[str, NDArray[Any]]:
+        """The joined columns, rows ordered by vehicle then time."""
+        out: dict[str, NDArray[Any]] = {}
+        for name, chunks in self.parts.items():
+            dtype = np.int64 if name in ("vehicle_id", "cell_x", "cell_y") else np.float64
+            out[name] = np.concatenate(chunks).astype(dtype) if chunks else np.zeros(0, dtype)
+        order = np.lexsort((out["time"], out["vehicle_id"]))
+        return {name: values[order] for name, values in out.items()}
+
+
+@dataclass
+class FlightRecord:
+    """Everything a flown run produced, step by step (``T`` steps, ``n`` vehicles).
+
+    ``z``: (T+1, lx, ly) map after each step's scan (row 0: after the start scan).
+    ``certainty``: (T+1,) ``1 - Z(t)/Z(0)``. ``scheduled_x/y/o``: (T+1, n) the planned cells
+    and headings each step was meant to end in (row 0: start states). ``flown_x/y/o``:
+    (T+1, n) the cells and snapped headings really reached at each step end (scan instant).
+    ``alive``: (T+1, n) bool at each step end. ``visit_flown``: (T, n) bool, the scheduled
+    cell was the cell flown at the scan instant (only meaningful where ``alive[t]``).
+    ``in_box``: (T, n) bool, also inside the waypoint tolerance box. ``planned``/``flown``:
+    track tables (see :data:`TRACK_COLUMNS`). ``replans``: (T, n) bool, the next decision
+    started from a flown state different from the plan.
+    """
+
+    frame: GridFrame
+    ids: NDArray[np.int64]
+    models: tuple[str, ...]
+    dt_step_s: float
+    eta: float
+    C: float
+    z: NDArray[np.float64]
+    certainty: NDArray[np.float64]
+    scheduled_x: NDArray[np.int64]
+    scheduled_y: NDArray[np.int64]
+    scheduled_o: NDArray[np.int64]
+    flown_x: NDArray[np.int64]
+    flown_y: NDArray[np.int64]
+    flown_o: NDArray[np.int64]
+    alive: NDArray[np.bool_]
+    visit_flown: NDArray[np.bool_]
+    in_box: NDArray[np.bool_]
+    replans: NDArray[np.bool_]
+    planned: dict[str, NDArray[Any]]
+    flown: dict[str, NDArray[Any]]
+    losses: list[LossRecord]
+    fallbacks: dict[str, int]
+    envelope: dict[str, dict[str, float]]
+    cross_track_m: dict[str, float]
+    timing: dict[str, float]
+
+    @property
+    def steps(self) -> int:
+        """Number of steps flown ``T``."""
+        return int(self.z.shape[0] - 1)
+
+    @property
+    def visit_share(self) -> float:
+        """Share of scheduled cell visits (live vehicle-steps) whose cell was really flown."""
+        live = self.alive[1:]
+        n = int(live.sum())
+        return float(self.visit_flown[live].sum() / n) if n else 1.0
+
+    @property
+    def box_share(self) -> float:
+        """Share of scheduled visits whose flown position was also inside the tolerance box."""
+        live = self.alive[1:]
+        n = int(live.sum())
+        return float(self.in_box[live].sum() / n) if n else 1.0
+
+
+def steps_to(certainty: NDArray[np.float64], level: float) -> int | None:
+    """First step at which certainty reaches ``level`` (a fraction), or None if never."""
+    hit = np.flatnonzero(np.asarray(certainty) >= level - 1e-12)
+    return int(hit[0]) if hit.size else None
+
+
+def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
+    """Write ``planned_tracks.parquet`` and ``flown_tracks.parquet``; returns their paths."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out: dict[str, Path] = {}
+    for kind in ("planned", "flown"):
+        table = getattr(record, kind)
+        path = run_dir / FLIGHT_FILES[kind]
+        pq.write_table(pa.table({c: table[c] for c in TRACK_COLUMNS}), path)
+        out[kind] = path
+    return out
+
+
+def read_tracks(path: Path) -> dict[str, NDArray[Any]]:
+    """Read a track table written by :func:`write_tracks` as numpy columns."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    return {c: table.column(c).to_numpy() for c in table.column_names}
+
+
+def flight_summary(
+    record: FlightRecord, grid_only_certainty: NDArray[np.float64] | None = None
+) -> dict[str, Any]:
+    """The ``flight`` section of ``summary.json`` (JSON-ready).
+
+    ``grid_only_certainty``: the certainty curve of the grid-only run of the same scenario,
+    strategy and seed, to compare steps to 98 % flown vs on the grid alone.
+    """
+    flown98 = steps_to(record.certainty, 0.98)
+    grid98 = steps_to(grid_only_certainty, 0.98) if grid_only_certainty is not None else None
+    ratio = flown98 / grid98 if flown98 is not None and grid98 else None
+    return {
+        "aircraft": {str(int(i)): m for i, m in zip(record.ids, record.models, strict=True)},
+        "cell_size_m": record.frame.cell_size_m,
+        "dt_step_s": record.dt_step_s,
+        "flight_time_s": record.steps * record.dt_step_s,
+        "scheduled_visits": int(record.alive[1:].sum()),
+        "visit_share_flown": record.visit_share,
+        "visit_share_in_box": record.box_share,
+        "replans_off_plan": int(record.replans.sum()),
+        "envelope": record.envelope,
+        "cross_track_m": record.cross_track_m,
+        "fallbacks": record.fallbacks,
+        "lost": [
+            {"vehicle_id": x.vehicle_id, "step": x.step, "time_s": round(x.time_s, 3),
+             "reason": x.reason}
+            for x in record.losses
+        ],
+        "steps_to_98_flown": flown98,
+        "steps_to_98_grid_only": grid98,
+        "steps_to_98_ratio": ratio,
+        "timing": record.timing,
+    }

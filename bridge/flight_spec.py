@@ -1,0 +1,275 @@
+"""The ``[flight]`` section of a scenario: aircraft, grid placement, timing, wind, failures.
+
+Validated once when the scenario is read (pydantic v2, unknown keys refused); problems raise
+the schema's one-line error naming the field, the value and what is accepted. The section is
+declared in :mod:`bridge.scenario` as ``Scenario.flight``.
+
+Flight time (decision, SPEC "Time"): one planner step lasts ``dt_step_s`` seconds, by default
+``cell_size_m / airspeed_mps``, so a straight step is flown at the nominal airspeed ``V``. A
+diagonal step is ``sqrt(2)`` longer and is kept on schedule by the trajectory generator, which
+schedules airspeed up towards ``sqrt(2) V`` and may place the aircraft anywhere inside each
+cell's tolerance box at the scan instant (corners are cut). Hence ``V`` must leave room on both
+sides: ``V >= v_min (1 + stall margin)`` and ``sqrt(2) V <= v_max`` for every aircraft; by
+default ``V`` sits symmetrically in the band, ``V = (v_low + v_max) / (1 + sqrt(2))``, so the
+straight speed is as far above the low limit as the diagonal one is below the high limit.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictFloat,
+    StrictInt,
+    StrictStr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from flight.envelope import Envelope
+
+STALL_MARGIN = 0.2
+"""Airspeed is kept at or above ``v_min * (1 + STALL_MARGIN)`` (the trajectory generator's)."""
+
+DIAGONAL = math.sqrt(2.0)
+"""Length of a diagonal step in cells."""
+
+TURBULENCE = ("none", "light", "moderate", "severe")
+"""Values accepted by ``flight.wind.turbulence`` (JSBSim's MIL-F-8785C/Tustin severities)."""
+
+Number = StrictFloat | StrictInt
+
+
+def _problem(path: str, value: Any, accepted: str) -> ValueError:
+    """The scenario schema's field error (imported late: the schema imports this module)."""
+    from bridge.scenario import _FieldProblem
+
+    return _FieldProblem(path, value, accepted)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class WindSpec(_Section):
+    """``[flight.wind]``: a steady wind and optional turbulence, set in JSBSim's atmosphere."""
+
+    speed_mps: Number = Field(ge=0, le=40, description="a wind speed in m/s, 0..40")
+    from_deg: Number = Field(
+        default=270.0, ge=0, lt=360,
+        description="the direction the wind blows from, degrees clockwise from north, 0..<360",
+    )
+    turbulence: Literal["none", "light", "moderate", "severe"] = Field(
+        default="none", description="one of: " + ", ".join(f'"{t}"' for t in TURBULENCE)
+    )
+
+
+class FailureSpec(_Section):
+    """``[[flight.failures]]``: an induced failure of vehicle ``vehicle`` at the start of ``step``."""
+
+    vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
+    step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it fails")
+    kind: Literal["engine"] = Field(
+        default="engine", description='"engine" (all engines cut: the aircraft glides down)'
+    )
+
+
+class FlightSpec(_Section):
+    """``[flight]``: fly the planner's cells with JSBSim aircraft (SI units, degrees)."""
+
+    aircraft: StrictStr | tuple[StrictStr, ...] = Field(
+        default="c172x",
+        description="a JSBSim model name for every vehicle, or a list with one per vehicle",
+    )
+    aircraft_dir: StrictStr | None = Field(
+        default=None,
+        description="a folder of JSBSim models <name>/<name>.xml (relative to the scenario file)",
+    )
+    cell_size_m: Number = Field(gt=0, description="the side of a cell in m (> 0)")
+    airspeed_mps: Number | None = Field(
+        default=None, gt=0,
+        description="the nominal (straight-step) true airspeed in m/s, default derived",
+    )
+    origin_lat: Number = Field(
+        default=47.3977, gt=-90, lt=90,
+        description="latitude (deg) of the area's south-west corner, in (-90, 90)",
+    )
+    origin_lon: Number = Field(
+        default=8.5456, ge=-180, le=180,
+        description="longitude (deg) of the area's south-west corner, in [-180, 180]",
+    )
+    base_altitude_m: Number = Field(
+        default=300.0, gt=0, description="altitude (m above the area) of the lowest layer, > 0"
+    )
+    layer_spacing_m: Number = Field(
+        default=30.0, ge=0, description="vertical spacing (m) between vehicles' layers, >= 0"
+    )
+    bank_limit_deg: Number | None = Field(
+        default=None, gt=0, lt=90,
+        description="a bank limit in degrees (0, 90), at most the aircraft's; default the aircraft's",
+    )
+    dt_step_s: Number | None = Field(
+        default=None, gt=0, description="seconds of flight per planner step, default cell/airspeed"
+    )
+    tolerance_share: Number = Field(
+        default=0.8, gt=0, le=1,
+        description="waypoint box half-width as a share of half a cell, in (0, 1]",
+    )
+    footprint_radius_m: Number | None = Field(
+        default=None, ge=0,
+        description="a sensor footprint radius in m (default: the cell under the aircraft)",
+    )
+    workers: StrictInt = Field(
+        default=1, ge=1, le=64, description="processes stepping the aircraft, 1..64"
+    )
+    wind: WindSpec | None = None
+    failures: tuple[FailureSpec, ...] = Field(
+        default=(), description="a list of {vehicle, step, kind}"
+    )
+
+    @field_validator("aircraft_dir")
+    @classmethod
+    def _resolve_dir(cls, value: str | None, info: ValidationInfo) -> str | None:
+        """Resolve the models folder against the scenario file's folder; it must exist."""
+        if value is None:
+            return None
+        path = (Path((info.context or {}).get("base_dir", ".")) / value).resolve()
+        if not path.is_dir():
+            raise _problem("", value, f"an existing folder (looked for {path})")
+        return str(path)
+
+    @model_validator(mode="after")
+    def _check_flyable(self) -> FlightSpec:
+        """Known models; airspeed inside every envelope; a cell big enough for 45-degree turns."""
+        from flight.models import available_models
+
+        names = self.aircraft if isinstance(self.aircraft, tuple) else (self.aircraft,)
+        if not names:
+            raise _problem("aircraft", [], "a model name or a non-empty list of names")
+        known = available_models(self.aircraft_dir)
+        for i, name in enumerate(names):
+            if name not in known:
+                where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
+                raise _problem(where, name, "one of the models: " + _model_list(known))
+        lo, hi = self.speed_band
+        v = self.nominal_airspeed
+        if self.airspeed_mps is not None and not (lo <= v and DIAGONAL * v <= hi):
+            raise _problem(
+                "airspeed_mps", self.airspeed_mps,
+                f"a speed in [{lo:.1f}, {hi / DIAGONAL:.1f}] m/s for {', '.join(sorted(set(names)))}"
+                f" (straight steps >= {lo:.1f} m/s above stall; diagonal steps sqrt(2) faster "
+                f"<= {hi:.1f} m/s)",
+            )
+        if lo > hi / DIAGONAL:
+            raise _problem(
+                "aircraft", list(names),
+                f"models whose speed bands overlap enough for one step duration: straight "
+                f"steps need >= {lo:.1f} m/s, diagonal steps sqrt(2) faster <= {hi:.1f} m/s",
+            )
+        for name in sorted(set(names)):
+            env = self.envelope(name)
+            if self.bank_limit_deg is not None and math.radians(self.bank_limit_deg) > (
+                _base_envelope(name, self.aircraft_dir).usable_bank_rad + 1e-9
+            ):
+                raise _problem(
+                    "bank_limit_deg", self.bank_limit_deg,
+                    f"at most {math.degrees(_base_envelope(name, self.aircraft_dir).usable_bank_rad):.1f}"
+                    f" deg for {name}",
+                )
+            need = smallest_cell(v, env.usable_bank_rad)
+            if self.cell_size_m < need:
+                raise _problem(
+                    "cell_size_m", self.cell_size_m,
+                    f"at least {math.ceil(need)} m: the smallest cell in which {name} can fly "
+                    f"one 45-degree turn per cell at {v:.1f} m/s (diagonals {DIAGONAL * v:.1f} "
+                    f"m/s) with {math.degrees(env.usable_bank_rad):.0f} deg bank",
+                )
+        return self
+
+    # ----- derived -------------------------------------------------------------------------
+
+    def models_for(self, n: int) -> tuple[str, ...]:
+        """The model of each of ``n`` vehicles (raises the field error on a length mismatch)."""
+        if isinstance(self.aircraft, str):
+            return (self.aircraft,) * n
+        if len(self.aircraft) != n:
+            raise _problem(
+                "flight.aircraft", list(self.aircraft), f"one model name or a list of {n} (team size)"
+            )
+        return self.aircraft
+
+    @property
+    def model_names(self) -> tuple[str, ...]:
+        """The distinct models named, in first-use order."""
+        names = self.aircraft if isinstance(self.aircraft, tuple) else (self.aircraft,)
+        return tuple(dict.fromkeys(names))
+
+    def envelope(self, model: str) -> Envelope:
+        """``model``'s envelope with the scenario's bank limit and nominal speed applied."""
+        import dataclasses
+
+        base = _base_envelope(model, self.aircraft_dir)
+        bank = base.bank_max_rad
+        if self.bank_limit_deg is not None:
+            bank = min(bank, math.radians(self.bank_limit_deg))
+        v = min(max(self.nominal_airspeed, base.v_min_mps * 1.0001), base.v_max_mps)
+        return dataclasses.replace(base, bank_max_rad=bank, v_cruise_mps=v)
+
+    @cached_property
+    def speed_band(self) -> tuple[float, float]:
+        """``(lowest, highest)`` airspeed (m/s) every model can hold: above stall margin, below max."""
+        envs = [_base_envelope(m, self.aircraft_dir) for m in self.model_names]
+        lo = max(e.v_min_mps * (1.0 + STALL_MARGIN) for e in envs)
+        hi = min(e.v_max_mps for e in envs)
+        return lo, hi
+
+    @property
+    def nominal_airspeed(self) -> float:
+        """Straight-step airspeed ``V`` (m/s): given, or centred in the speed band (module doc)."""
+        if self.airspeed_mps is not None:
+            return float(self.airspeed_mps)
+        lo, hi = self.speed_band
+        return (lo + hi) / (1.0 + DIAGONAL)
+
+    @property
+    def dt_step(self) -> float:
+        """Seconds of flight per planner step: given, or ``cell_size_m / V``."""
+        if self.dt_step_s is not None:
+            return float(self.dt_step_s)
+        return float(self.cell_size_m) / self.nominal_airspeed
+
+
+def smallest_cell(v_mps: float, bank_rad: float) -> float:
+    """Smallest cell (m) for one 45-degree turn per cell: straight edges at ``V``, diagonals at ``sqrt(2) V``.
+
+    The larger of :func:`flight.envelope.min_cell_size` for a straight edge flown at ``V`` and
+    for a diagonal edge flown at ``sqrt(2) V`` (the speed the schedule asks for there).
+    """
+    from flight.envelope import min_cell_size
+
+    return max(min_cell_size(v_mps, bank_rad), min_cell_size(DIAGONAL * v_mps, bank_rad, True))
+
+
+def _base_envelope(model: str, aircraft_dir: str | None) -> Envelope:
+    from flight.envelope import envelope_for
+
+    return envelope_for(model, aircraft_dir)
+
+
+def _model_list(known: list[str]) -> str:
+    """Supported (tested) models first, then how many other loadable models there are."""
+    from flight.envelope import SUPPORTED_MODELS
+
+    tested = [m for m in SUPPORTED_MODELS if m in known]
+    others = [m for m in known if m not in tested]
+    text = ", ".join(tested) + " (tested)"
+    if others:
+        text += ", or another loadable model: " + ", ".join(others)
+    return text

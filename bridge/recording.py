@@ -1,0 +1,156 @@
+"""A rerun ``.rrd`` recording of a flown run, written from its :class:`FlightRecord` only.
+
+Entities (local ENU metres, ``up`` as the 3D z axis):
+
+* ``world/area``: outlines of the searched area and of area-plus-margin (static).
+* ``world/map``: one flat box per searched cell, coloured by uncertainty (red = 1, green =
+  fully searched, on a log scale down to ``C``), logged every step.
+* ``world/vehicles/{id}/flown``: the flown track up to the end of each step (line strip).
+* ``world/vehicles/{id}/planned``: the reference the trajectory generator gave for each step.
+* ``world/vehicles/{id}/aircraft``: the aircraft position at every flown sample.
+* ``world/waypoints``: the scheduled cell centres each step was meant to reach.
+* ``world/lost/{id}``: a marker where an aircraft was lost, labelled with the reason.
+* ``metrics/certainty``: ``1 - Z(t)/Z(0)``.
+
+Two timelines: ``step`` (planner step, sequence) and ``flight_time`` (seconds of flight).
+rerun is imported lazily, so the rest of the package works without it being loaded.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bridge.flight_outputs import FlightRecord
+
+PALETTE = np.array(
+    [[230, 57, 70], [29, 53, 87], [69, 123, 157], [244, 162, 97], [42, 157, 143],
+     [131, 56, 236], [255, 190, 11], [58, 134, 255], [251, 86, 7], [106, 153, 78]],
+    dtype=np.uint8,
+)
+"""Per-vehicle colours, cycled by vehicle index."""
+
+TRAIL_POINTS_PER_STEP = 6
+"""Flown samples kept per step in the logged trails (the Parquet table keeps them all)."""
+
+
+def uncertainty_colours(z: NDArray[np.float64], C: float) -> NDArray[np.uint8]:
+    """RGB (..., 3) uint8 of uncertainty: red at ``z = 1``, green at ``z <= C`` (log scale)."""
+    searched = np.clip(np.log(np.clip(z, C, 1.0)) / np.log(C), 0.0, 1.0)[..., None]
+    hot = np.array([214.0, 48.0, 49.0])
+    cold = np.array([44.0, 160.0, 90.0])
+    return np.asarray(hot + (cold - hot) * searched, dtype=np.uint8)
+
+
+def _rect(e0: float, e1: float, n0: float, n1: float) -> NDArray[np.float64]:
+    return np.array([[e0, n0, 0.0], [e1, n0, 0.0], [e1, n1, 0.0], [e0, n1, 0.0], [e0, n0, 0.0]])
+
+
+def _vehicle_rows(table: dict[str, NDArray[Any]], vid: int) -> dict[str, NDArray[Any]]:
+    sel = table["vehicle_id"] == vid
+    return {k: v[sel] for k, v in table.items()}
+
+
+def write_recording(record: FlightRecord, path: Path, *, application_id: str = "uavsearch") -> Path:
+    """Write ``record`` to the ``.rrd`` file ``path`` (no viewer is spawned); returns the path."""
+    import rerun as rr
+
+    rec = rr.RecordingStream(application_id, recording_id=f"{application_id}-{path.stem}")
+    rec.save(str(path))
+    frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
+    e0, e1, n0, n1 = frame.flyable_bounds()
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(
+        "world/area",
+        rr.LineStrips3D(
+            [_rect(0.0, area.lx * s, 0.0, area.ly * s), _rect(e0, e1, n0, n1)],
+            colors=[[40, 40, 40], [150, 150, 150]], labels=["area", "area + margin"],
+        ),
+        static=True,
+    )
+    gx, gy = np.meshgrid(np.arange(area.lx), np.arange(area.ly), indexing="ij")
+    ce, cn = frame.cell_centre(gx.ravel(), gy.ravel())
+    centres = np.stack([ce, cn, np.zeros_like(ce)], axis=1)
+    half = np.tile([0.47 * s, 0.47 * s, 0.5], (centres.shape[0], 1))
+
+    ids = [int(i) for i in record.ids]
+    colours = {vid: PALETTE[k % len(PALETTE)] for k, vid in enumerate(ids)}
+    flown = {vid: _vehicle_rows(record.flown, vid) for vid in ids}
+    planned = {vid: _vehicle_rows(record.planned, vid) for vid in ids}
+    dt = record.dt_step_s
+
+    for vid in ids:
+        rows = flown[vid]
+        if rows["time"].size:
+            rr.send_columns(
+                f"world/vehicles/{vid}/aircraft",
+                indexes=[rr.TimeColumn("flight_time", duration=rows["time"])],
+                columns=rr.Points3D.columns(
+                    positions=np.stack([rows["east"], rows["north"], rows["up"]], axis=1),
+                ),
+                recording=rec,
+            )
+        rec.log(
+            f"world/vehicles/{vid}/aircraft",
+            rr.Points3D.from_fields(colors=colours[vid], radii=0.08 * s),
+            static=True,
+        )
+
+    for t in range(record.steps + 1):
+        rec.set_time("step", sequence=t)
+        rec.set_time("flight_time", duration=t * dt)
+        rec.log("world/map", rr.Boxes3D(centers=centres, half_sizes=half,
+                                        colors=uncertainty_colours(record.z[t].ravel(), record.C),
+                                        fill_mode="solid"))
+        rec.log("metrics/certainty", rr.Scalars(float(record.certainty[t])))
+        if t == 0:
+            continue
+        live = record.alive[t - 1]
+        wx, wy = frame.cell_centre(record.scheduled_x[t][live], record.scheduled_y[t][live])
+        wu = frame.layer_altitude(np.flatnonzero(live))
+        rec.log("world/waypoints", rr.Points3D(np.stack([wx, wy, wu], axis=1),
+                                               radii=0.06 * s, colors=[255, 255, 255]))
+        for vid in ids:
+            _log_step_tracks(rec, rr, flown[vid], planned[vid], vid, colours[vid], t, dt, s)
+        for loss in record.losses:
+            if loss.step == t:
+                rec.log(
+                    f"world/lost/{loss.vehicle_id}",
+                    rr.Points3D([[loss.east, loss.north, loss.up]], radii=0.25 * s,
+                                colors=[[255, 0, 0]],
+                                labels=[f"{loss.vehicle_id}: {loss.reason} at {loss.time_s:.1f} s"]),
+                )
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def _log_step_tracks(
+    rec: Any, rr: Any, flown: dict[str, NDArray[Any]], planned: dict[str, NDArray[Any]],
+    vid: int, colour: NDArray[np.uint8], t: int, dt: float, s: float,
+) -> None:
+    """Log vehicle ``vid``'s trail up to step ``t`` and its reference for step ``t``."""
+    end = t * dt + 1e-9
+    done = flown["time"] <= end
+    if done.any():
+        idx = np.flatnonzero(done)
+        stride = max(1, int(round(idx.size / (TRAIL_POINTS_PER_STEP * t))))
+        keep = np.unique(np.concatenate([idx[::stride], idx[-1:]]))
+        pts = np.stack([flown["east"][keep], flown["north"][keep], flown["up"][keep]], axis=1)
+        rec.log(f"world/vehicles/{vid}/flown",
+                rr.LineStrips3D([pts], colors=[colour], radii=0.02 * s))
+    step = (planned["time"] > end - dt - 1e-9) & (planned["time"] <= end)
+    if step.any():
+        pts = np.stack([planned["east"][step], planned["north"][step], planned["up"][step]], 1)
+        rec.log(f"world/vehicles/{vid}/planned",
+                rr.LineStrips3D([pts], colors=[[255, 255, 255]], radii=0.01 * s))
+
+
+def recording_entities(path: Path) -> list[str]:
+    """Entity paths stored in an ``.rrd`` file, read back with rerun's own chunk reader."""
+    from rerun.chunk import RrdReader
+
+    return sorted(str(p) for p in RrdReader(path).store().schema().entity_paths())
