@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Final
 
 import numpy as np
@@ -56,18 +57,21 @@ def _check_sensor(eta: float, C: float) -> None:
 def scans_to_full_search(eta: float, C: float, z0: float = 1.0) -> int:
     """Fewest scans ``m`` with ``z0 * eta**m <= C`` (``T_c = ceil(log_eta C)`` for ``z0 = 1``).
 
-    Exact at integer logarithms (``eta = 0.5, C = 0.25`` gives 2, not 3): the float estimate
-    is corrected by testing ``eta**m`` itself, and "fully searched" is ``z <= C`` (SPEC).
+    Exact at integer logarithms: the values are taken as the decimals they print as (``0.1``
+    is 1/10) and compared in rational arithmetic, so ``eta = 0.5, C = 0.25`` gives 2 and
+    ``eta = 0.1, C = 0.001`` gives 3, where a float ``log`` or power can be one off.
+    "Fully searched" is ``z <= C`` (SPEC).
     """
     _check_sensor(eta, C)
     if not C <= z0 <= 1.0:
         raise ValueError(f"initial uncertainty z0 must be in [C, 1] = [{C}, 1], got {z0!r}")
-    if z0 <= C:
+    e, c, z = (Fraction(repr(float(v))) for v in (eta, C, z0))
+    if z <= c:
         return 0
-    m = max(0, math.ceil(math.log(C / z0) / math.log(eta)))
-    while m > 0 and z0 * eta ** (m - 1) <= C:
+    m = max(1, math.ceil(math.log(C / z0) / math.log(eta)) - 1)
+    while m > 1 and z * e ** (m - 1) <= c:
         m -= 1
-    while z0 * eta**m > C:
+    while z * e**m > c:
         m += 1
     return m
 
@@ -195,10 +199,12 @@ class StateGraph:
         """Enumerate every state of area-plus-margin and its three successors."""
         wx, wy = area.flyable_shape
         m = area.margin
-        gx, gy, go = np.meshgrid(
-            np.arange(wx) - m, np.arange(wy) - m, np.arange(N_HEADINGS), indexing="ij"
+        gx, gy, go = (
+            a.ravel()
+            for a in np.meshgrid(
+                np.arange(wx) - m, np.arange(wy) - m, np.arange(N_HEADINGS), indexing="ij"
+            )
         )
-        gx, gy, go = gx.ravel(), gy.ravel(), go.ravel()
         o2 = (go[:, None] + TURN[None, :]) % N_HEADINGS
         sx = gx[:, None] + DELTAS[o2, 0]
         sy = gy[:, None] + DELTAS[o2, 1]
@@ -270,7 +276,7 @@ def d_c(area: Area, x: int, y: int, o: int, goal_x: int, goal_y: int) -> int:
     ``UNREACHABLE`` (-1) when the goal cannot be entered; raises ValueError if the start state
     is not viable (no vehicle may be there).
     """
-    if not area.is_viable(np.int64(x), np.int64(y), np.int64(o)):
+    if not area.is_viable(np.array(x), np.array(y), np.array(o)):
         raise ValueError(f"start state (x={x}, y={y}, o={o}) is not viable in {area}")
     graph = StateGraph.build(area)
     dist = constrained_distances(graph, np.array([goal_x]), np.array([goal_y]))
