@@ -1,0 +1,420 @@
+"""Experiments: base scenario(s) x variants x parameter grid x seeds, run in parallel.
+
+An experiment file (TOML) names base scenarios and how to vary them::
+
+    name = "paper"
+    bases = ["../paper-learning.toml"]      # scenario files, relative to this file
+    seeds = 10                               # seeds 0..9, or a list [0, 3, 7]
+    workers = 2                              # local processes (default: number of cores)
+
+    [grid]                                   # every combination of these values ...
+    "learning.n_train" = [15, 25, 50, 100]
+
+    [[variants]]                             # ... for every variant (default: one, "base")
+    name = "ocl-0.5"
+    set = { "learning.mode" = "ocl", "learning.pi" = 0.5 }
+
+Keys are dotted paths into the scenario (``"team.count"``, ``"sensor.eta"``); a key naming a
+whole table (``strategy = { kind = "greedy" }``) replaces that table. A variant's own value
+of a grid key wins over the grid (``"learning.n_train" = 0`` for greedy collapses the grid
+for it; the duplicates are dropped). Every run is one scenario run through the Sec. 8
+protocol (``planner.protocol``).
+
+Output folder (default ``runs/experiments/<name>``, or ``--out``):
+
+- ``runs/<run_id>/``: ``summary.json`` (the run's parameters and results), ``eval.csv``
+  (evaluation phase, one row per step: ``step, certainty, total_uncertainty, scans,
+  repeat_scans, abs_error_sum, n_predictions``), ``paths.csv`` (evaluation phase:
+  ``step, vehicle_id, x, y, heading, alive``) and ``train.csv`` (training phase: ``step,
+  certainty, resets, copies``). A run's folder is written to a temporary name and renamed
+  when complete, so an interrupted experiment keeps exactly the runs that finished, and a
+  rerun skips every run whose folder exists.
+- ``runs.csv`` (one row per run) and ``certainty.csv`` (``run_id, step, certainty``), rebuilt
+  from the run folders at the end (also after an interruption).
+
+Executors: local processes (``concurrent.futures.ProcessPoolExecutor``; ``workers = 1`` runs
+in this process) with a tqdm progress bar, or Ray (``--executor ray``; the optional ``ray``
+extra, imported only then; ``--address`` joins a cluster, otherwise a local one is started).
+Each run sets ``torch.set_num_threads(threads)`` (default 1) so parallel runs do not contend.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import os
+import shutil
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
+
+from bridge.scenario import (
+    CERTAINTY_LEVELS,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+)
+
+EXECUTORS = ("local", "ray")
+RUNS_DIR = "runs"
+SUMMARY = "summary.json"
+RUN_COLUMNS_FIXED = (
+    "run_id",
+    "base",
+    "variant",
+    "seed",
+    "n_vehicles",
+    "mode",
+    "pi",
+    "n_train",
+    "n_eval",
+    *(f"steps_to_{p}" for p in CERTAINTY_LEVELS),
+    "final_certainty",
+    "prediction_mae",
+    "overlap_50",
+    "copies",
+    "wall_s",
+)
+
+
+class ExperimentError(ValueError):
+    """An experiment file the schema refuses; one-line message naming field and value."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Variant(_Model):
+    """``[[variants]]``: a named set of scenario overrides."""
+
+    name: StrictStr = Field(
+        pattern=r"^[A-Za-z0-9._-]+$", description="a name of letters, digits, . _ -"
+    )
+    set: dict[str, Any] = Field(default_factory=dict, description="a table of dotted key = value")
+
+
+class ExperimentSpec(_Model):
+    """A whole experiment file, validated."""
+
+    name: StrictStr = Field(
+        pattern=r"^[A-Za-z0-9._-]+$", description="a name of letters, digits, . _ -"
+    )
+    description: StrictStr = ""
+    bases: tuple[StrictStr, ...] = Field(min_length=1, description="a list of scenario files")
+    seeds: StrictInt | tuple[StrictInt, ...] = Field(
+        default=10, description="a number of seeds n (0..n-1) or a list of seeds"
+    )
+    workers: StrictInt | None = Field(default=None, ge=1, description="an integer >= 1")
+    threads: StrictInt = Field(default=1, ge=1, description="torch threads per run, >= 1")
+    grid: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key = [values]")
+    variants: tuple[Variant, ...] = Field(default=(Variant(name="base"),))
+
+    @property
+    def seed_list(self) -> list[int]:
+        """The seeds to run."""
+        if isinstance(self.seeds, int):
+            return list(range(self.seeds))
+        return list(self.seeds)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of an experiment: a fully resolved scenario (as a dict) and its identity."""
+
+    run_id: str
+    base: str
+    variant: str
+    seed: int
+    params: dict[str, Any]
+    scenario: dict[str, Any]
+    base_dir: str
+    threads: int = 1
+
+
+def load_experiment(path: str | Path) -> ExperimentSpec:
+    """Read and validate an experiment file; raises ExperimentError with a one-line message."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ExperimentError(f"{path}: no such experiment file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ExperimentError(f"{path}: not valid TOML: {err}") from None
+    try:
+        return ExperimentSpec.model_validate(data)
+    except ValidationError as err:
+        first = err.errors(include_url=False)[0]
+        where = ".".join(str(p) for p in first["loc"])
+        raise ExperimentError(f"{path}: {where} = {first.get('input')!r}: {first['msg']}") from None
+
+
+def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for ``dotted = "a.b"``, creating tables on the way."""
+    parts = dotted.split(".")
+    node = data
+    for part in parts[:-1]:
+        child = node.get(part)
+        if child is None:
+            child = {}
+            node[part] = child
+        if not isinstance(child, dict):
+            raise ExperimentError(f"{dotted}: {part} is not a table in the scenario")
+        node = child
+    node[parts[-1]] = value
+
+
+def _slug(value: Any) -> str:
+    """Short file-name-safe rendering of a parameter value."""
+    text = json.dumps(value, sort_keys=True) if isinstance(value, dict | list) else str(value)
+    keep = "".join(c if c.isalnum() or c in "._-" else "_" for c in text)
+    return keep[:40]
+
+
+def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
+    """All runs of the experiment, in a fixed order; raises ScenarioError for a bad override."""
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    keys = sorted(spec.grid)
+    combos = list(itertools.product(*(spec.grid[k] for k in keys))) if keys else [()]
+    for base in spec.bases:
+        base_path = (experiment_dir / base).resolve()
+        scenario = load_scenario(base_path)
+        base_data = scenario.model_dump(mode="json")
+        for variant in spec.variants:
+            for combo in combos:
+                params = dict(zip(keys, combo, strict=True))
+                params.update(variant.set)
+                for seed in spec.seed_list:
+                    data = json.loads(json.dumps(base_data))
+                    for key, value in params.items():
+                        set_path(data, key, value)
+                    data["seed"] = seed
+                    grid_part = "-".join(f"{k.split('.')[-1]}{_slug(params[k])}" for k in keys)
+                    run_id = "-".join(
+                        p for p in (scenario.name, variant.name, grid_part, f"s{seed}") if p
+                    )
+                    if run_id in seen:
+                        continue
+                    seen.add(run_id)
+                    checked = scenario_from_dict(data, source=run_id, base_dir=base_path.parent)
+                    runs.append(
+                        RunSpec(
+                            run_id=run_id,
+                            base=scenario.name,
+                            variant=variant.name,
+                            seed=seed,
+                            params=params,
+                            scenario=checked.model_dump(mode="json"),
+                            base_dir=str(base_path.parent),
+                            threads=spec.threads,
+                        )
+                    )
+    return runs
+
+
+def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
+    """Run one experiment run and write its folder atomically; returns its summary row.
+
+    Top-level and picklable so process pools and Ray can call it.
+    """
+    import torch
+
+    torch.set_num_threads(run.threads)
+    scenario = scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
+    start = time.perf_counter()
+    result = run_protocol_scenario(scenario)
+    wall = time.perf_counter() - start
+    final = Path(out_dir) / RUNS_DIR / run.run_id
+    tmp = final.with_name(f".{run.run_id}.tmp{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    result.write_tables(tmp)
+    summary = {
+        "run_id": run.run_id,
+        "base": run.base,
+        "variant": run.variant,
+        "seed": run.seed,
+        "params": run.params,
+        "wall_s": wall,
+        **result.summary(),
+    }
+    (tmp / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    if final.exists():  # another worker finished the same run first
+        shutil.rmtree(tmp)
+    else:
+        tmp.rename(final)
+    return summary
+
+
+def finished(out_dir: Path) -> set[str]:
+    """Run ids whose folders are complete."""
+    root = out_dir / RUNS_DIR
+    if not root.is_dir():
+        return set()
+    return {p.name for p in root.iterdir() if p.is_dir() and (p / SUMMARY).is_file()}
+
+
+def _run_local(
+    runs: list[RunSpec], out_dir: Path, workers: int, progress: Callable[[], None]
+) -> Iterator[dict[str, Any]]:
+    """Yield summaries as runs finish, on ``workers`` local processes (1: this process)."""
+    if workers == 1:
+        for run in runs:
+            yield execute_run(run, str(out_dir))
+            progress()
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending: set[Future[dict[str, Any]]] = {
+            pool.submit(execute_run, run, str(out_dir)) for run in runs
+        }
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()
+                    progress()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+def _run_ray(
+    runs: list[RunSpec],
+    out_dir: Path,
+    address: str | None,
+    workers: int,
+    progress: Callable[[], None],
+) -> Iterator[dict[str, Any]]:
+    """Yield summaries as runs finish on Ray (a local cluster unless ``address`` is given)."""
+    try:
+        import ray
+    except ImportError:
+        raise ExperimentError(
+            "--executor ray needs the optional ray extra: pip install 'uavsearch[ray]'"
+        ) from None
+    started = not ray.is_initialized()
+    if started:
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(execute_run)
+        pending = [remote.remote(run, str(out_dir)) for run in runs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                yield ray.get(ref)
+                progress()
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_experiment(
+    path: str | Path,
+    *,
+    out: str | Path | None = None,
+    executor: Literal["local", "ray"] = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress_bar: bool = True,
+    limit: int | None = None,
+) -> Path:
+    """Run every unfinished run of an experiment file, then write the aggregate tables.
+
+    Returns the output folder. ``limit`` runs at most that many new runs (for measuring).
+    """
+    from tqdm import tqdm
+
+    path = Path(path)
+    spec = load_experiment(path)
+    out_dir = Path(out) if out is not None else Path("runs") / "experiments" / spec.name
+    runs = expand(spec, path.parent)
+    done = finished(out_dir)
+    todo = [r for r in runs if r.run_id not in done]
+    if limit is not None:
+        todo = todo[:limit]
+    n_workers = workers or spec.workers or os.cpu_count() or 1
+    (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    (out_dir / "experiment.toml").write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
+    bar = tqdm(
+        total=len(runs),
+        initial=len(runs) - len(todo) if limit is None else len(done),
+        desc=spec.name,
+        unit="run",
+        disable=not progress_bar,
+    )
+    try:
+        if executor == "ray":
+            results: Iterable[dict[str, Any]] = _run_ray(
+                todo, out_dir, address, n_workers, lambda: bar.update(1)
+            )
+        elif executor == "local":
+            results = _run_local(todo, out_dir, n_workers, lambda: bar.update(1))
+        else:
+            raise ExperimentError(f"executor = {executor!r}: expected one of {EXECUTORS}")
+        for _ in results:
+            pass
+    finally:
+        bar.close()
+        write_tables(out_dir, [r.run_id for r in runs])
+    return out_dir
+
+
+def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """Build the runs.csv row of one run summary."""
+    row = {k: summary.get(k) for k in RUN_COLUMNS_FIXED}
+    for p in CERTAINTY_LEVELS:
+        row[f"steps_to_{p}"] = summary.get("steps_to_certainty", {}).get(str(p))
+    for key, value in summary.get("params", {}).items():
+        row[f"param:{key}"] = json.dumps(value) if isinstance(value, dict | list) else value
+    return row
+
+
+def write_tables(out_dir: Path, order: list[str] | None = None) -> None:
+    """Rebuild ``runs.csv`` and ``certainty.csv`` from the finished run folders."""
+    done = finished(out_dir)
+    ids = [r for r in (order or sorted(done)) if r in done]
+    rows = []
+    curves: list[tuple[str, int, float]] = []
+    for run_id in ids:
+        folder = out_dir / RUNS_DIR / run_id
+        rows.append(_row(json.loads((folder / SUMMARY).read_text(encoding="utf-8"))))
+        with (folder / "eval.csv").open(encoding="utf-8") as f:
+            for rec in csv.DictReader(f):
+                curves.append((run_id, int(rec["step"]), float(rec["certainty"])))
+    columns = list(RUN_COLUMNS_FIXED)
+    for row in rows:
+        columns.extend(k for k in row if k not in columns)
+    with (out_dir / "runs.csv").open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    with (out_dir / "certainty.csv").open("w", newline="", encoding="utf-8") as f:
+        writer_c = csv.writer(f)
+        writer_c.writerow(("run_id", "step", "certainty"))
+        writer_c.writerows((r, s, f"{c:.6f}") for r, s, c in curves)
+
+
+__all__ = [
+    "EXECUTORS",
+    "ExperimentError",
+    "ExperimentSpec",
+    "RunSpec",
+    "ScenarioError",
+    "execute_run",
+    "expand",
+    "load_experiment",
+    "run_experiment",
+    "write_tables",
+]
