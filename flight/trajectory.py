@@ -40,27 +40,30 @@ TWO_PI = 2.0 * math.pi
 class TrajectorySettings:
     """Settings of the generator (SI units).
 
-    ``horizon_waypoints``: waypoints optimised per replan (K). ``nodes_per_waypoint``: shooting
-    intervals per waypoint step (M). ``substeps``: RK4 steps per interval (also the dense output
-    resolution). ``accel_max_mps2``: longitudinal acceleration limit; the default 0.5 m/s^2
-    (about 0.05 g) is conservative for light aircraft, whose excess thrust at cruise and drag
-    at idle are both worth roughly 0.1 g. ``stall_margin``: airspeed is kept at or above
-    ``v_min * (1 + stall_margin)``. ``time_budget_s``: wall time allowed per solve.
+    ``horizon_waypoints``: waypoints optimised per replan (K); 3 is needed to schedule speed for
+    diagonal steps (with 2 the c172x-like route misses boxes). ``nodes_per_waypoint``: shooting
+    intervals per waypoint step (M). ``substeps``: RK4 steps per interval in the optimiser.
+    ``output_substeps``: reference samples per interval. ``accel_max_mps2``: longitudinal
+    acceleration limit; the default 0.5 m/s^2 (about 0.05 g) is conservative for light
+    aircraft, whose excess thrust at cruise and drag at idle are both worth roughly 0.1 g.
+    ``stall_margin``: airspeed is kept at or above ``v_min * (1 + stall_margin)``. ``time_budget_s``: wall time allowed per solve.
     ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
     tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
-    ``solver``: ``"ipopt"`` or ``"sqpmethod"`` (with ``qrqp``). ``up_m``: altitude of the
-    reference, m ENU.
+    ``tol``: ipopt's convergence tolerance. ``warm_mu_init``: initial barrier parameter of a
+    warm-started solve.
     """
 
     horizon_waypoints: int = 3
-    nodes_per_waypoint: int = 6
-    substeps: int = 2
+    nodes_per_waypoint: int = 4
+    substeps: int = 1
+    output_substeps: int = 4
     accel_max_mps2: float = 0.5
     stall_margin: float = 0.2
     time_budget_s: float = 0.05
     max_iter: int = 100
-    max_box_miss_m: float = 25.0
-    solver: str = "ipopt"
+    max_box_miss_m: float = 50.0
+    tol: float = 1e-4
+    warm_mu_init: float = 1e-4
     weights: OcpWeights = field(default_factory=OcpWeights)
 
     def __post_init__(self) -> None:
@@ -68,8 +71,11 @@ class TrajectorySettings:
             raise ValueError(f"horizon_waypoints must be >= 1, got {self.horizon_waypoints}")
         if self.nodes_per_waypoint < 2:
             raise ValueError(f"nodes_per_waypoint must be >= 2, got {self.nodes_per_waypoint}")
-        if self.substeps < 1:
-            raise ValueError(f"substeps must be >= 1, got {self.substeps}")
+        if self.substeps < 1 or self.output_substeps < 1:
+            raise ValueError(
+                f"substeps and output_substeps must be >= 1, got {self.substeps}, "
+                f"{self.output_substeps}"
+            )
         if self.accel_max_mps2 <= 0.0:
             raise ValueError(f"accel_max_mps2 must be positive, got {self.accel_max_mps2}")
         if self.stall_margin < 0.0:
@@ -80,8 +86,8 @@ class TrajectorySettings:
             raise ValueError(f"max_iter must be >= 1, got {self.max_iter}")
         if self.max_box_miss_m < 0.0:
             raise ValueError(f"max_box_miss_m must be >= 0, got {self.max_box_miss_m}")
-        if self.solver not in ("ipopt", "sqpmethod"):
-            raise ValueError(f"solver must be 'ipopt' or 'sqpmethod', got {self.solver!r}")
+        if not 0.0 < self.tol < 1.0:
+            raise ValueError(f"tol must be in (0, 1), got {self.tol}")
 
 
 @dataclass(frozen=True)
@@ -195,12 +201,13 @@ class TrajectoryGenerator:
             n_seg=s.horizon_waypoints,
             per_seg=s.nodes_per_waypoint,
             substeps=s.substeps,
+            dense_substeps=s.output_substeps,
             bank_max=lim.bank_max_rad,
             bank_rate_max=lim.bank_rate_max_rad_s,
             accel_max=s.accel_max_mps2,
             weights=s.weights,
-            solver=s.solver,
-            solver_options=_solver_options(s),
+            solver_options=_solver_options(s, warm=False),
+            warm_options=_solver_options(s, warm=True),
         )
         self.stats = SolverStats()
         self.last: PlanInfo | None = None
@@ -281,9 +288,10 @@ class TrajectoryGenerator:
         if lam_x0 is not None and lam_g0 is not None:
             args["lam_x0"] = lam_x0
             args["lam_g0"] = lam_g0
-        sol = self.ocp.solver(**args)
+        solver = self.ocp.warm_solver if warm else self.ocp.solver
+        sol = solver(**args)
         elapsed = time.perf_counter() - t_start
-        st = self.ocp.solver.stats()
+        st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         iters = int(st.get("iter_count", -1))
         self.stats.solves += 1
@@ -318,6 +326,7 @@ class TrajectoryGenerator:
                 self.stats.box_misses += 1
             self._prev = _Solution(
                 t=problem.node_t,
+                wp_t=problem.wp_t,
                 w=w,
                 lam_x=np.asarray(sol["lam_x"], dtype=np.float64).ravel(),
                 lam_g=np.asarray(sol["lam_g"], dtype=np.float64).ravel(),
@@ -392,7 +401,34 @@ class TrajectoryGenerator:
             xs[:, j:] = pursuit_rollout(xs[:, j], pr.node_t[j:], pr.wp, pr.wp_t, self.limits)
         us = _controls_from_states(xs, pr.h)
         w0 = self.ocp.pack(xs, us, np.zeros_like(ps))
-        return w0, None, None
+        lam_x, lam_g = self._shift_duals(prev, pr)
+        return w0, lam_x, lam_g
+
+    def _shift_duals(
+        self, prev: _Solution, pr: _Problem
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Move the previous multipliers to the new grid.
+
+        Node and interval multipliers by time, box ones by matching waypoint times; 0 where
+        nothing matches.
+        """
+        ocp = self.ocp
+        n, k = ocp.n_int, ocp.n_seg
+        lx_x, lx_u, lx_s = ocp.split(prev.lam_x)
+        lg_dyn = prev.lam_g[: NX * n].reshape(n, NX).T
+        lg_box = prev.lam_g[NX * n :].reshape(k, 4).T
+        match = np.asarray(np.abs(pr.wp_t[:, None] - prev.wp_t[None, :]) < 1e-6)
+        has = np.asarray(match.any(axis=1))
+        src = match.argmax(axis=1)
+        new_x = _interp_rows(lx_x, prev.t, pr.node_t)
+        new_x[:, 0] = 0.0
+        new_u = _interp_rows(lx_u, prev.t[:-1], pr.node_t[:-1])
+        new_dyn = _interp_rows(lg_dyn, prev.t[:-1], pr.node_t[:-1])
+        new_s = np.where(has, lx_s[src], 0.0)
+        new_box = np.where(has[None, :], lg_box[:, src], 0.0)
+        lam_x = ocp.pack(new_x, new_u, new_s)
+        lam_g = np.concatenate([new_dyn.T.ravel(), new_box.T.ravel()])
+        return lam_x, lam_g
 
     def _box_miss(self, xs: NDArray[np.float64], pr: _Problem) -> NDArray[np.float64]:
         """Distance (m) outside each real waypoint's box, Chebyshev, at its node."""
@@ -409,7 +445,7 @@ class TrajectoryGenerator:
     ) -> Reference:
         """Dense reference at the RK4 substeps of the solved trajectory."""
         dense = np.asarray(self.ocp.dense(xs, us, pr.h), dtype=np.float64)
-        sub = self.settings.substeps
+        sub = self.settings.output_substeps
         t = pr.t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
         return _make_reference(t, dense, up, fallback=False)
 
@@ -423,7 +459,7 @@ class TrajectoryGenerator:
         up: float,
     ) -> Reference:
         """Safe reference: the pursuit rollout, sampled at the dense output times."""
-        sub = self.settings.substeps
+        sub = self.settings.output_substeps
         t = t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
         xs = pursuit_rollout(x0, t, wps.position[sel], wps.time[sel], self.limits)
         return _make_reference(t, xs, up, fallback=True)
@@ -445,39 +481,48 @@ class _Problem:
 @dataclass(frozen=True)
 class _Solution:
     t: NDArray[np.float64]
+    wp_t: NDArray[np.float64]
     w: NDArray[np.float64]
     lam_x: NDArray[np.float64]
     lam_g: NDArray[np.float64]
 
 
-def _solver_options(s: TrajectorySettings) -> dict[str, Any]:
-    """Quiet, bounded solver options for ``ipopt`` or ``sqpmethod``."""
-    if s.solver == "ipopt":
-        return {
-            "print_time": False,
-            "error_on_fail": False,
-            "ipopt": {
-                "print_level": 0,
-                "sb": "yes",
-                "max_iter": s.max_iter,
-                "max_wall_time": 4.0 * s.time_budget_s,
-                "tol": 1e-6,
-                "acceptable_tol": 1e-4,
-                "mu_strategy": "adaptive",
-                "linear_solver": "mumps",
-            },
-        }
-    return {
-        "print_time": False,
-        "print_header": False,
-        "print_iteration": False,
-        "print_status": False,
-        "error_on_fail": False,
+def _solver_options(s: TrajectorySettings, *, warm: bool) -> dict[str, Any]:
+    """Quiet, bounded ipopt options for a cold or a warm start."""
+    ipopt: dict[str, Any] = {
+        "print_level": 0,
+        "sb": "yes",
         "max_iter": s.max_iter,
-        "qpsol": "qrqp",
-        "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
-        "convexify_strategy": "regularize",
+        "max_wall_time": 4.0 * s.time_budget_s,
+        "tol": s.tol,
+        "acceptable_tol": 1e2 * s.tol,
+        "mu_strategy": "adaptive",
+        "linear_solver": "mumps",
     }
+    if warm:
+        # Start near the shifted optimum: small barrier, duals taken from the last solve.
+        ipopt |= {
+            "warm_start_init_point": "yes",
+            "mu_strategy": "monotone",
+            "mu_init": s.warm_mu_init,
+            "warm_start_bound_push": 1e-6,
+            "warm_start_bound_frac": 1e-6,
+            "warm_start_slack_bound_push": 1e-6,
+            "warm_start_slack_bound_frac": 1e-6,
+            "warm_start_mult_bound_push": 1e-6,
+        }
+    return {"print_time": False, "error_on_fail": False, "ipopt": ipopt}
+
+
+def _interp_rows(
+    vals: NDArray[np.float64], t_old: NDArray[np.float64], t_new: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Each row of ``vals`` (r, len(t_old)) interpolated at ``t_new``; 0 past ``t_old[-1]``."""
+    out = np.zeros((vals.shape[0], t_new.size))
+    inside = np.asarray(t_new <= t_old[-1] + 1e-9)
+    for i in range(vals.shape[0]):
+        out[i, inside] = np.interp(t_new[inside], t_old, vals[i])
+    return out
 
 
 def _controls_from_states(xs: NDArray[np.float64], h: NDArray[np.float64]) -> NDArray[np.float64]:

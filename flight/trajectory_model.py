@@ -7,7 +7,8 @@ Model: a kinematic coordinated-turn point mass in level flight, state
     east' = V sin(psi)    north' = V cos(psi)    psi' = g tan(phi) / V    phi' = p    V' = a
 
 Transcription: direct multiple shooting over ``K`` waypoint segments of ``M`` intervals each,
-piecewise-constant controls, ``substeps`` RK4 steps per interval. Segment ``j`` ends exactly at
+piecewise-constant controls, ``substeps`` RK4 steps per interval (``dense_substeps`` finer
+ones for the output samples). Segment ``j`` ends exactly at
 waypoint ``j``'s scheduled time, so each box constraint sits on a node. Segment durations,
 waypoint positions, tolerances and weights are parameters, so one solver serves every replan.
 
@@ -52,14 +53,17 @@ class Ocp:
 
     ``w = [X (NX, N+1) column-major, U (NU, N) column-major, S (K,)]``;
     ``p = [segment durations (K,), waypoint east/north (2K,), tolerances (K,), weights (K,),
-    cruise speed]``. ``dense(X, U, H)`` returns the (NX, N*substeps + 1) substep states.
+    cruise speed]``. ``dense(X, U, H)`` returns the (NX, N*dense_substeps + 1) states of a finer
+    RK4 from each node with that interval's control (the reference's samples).
     """
 
     solver: ca.Function
+    warm_solver: ca.Function
     dense: ca.Function
     n_seg: int
     per_seg: int
     substeps: int
+    dense_substeps: int
     lbg: NDArray[np.float64]
     ubg: NDArray[np.float64]
 
@@ -123,16 +127,19 @@ def build_ocp(
     n_seg: int,
     per_seg: int,
     substeps: int,
+    dense_substeps: int,
     bank_max: float,
     bank_rate_max: float,
     accel_max: float,
     weights: OcpWeights,
-    solver: str,
     solver_options: dict[str, Any],
+    warm_options: dict[str, Any],
 ) -> Ocp:
     """Build the parametric multiple-shooting NLP and its solver once.
 
-    Bounds (envelope, initial state) are not baked in: they go in as ``lbx``/``ubx`` per solve.
+    Two solvers share the NLP: ``solver_options`` for cold starts, ``warm_options`` for starts
+    from a shifted previous solution (primal and dual). Bounds (envelope, initial state) are not
+    baked in: they go in as ``lbx``/``ubx`` per solve.
     ``bank_max`` (rad), ``bank_rate_max`` (rad/s) and ``accel_max`` (m/s^2) only scale the cost.
     """
     n_int = n_seg * per_seg
@@ -148,9 +155,9 @@ def build_ocp(
     xk = ca.SX.sym("xk", NX)
     uk = ca.SX.sym("uk", NU)
     hk = ca.SX.sym("hk")
-    steps = _rk4_substeps(xk, uk, hk, substeps)
-    step_fn = ca.Function("step", [xk, uk, hk], [steps[-1]])
-    sub_fn = ca.Function("sub", [xk, uk, hk], [ca.horzcat(*steps)])
+    step_fn = ca.Function("step", [xk, uk, hk], [_rk4_substeps(xk, uk, hk, substeps)[-1]])
+    fine = _rk4_substeps(xk, uk, hk, dense_substeps)
+    sub_fn = ca.Function("sub", [xk, uk, hk], [ca.horzcat(*fine)])
 
     cost = ca.SX(0)
     g = []
@@ -184,7 +191,8 @@ def build_ocp(
     w = ca.vertcat(ca.vec(xs), ca.vec(us), sl)
     p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref)
     nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
-    nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
+    nlp_solver = ca.nlpsol("trajectory", "ipopt", nlp, solver_options)
+    warm_solver = ca.nlpsol("trajectory_warm", "ipopt", nlp, warm_options)
 
     xd = ca.SX.sym("X", NX, n_int + 1)
     ud = ca.SX.sym("U", NU, n_int)
@@ -195,10 +203,12 @@ def build_ocp(
     dense = ca.Function("dense", [xd, ud, hd], [ca.horzcat(*cols)])
     return Ocp(
         solver=nlp_solver,
+        warm_solver=warm_solver,
         dense=dense,
         n_seg=n_seg,
         per_seg=per_seg,
         substeps=substeps,
+        dense_substeps=dense_substeps,
         lbg=np.asarray(lbg),
         ubg=np.asarray(ubg),
     )
