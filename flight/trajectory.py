@@ -46,7 +46,8 @@ class TrajectorySettings:
     ``output_substeps``: reference samples per interval. ``accel_max_mps2``: longitudinal
     acceleration limit; the default 0.5 m/s^2 (about 0.05 g) is conservative for light
     aircraft, whose excess thrust at cruise and drag at idle are both worth roughly 0.1 g.
-    ``stall_margin``: airspeed is kept at or above ``v_min * (1 + stall_margin)``. ``time_budget_s``: wall time allowed per solve.
+    ``stall_margin``: airspeed is kept at or above ``v_min * (1 + stall_margin)``.
+    ``time_budget_s``: wall time allowed per solve.
     ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
     tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
     ``tol``: ipopt's convergence tolerance. ``warm_mu_init``: initial barrier parameter of a
