@@ -124,8 +124,6 @@ class VehicleStack:
 
     def step(self, order: StepOrder) -> StepResult:
         """Plan the reference, fly it until ``order.t_end``; a lost aircraft flies no more."""
-        from flight.checks import track_report
-
         for fault in order.faults:
             if fault not in self.faults:
                 self.faults.add(fault)
@@ -159,8 +157,7 @@ class VehicleStack:
         flown = {k: np.asarray(getattr(track, k), dtype=np.float64)
                  for k in ("t", "east", "north", "up", "heading", "bank", "airspeed",
                            "load_factor")}
-        report = _report_dict(track_report(track, ref, self.setup.envelope)) if flown[
-            "t"].size > 1 else {}
+        report = _track_report(track, ref, self.setup.envelope) if flown["t"].size > 1 else {}
         return StepResult(
             vehicle_id=self.setup.vehicle_id,
             flown=flown,
@@ -178,9 +175,15 @@ class VehicleStack:
         return self.generator.stats.summary()
 
 
-def _report_dict(report: Any) -> dict[str, float]:
-    """A TrackReport's numeric fields as a plain dict."""
+def _track_report(track: Any, ref: Reference, envelope: Envelope) -> dict[str, float]:
+    """``flight.checks.track_report`` of a flown step as a plain dict of its numeric fields."""
     import dataclasses
+
+    try:
+        from flight.checks import track_report
+    except ImportError:  # the checks module is optional for flying
+        return {}
+    report = track_report(track, ref, envelope)
 
     if dataclasses.is_dataclass(report):
         out = {}

@@ -48,7 +48,7 @@ Number = StrictFloat | StrictInt
 
 
 def _problem(path: str, value: Any, accepted: str) -> ValueError:
-    """The scenario schema's field error (imported late: the schema imports this module)."""
+    """Build the scenario schema's field error (imported late: the schema imports this one)."""
     from bridge.scenario import _FieldProblem
 
     return _FieldProblem(path, value, accepted)
@@ -72,7 +72,7 @@ class WindSpec(_Section):
 
 
 class FailureSpec(_Section):
-    """``[[flight.failures]]``: an induced failure of vehicle ``vehicle`` at the start of ``step``."""
+    """``[[flight.failures]]``: vehicle ``vehicle`` fails at the start of flight step ``step``."""
 
     vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
     step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it fails")
@@ -113,7 +113,7 @@ class FlightSpec(_Section):
     )
     bank_limit_deg: Number | None = Field(
         default=None, gt=0, lt=90,
-        description="a bank limit in degrees (0, 90), at most the aircraft's; default the aircraft's",
+        description="a bank limit in degrees (0, 90), at most the aircraft's (the default)",
     )
     dt_step_s: Number | None = Field(
         default=None, gt=0, description="seconds of flight per planner step, default cell/airspeed"
@@ -163,7 +163,8 @@ class FlightSpec(_Section):
         if self.airspeed_mps is not None and not (lo <= v and DIAGONAL * v <= hi):
             raise _problem(
                 "airspeed_mps", self.airspeed_mps,
-                f"a speed in [{lo:.1f}, {hi / DIAGONAL:.1f}] m/s for {', '.join(sorted(set(names)))}"
+                f"a speed in [{lo:.1f}, {hi / DIAGONAL:.1f}] m/s for "
+                f"{', '.join(sorted(set(names)))}"
                 f" (straight steps >= {lo:.1f} m/s above stall; diagonal steps sqrt(2) faster "
                 f"<= {hi:.1f} m/s)",
             )
@@ -175,13 +176,11 @@ class FlightSpec(_Section):
             )
         for name in sorted(set(names)):
             env = self.envelope(name)
-            if self.bank_limit_deg is not None and math.radians(self.bank_limit_deg) > (
-                _base_envelope(name, self.aircraft_dir).usable_bank_rad + 1e-9
-            ):
+            most = _base_envelope(name, self.aircraft_dir).usable_bank_rad
+            if self.bank_limit_deg is not None and math.radians(self.bank_limit_deg) > most + 1e-9:
                 raise _problem(
                     "bank_limit_deg", self.bank_limit_deg,
-                    f"at most {math.degrees(_base_envelope(name, self.aircraft_dir).usable_bank_rad):.1f}"
-                    f" deg for {name}",
+                    f"at most {math.degrees(most):.1f} deg for {name}",
                 )
             need = smallest_cell(v, env.usable_bank_rad)
             if self.cell_size_m < need:
@@ -195,14 +194,31 @@ class FlightSpec(_Section):
 
     # ----- derived -------------------------------------------------------------------------
 
+    def check_team(self, n: int, steps: int) -> None:
+        """Check against the team and run length: one model per vehicle, failures in range."""
+        if isinstance(self.aircraft, tuple) and len(self.aircraft) != n:
+            raise _problem(
+                "flight.aircraft", list(self.aircraft),
+                f"one model name, or a list of {n} names (one per vehicle)",
+            )
+        seen: set[int] = set()
+        for i, f in enumerate(self.failures):
+            if f.vehicle >= n:
+                raise _problem(
+                    f"flight.failures[{i}].vehicle", f.vehicle, f"a vehicle id 0..{n - 1}"
+                )
+            if f.vehicle in seen:
+                raise _problem(
+                    f"flight.failures[{i}].vehicle", f.vehicle, "one failure per vehicle"
+                )
+            if f.step > steps:
+                raise _problem(f"flight.failures[{i}].step", f.step, f"a step 1..{steps} (steps)")
+            seen.add(f.vehicle)
+
     def models_for(self, n: int) -> tuple[str, ...]:
-        """The model of each of ``n`` vehicles (raises the field error on a length mismatch)."""
+        """Return the model of each of ``n`` vehicles (the list was checked against the team)."""
         if isinstance(self.aircraft, str):
             return (self.aircraft,) * n
-        if len(self.aircraft) != n:
-            raise _problem(
-                "flight.aircraft", list(self.aircraft), f"one model name or a list of {n} (team size)"
-            )
         return self.aircraft
 
     @property
@@ -224,7 +240,7 @@ class FlightSpec(_Section):
 
     @cached_property
     def speed_band(self) -> tuple[float, float]:
-        """``(lowest, highest)`` airspeed (m/s) every model can hold: above stall margin, below max."""
+        """``(lowest, highest)`` airspeed (m/s) every model can hold (stall margin kept)."""
         envs = [_base_envelope(m, self.aircraft_dir) for m in self.model_names]
         lo = max(e.v_min_mps * (1.0 + STALL_MARGIN) for e in envs)
         hi = min(e.v_max_mps for e in envs)
@@ -247,7 +263,7 @@ class FlightSpec(_Section):
 
 
 def smallest_cell(v_mps: float, bank_rad: float) -> float:
-    """Smallest cell (m) for one 45-degree turn per cell: straight edges at ``V``, diagonals at ``sqrt(2) V``.
+    """Smallest cell (m) for a 45-degree turn per cell, straights at ``V``, diagonals ``sqrt(2) V``.
 
     The larger of :func:`flight.envelope.min_cell_size` for a straight edge flown at ``V`` and
     for a diagonal edge flown at ``sqrt(2) V`` (the speed the schedule asks for there).

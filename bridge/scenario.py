@@ -39,6 +39,7 @@ from pydantic import (
 )
 from pydantic.fields import FieldInfo
 
+from bridge.flight_spec import FlightSpec
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
 from planner.viability import Area
 
@@ -312,6 +313,7 @@ class Scenario(_Model):
     strategy: StrategySpec
     losses: tuple[LossSpec, ...] = Field(default=(), description="a list of {vehicle, step}")
     targets: TargetsSpec | None = None
+    flight: FlightSpec | None = None
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -368,6 +370,8 @@ class Scenario(_Model):
                     rect.value,
                     f"a start uncertainty in [C, 1] = [{self.sensor.C}, 1]",
                 )
+        if self.flight is not None:
+            self.flight.check_team(n, self.steps)
         if self.targets is not None:
             for i, (tx, ty) in enumerate(self.targets.cells):
                 if not (0 <= tx < area.lx and 0 <= ty < area.ly):
