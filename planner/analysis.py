@@ -447,7 +447,8 @@ class Prop3Result:
     entered (None if none); a pair *breaks* the bound when ``d_C > d_N + 8`` or the goal cannot
     be entered at all. ``never_enterable`` lists the searched cells ``(x, y)`` that no allowed
     move from any viable state enters. ``tst_*`` describe the turn-straight-turn paths for the
-    same pairs, constrained to viable states.
+    same pairs, constrained to viable states. ``seconds`` is the wall time of the ``d_C``
+    enumeration, ``tst_seconds`` that of the path generator (0 when skipped).
     """
 
     lx: int
@@ -465,6 +466,7 @@ class Prop3Result:
     tst_worst_excess: int | None
     tst_n_breaking: int
     seconds: float
+    tst_seconds: float
 
     @property
     def share_breaking(self) -> float:
@@ -511,6 +513,7 @@ def prop3_enumeration(
     n_breaking = n_unreachable = 0
     tst_found = tst_breaking = 0
     tst_worst: int | None = None
+    tst_seconds = 0.0
     for lo in range(0, goal_x.size, goal_batch):
         bx, by = goal_x[lo : lo + goal_batch], goal_y[lo : lo + goal_batch]
         dist = constrained_distances(graph, bx, by).reshape(bx.size, -1)[:, s_idx]
@@ -522,6 +525,7 @@ def prop3_enumeration(
             excess = int((dist - dn)[reach].max())
             worst = excess if worst is None else max(worst, excess)
         if with_paths:
+            t1 = time.perf_counter()
             px, py, po, qx, qy = np.broadcast_arrays(
                 sx[s_idx][None, :],
                 sy[s_idx][None, :],
@@ -536,6 +540,7 @@ def prop3_enumeration(
             tst_breaking += int((ex > PROP3_SLACK).sum())
             if ex.size:
                 tst_worst = int(ex.max()) if tst_worst is None else max(tst_worst, int(ex.max()))
+            tst_seconds += time.perf_counter() - t1
     enterable = graph.enterable_cells()[m : m + area.lx, m : m + area.ly]
     never = tuple((int(a), int(b)) for a, b in np.argwhere(~enterable))
     return Prop3Result(
@@ -553,5 +558,6 @@ def prop3_enumeration(
         tst_n_found=tst_found,
         tst_worst_excess=tst_worst,
         tst_n_breaking=tst_breaking,
-        seconds=time.perf_counter() - t0,
+        seconds=time.perf_counter() - t0 - tst_seconds,
+        tst_seconds=tst_seconds,
     )
