@@ -315,7 +315,7 @@ class TurnStraightTurnPaths:
     ``moves`` ``(n, max_steps)`` int64 move indices (0 l, 1 f, 2 r; -1 after arrival);
     ``length`` ``(n,)`` moves to enter the goal (``UNREACHABLE`` if not within ``max_steps``,
     or, with an area, if no candidate path stays in viable states); ``viable`` ``(n,)`` whether
-    every state on the chosen path is viable (all True without an area).
+    a path was found and every state on it is viable (no viability test without an area).
     """
 
     moves: NDArray[np.int64]

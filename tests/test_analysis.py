@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Any
 
 import numpy as np
 import pytest
@@ -108,11 +109,11 @@ def test_eq18_big_area_does_not_overflow() -> None:
         ({"prior": np.zeros((20, 20))}, r"\[C, 1\]"),
     ],
 )
-def test_bounds_refuse_bad_input(kwargs: dict[str, object], match: str) -> None:
-    args: dict[str, object] = {"n_vehicles": 15, "eta": 0.5, "C": 0.02, "prior": None}
+def test_bounds_refuse_bad_input(kwargs: dict[str, Any], match: str) -> None:
+    args: dict[str, Any] = {"n_vehicles": 15, "eta": 0.5, "C": 0.02, "prior": None}
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
-        search_time_bounds(PAPER, **args)  # type: ignore[arg-type]
+        search_time_bounds(PAPER, **args)
 
 
 # ---- d_N and d_C --------------------------------------------------------------------------
