@@ -42,7 +42,7 @@ def _moves(names: str) -> list[int]:
 def _replay(x: int, y: int, o: int, moves: np.ndarray) -> list[tuple[int, int, int]]:
     states = []
     for u in moves:
-        x1, y1, o1 = apply_move(np.int64(x), np.int64(y), np.int64(o), np.int64(u))
+        x1, y1, o1 = apply_move(np.array(x), np.array(y), np.array(o), np.array(u))
         x, y, o = int(x1), int(y1), int(o1)
         states.append((x, y, o))
     return states
@@ -176,7 +176,7 @@ def _reference_bfs(area: Area, x: int, y: int, o: int, gx: int, gy: int) -> int:
         cx, cy, co, d = queue.popleft()
         for u in range(3):
             nx, ny, no = (
-                int(v) for v in apply_move(np.int64(cx), np.int64(cy), np.int64(co), np.int64(u))
+                int(v) for v in apply_move(np.array(cx), np.array(cy), np.array(co), np.array(u))
             )
             if not area.is_viable(np.array(nx), np.array(ny), np.array(no)):
                 continue
