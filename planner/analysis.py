@@ -226,12 +226,6 @@ class StateGraph:
         m = self.area.margin
         return (np.asarray(x) + m) * self.area.flyable_shape[1] + (np.asarray(y) + m)
 
-    def state_index(
-        self, x: NDArray[np.int64], y: NDArray[np.int64], o: NDArray[np.int64]
-    ) -> NDArray[np.int64]:
-        """Flat state index of flyable-frame states ``(x, y, o)``."""
-        return self.cell_index(x, y) * N_HEADINGS + np.asarray(o) % N_HEADINGS
-
     def enterable_cells(self) -> NDArray[np.bool_]:
         """``flyable_shape`` mask of cells some allowed move (viable to viable) enters."""
         entered = np.zeros(self.area.flyable_shape[0] * self.area.flyable_shape[1], dtype=bool)
