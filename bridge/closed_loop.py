@@ -1,0 +1,467 @@
+"""The closed loop: the planner's cell decisions flown by JSBSim aircraft, the map learning only
+from where they really went (SPEC "Closing the loop"; the paper's Fig. 1 made real).
+
+Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
+
+1. **plan**: decide every live vehicle's move for ``t+q -> t+q+1`` from ``z(t)`` and the
+   queued states, then advance the team to its *scheduled* state at ``t+1``;
+2. **trajectory**: the scheduled cells ``t+1 .. t+q+1`` become :class:`TimedWaypoints`
+   (cell centres, times ``(t+1) dt .. (t+q+1) dt``, a box of ``tolerance_share`` of half a
+   cell); each vehicle's generator plans a receding-horizon reference through them;
+3. **fly**: each aircraft flies its reference from ``t dt`` to ``(t+1) dt`` under its autopilot;
+4. **sense**: the flown positions at the scan instant ``(t+1) dt`` give the scans
+   (:mod:`bridge.sensing`); lost aircraft scan nothing;
+5. **update**: the map takes those scans only, and the team's state at ``t+1`` becomes each
+   aircraft's *flown* cell and heading (the course of its flown chord over the step, snapped
+   to the nearest of 8); an aircraft off plan is re-planned from there (the planner keeps it
+   viable or picks a viable recovery near the edge).
+
+Time: one planner step is ``dt_step`` seconds (default ``cell / airspeed``); see
+:mod:`bridge.flight_spec` for how diagonal steps are kept on schedule. Aircraft that crash,
+stall, return NaN or leave area-plus-margin leave the team with their reason and time; the rest
+carry on.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bridge.fleet import Fault, Fleet, StepOrder, StepResult, VehicleSetup, Wind
+from bridge.flight_outputs import FlightRecord, LossRecord, TrackBuffer
+from bridge.frames import GridFrame, heading_to_radians, radians_to_heading, track_heading
+from bridge.scenario import Scenario, ScenarioError
+from bridge.sensing import scan_counts
+from flight.envelope import Envelope
+from flight.reference import TimedWaypoints
+from planner.headings import heading_from_delta
+from planner.team import TeamState, queued_state
+from planner.uncertainty import initial_map, scan, total_uncertainty
+
+ProgressFn = Callable[[int, float, int], None]
+"""``progress(step, certainty, live vehicles)`` called after every flown step."""
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """A scenario's ``[flight]`` section resolved for ``n`` vehicles (SI units).
+
+    ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
+    step}`` scheduled removals (the grid model's ``[[losses]]``).
+    """
+
+    frame: GridFrame
+    models: tuple[str, ...]
+    envelopes: tuple[Envelope, ...]
+    aircraft_dir: str | None
+    airspeed_mps: float
+    dt_step_s: float
+    tolerance_m: float
+    footprint_radius_m: float | None
+    wind: Wind | None
+    workers: int
+    faults: dict[int, tuple[int, Fault]]
+    losses: dict[int, int]
+    trajectory: dict[str, Any]
+
+
+def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSetup:
+    """Resolve ``scenario.flight`` (raises ScenarioError when the scenario has none)."""
+    spec = getattr(scenario, "flight", None)
+    if spec is None:
+        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+    n = scenario.team.n_vehicles
+    try:
+        models = spec.models_for(n)
+    except ValueError as err:
+        raise ScenarioError(f"{scenario.name}: {err}") from None
+    faults: dict[int, tuple[int, Fault]] = {}
+    for i, f in enumerate(spec.failures):
+        if f.vehicle >= n:
+            raise ScenarioError(
+                f"{scenario.name}: flight.failures[{i}].vehicle = {f.vehicle}: expected a "
+                f"vehicle id 0..{n - 1}"
+            )
+        faults[f.vehicle] = (f.step, f.kind)
+    frame = GridFrame(
+        scenario.grid, float(spec.cell_size_m), origin_lat_deg=float(spec.origin_lat),
+        origin_lon_deg=float(spec.origin_lon), base_altitude_m=float(spec.base_altitude_m),
+        layer_spacing_m=float(spec.layer_spacing_m),
+    )
+    wind = None
+    if spec.wind is not None:
+        wind = Wind(float(spec.wind.speed_mps), math.radians(float(spec.wind.from_deg)),
+                    spec.wind.turbulence)
+    return FlightSetup(
+        frame=frame,
+        models=models,
+        envelopes=tuple(spec.envelope(m) for m in models),
+        aircraft_dir=spec.aircraft_dir,
+        airspeed_mps=spec.nominal_airspeed,
+        dt_step_s=spec.dt_step,
+        tolerance_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
+        footprint_radius_m=None if spec.footprint_radius_m is None else float(
+            spec.footprint_radius_m),
+        wind=wind,
+        workers=int(workers if workers is not None else spec.workers),
+        faults=faults,
+        losses=dict(scenario.loss_schedule),
+        trajectory={"time_budget_s": 0.25, "accel_max_mps2": 1.0},
+    )
+
+
+def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
+    """Trimmed start of each vehicle: its start cell's centre, its layer, its heading."""
+    fr = setup.frame
+    e, n = fr.cell_centre(state.x, state.y)
+    up = fr.layer_altitude(np.arange(state.n))
+    psi = heading_to_radians(state.o)
+    return [
+        VehicleSetup(
+            vehicle_id=int(state.ids[i]), model=setup.models[i],
+            aircraft_dir=setup.aircraft_dir, envelope=setup.envelopes[i],
+            origin=(fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m),
+            start=(float(e[i]), float(n[i]), float(up[i])), heading_rad=float(psi[i]),
+            airspeed_mps=setup.airspeed_mps, wind=setup.wind, trajectory=setup.trajectory,
+        )
+        for i in range(state.n)
+    ]
+
+
+def cell_waypoints(
+    frame: GridFrame, state: TeamState, t1: int, dt: float, tolerance_m: float
+) -> list[TimedWaypoints]:
+    """Each vehicle's scheduled cells ``t1 .. t1+q`` as timed waypoints (centres, m; s).
+
+    ``state`` is the team at ``t1`` (its cells) with its queue of ``q`` decided moves.
+    """
+    q = state.plan_ahead
+    xs, ys = [state.x], [state.y]
+    for j in range(1, q + 1):
+        xj, yj, _ = queued_state(state, j)
+        xs.append(xj)
+        ys.append(yj)
+    e, n = frame.cell_centre(np.stack(xs, 1), np.stack(ys, 1))
+    times = (t1 + np.arange(q + 1, dtype=np.float64)) * dt
+    tol = np.full(q + 1, tolerance_m)
+    return [
+        TimedWaypoints(np.stack([e[i], n[i]], 1), times, tol) for i in range(state.n)
+    ]
+
+
+def flown_state(
+    frame: GridFrame, result: StepResult, prev_cell: tuple[int, int], fallback_heading: int
+) -> tuple[int, int, int, float, float, float]:
+    """Cell, heading and position (m) of a vehicle at the end of its flown step.
+
+    The cell is the one under the last flown sample (the scan instant). The heading is the
+    cellular one, the direction of the last move: the step from ``prev_cell`` (the cell flown
+    at the step's start) to this cell when that is one of the 8 neighbour steps; otherwise
+    (the aircraft stayed in its cell or skipped one) the course of its flown chord over the
+    step snapped to the nearest of 8, or ``fallback_heading`` if it barely moved.
+    """
+    f = result.flown
+    e1, n1, u1 = float(f["east"][-1]), float(f["north"][-1]), float(f["up"][-1])
+    cx, cy = (int(c) for c in frame.cell_of(e1, n1))
+    dx, dy = cx - prev_cell[0], cy - prev_cell[1]
+    de, dn = e1 - float(f["east"][0]), n1 - float(f["north"][0])
+    if max(abs(dx), abs(dy)) == 1:
+        o = heading_from_delta(dx, dy)
+    elif math.hypot(de, dn) >= 0.1 * frame.cell_size_m:
+        o = int(radians_to_heading(track_heading(de, dn)))
+    else:
+        o = fallback_heading
+    return cx, cy, o, e1, n1, u1
+
+
+def _left_area(frame: GridFrame, f: dict[str, NDArray[np.float64]]) -> float | None:
+    """Time (s) of the first flown sample outside area-plus-margin (or non-finite), or None."""
+    out = ~frame.in_flyable(f["east"], f["north"])
+    if not out.any():
+        return None
+    return float(f["t"][int(np.flatnonzero(out)[0])])
+
+
+def fly_search(
+    scenario: Scenario,
+    *,
+    steps: int | None = None,
+    workers: int | None = None,
+    progress: ProgressFn | None = None,
+) -> FlightRecord:
+    """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record."""
+    from bridge.grid_run import build_strategy
+    from planner.simulation import advance, decide, replace_states
+    from planner.team import make_team
+
+    wall_start = time.perf_counter()
+    setup = flight_setup(scenario, workers=workers)
+    frame, area, dt = setup.frame, scenario.grid, setup.dt_step_s
+    n_steps = scenario.steps if steps is None else steps
+    rng = np.random.default_rng(scenario.seed)
+    strategy = build_strategy(scenario)
+    eta, C = float(scenario.sensor.eta), float(scenario.sensor.C)
+    x0, y0, o0 = scenario.start_states
+    state = make_team(area, x0, y0, o0, first_moves=scenario.first_moves,
+                      plan_ahead=scenario.strategy.plan_ahead)
+    n = state.n
+    ids = state.ids.copy()
+    z = initial_map(area, C, scenario.prior)
+    # t = 0: every aircraft starts trimmed over its start cell's centre and scans it.
+    e0, n0 = frame.cell_centre(state.x, state.y)
+    z = scan(z, scan_counts(frame, e0, n0, state.alive, setup.footprint_radius_m), eta)
+    z0_total = total_uncertainty(initial_map(area, C, scenario.prior))
+
+    rec = _Recorder(n, n_steps, z, z0_total, state)
+    flown_buf, planned_buf = TrackBuffer(), TrackBuffer()
+    lost: dict[int, LossRecord] = {}
+    lost_reason: list[str | None] = [None] * n
+    up = frame.layer_altitude(np.arange(n))
+    reports: list[dict[str, float]] = []
+    fallbacks = 0
+    fallback_reasons: dict[str, int] = {}
+    solve_s = fly_s = 0.0
+
+    fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
+    start_flying = time.perf_counter()
+    try:
+        for t in range(n_steps):
+            # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
+            moves, _ = decide(state, z, strategy, area, rng)
+            scheduled = advance(state, moves)
+            for vid, step in setup.losses.items():
+                i = int(np.flatnonzero(ids == vid)[0])
+                if step == t + 1 and scheduled.alive[i]:
+                    scheduled.alive[i] = False
+                    lost_reason[i] = "scheduled loss"
+            # -- trajectory + fly: each live aircraft through its scheduled cells --
+            wps = cell_waypoints(frame, scheduled, t + 1, dt, setup.tolerance_m)
+            orders = [
+                StepOrder(int(ids[i]), wps[i], (t + 1) * dt, float(up[i]),
+                          _faults_at(setup.faults, int(ids[i]), t + 1))
+                for i in range(n) if scheduled.alive[i]
+            ]
+            results = fleet.step(orders)
+            # -- sense: flown positions at the scan instant (t+1) dt --
+            alive = scheduled.alive.copy()
+            ex = np.full(n, np.nan)
+            nx = np.full(n, np.nan)
+            fx, fy, fo = scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy()
+            for i in range(n):
+                vid = int(ids[i])
+                if lost_reason[i] == "scheduled loss" and vid not in lost:
+                    lost[vid] = LossRecord(vid, t + 1, (t + 1) * dt, "scheduled loss",
+                                           *map(float, _last_position(flown_buf, vid, frame,
+                                                                      state, i, up)))
+                if vid not in results:
+                    continue
+                r = results[vid]
+                flown_buf.add(frame, vid, *_skip_first(r.flown, t))
+                planned_buf.add(frame, vid, *_ref_columns(r.reference))
+                if r.fallback:
+                    fallbacks += 1
+                    key = r.fallback_reason.split(":")[0] or "fallback"
+                    fallback_reasons[key] = fallback_reasons.get(key, 0) + 1
+                solve_s += r.solve_time_s
+                fly_s += r.fly_time_s
+                if r.report:
+                    reports.append(r.report)
+                reason, when = _loss_of(frame, r, (t + 1) * dt)
+                if reason is None:
+                    cx, cy, co, e1, n1, _ = flown_state(
+                        frame, r, (int(state.x[i]), int(state.y[i])), int(scheduled.o[i])
+                    )
+                    fx[i], fy[i], fo[i], ex[i], nx[i] = cx, cy, co, e1, n1
+                else:
+                    alive[i] = False
+                    lost_reason[i] = reason
+                    f = r.flown
+                    lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
+                                           float(f["north"][-1]), float(f["up"][-1]))
+            # -- update: the map from the flown scans only; the team from the flown states --
+            z = scan(z, scan_counts(frame, ex, nx, alive, setup.footprint_radius_m), eta)
+            in_box = alive & (np.maximum(
+                np.abs(ex - frame.cell_centre(scheduled.x, scheduled.y)[0]),
+                np.abs(nx - frame.cell_centre(scheduled.x, scheduled.y)[1]),
+            ) <= setup.tolerance_m)
+            visit = alive & (fx == scheduled.x) & (fy == scheduled.y)
+            off_plan = alive & ((fx != scheduled.x) | (fy != scheduled.y) | (fo != scheduled.o))
+            scheduled.alive = alive
+            state = replace_states(scheduled, fx, fy, fo, area) if off_plan.any() else scheduled
+            state.alive = alive
+            rec.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan)
+            if progress is not None:
+                progress(t + 1, rec.certainty[t + 1], int(alive.sum()))
+            if not alive.any():
+                rec.truncate(t + 1)
+                break
+    finally:
+        fleet.close()
+    flying_s = time.perf_counter() - start_flying
+    stats = fleet.solver_stats()
+    return FlightRecord(
+        frame=frame, ids=ids, models=setup.models, dt_step_s=dt, eta=eta, C=C,
+        z=rec.z_hist(), certainty=rec.certainty[: rec.steps + 1],
+        scheduled_x=rec.sx[: rec.steps + 1], scheduled_y=rec.sy[: rec.steps + 1],
+        scheduled_o=rec.so[: rec.steps + 1], flown_x=rec.fx[: rec.steps + 1],
+        flown_y=rec.fy[: rec.steps + 1], flown_o=rec.fo[: rec.steps + 1],
+        alive=rec.alive[: rec.steps + 1], visit_flown=rec.visit[: rec.steps],
+        in_box=rec.box[: rec.steps], replans=rec.replan[: rec.steps],
+        planned=planned_buf.table(), flown=flown_buf.table(),
+        losses=sorted(lost.values(), key=lambda x: (x.time_s, x.vehicle_id)),
+        fallbacks=_fallback_summary(fallbacks, fallback_reasons, stats),
+        envelope=_envelope_summary(reports, setup),
+        cross_track_m=_cross_track_summary(reports),
+        timing={
+            "wall_s": time.perf_counter() - wall_start,
+            "flying_wall_s": flying_s,
+            "solve_s": solve_s,
+            "fly_s": fly_s,
+            "workers": float(setup.workers),
+            "aircraft_seconds": float(rec.alive[1 : rec.steps + 1].sum() * dt),
+        },
+    )
+
+
+def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tuple[Fault, ...]:
+    """Faults switched on for vehicle ``vid`` at the start of flight step ``step``."""
+    f = faults.get(vid)
+    return (f[1],) if f is not None and f[0] == step else ()
+
+
+def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.float64], ...]:
+    """Flown columns in TrackBuffer order; steps after the first drop their shared first sample."""
+    s = slice(1, None) if t > 0 and f["t"].size > 1 else slice(None)
+    return tuple(f[k][s] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
+
+
+def _ref_columns(r: dict[str, NDArray[np.float64]]) -> tuple[NDArray[np.float64], ...]:
+    return tuple(r[k] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
+
+
+def _last_position(
+    buf: TrackBuffer, vid: int, frame: GridFrame, state: TeamState, i: int,
+    up: NDArray[np.float64],
+) -> tuple[float, float, float]:
+    """Where vehicle ``vid`` was last: its last flown sample, or its current cell's centre."""
+    for k in range(len(buf.parts["vehicle_id"]) - 1, -1, -1):
+        if buf.parts["vehicle_id"][k].size and buf.parts["vehicle_id"][k][0] == vid:
+            return (float(buf.parts["east"][k][-1]), float(buf.parts["north"][k][-1]),
+                    float(buf.parts["up"][k][-1]))
+    e, n = frame.cell_centre(state.x[i], state.y[i])
+    return float(e), float(n), float(up[i])
+
+
+def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None, float]:
+    """Why (and when, s) a vehicle was lost in its step, or ``(None, t_end)``."""
+    if r.lost is not None:
+        return r.lost[0], r.lost[1]
+    f = r.flown
+    if not all(np.all(np.isfinite(f[k])) for k in ("east", "north", "up")):
+        return "nan", float(f["t"][-1])
+    left = _left_area(frame, f)
+    if left is not None:
+        return "left area-plus-margin", left
+    if f["t"].size == 0 or f["t"][-1] < t_end - 0.5:
+        return "stopped early", float(f["t"][-1]) if f["t"].size else t_end
+    return None, t_end
+
+
+def _fallback_summary(
+    count: int, reasons: dict[str, int], stats: dict[int, dict[str, float]]
+) -> dict[str, Any]:
+    solves = sum(s.get("solves", 0.0) for s in stats.values())
+    times = [s.get("median_s", 0.0) for s in stats.values()]
+    return {
+        "solves": int(solves),
+        "fallbacks": int(count),
+        "share": float(count / solves) if solves else 0.0,
+        "reasons": reasons,
+        "median_solve_s": float(np.median(times)) if times else 0.0,
+        "max_solve_s": float(max((s.get("max_s", 0.0) for s in stats.values()), default=0.0)),
+    }
+
+
+def _envelope_summary(
+    reports: list[dict[str, float]], setup: FlightSetup
+) -> dict[str, dict[str, float]]:
+    """Realised maxima over every step and vehicle, beside the tightest limits."""
+    env = min(setup.envelopes, key=lambda e: e.usable_bank_rad)
+
+    def worst(key: str, fn: Callable[[list[float]], float]) -> float:
+        vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
+        return float(fn(vals)) if vals else float("nan")
+
+    return {
+        "realised": {
+            "max_bank_deg": math.degrees(worst("max_bank_rad", max)),
+            "max_load_factor": worst("max_load_factor", max),
+            "max_turn_rate_deg_s": math.degrees(worst("max_turn_rate_rad_s", max)),
+            "min_airspeed_margin_mps": worst("min_airspeed_margin_mps", min),
+        },
+        "limits": {
+            "bank_deg": math.degrees(env.usable_bank_rad),
+            "load_factor": env.load_factor_max,
+            "stall_mps": min(e.v_min_mps for e in setup.envelopes),
+        },
+    }
+
+
+def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
+    """Cross-track error (m): worst per-step p50/p95/max over every step and vehicle."""
+    out: dict[str, float] = {}
+    for key in ("cross_track_p50_m", "cross_track_p95_m", "cross_track_max_m"):
+        vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
+        if vals:
+            short = key.removeprefix("cross_track_").removesuffix("_m")
+            out[f"median_of_{short}"] = float(np.median(vals))
+            out[f"worst_{short}"] = float(np.max(vals))
+    return out
+
+
+class _Recorder:
+    """Per-step arrays of a flown run, preallocated for ``n_steps``."""
+
+    def __init__(
+        self, n: int, n_steps: int, z: NDArray[np.float64], z0_total: float, state: TeamState
+    ) -> None:
+        shape = (n_steps + 1, n)
+        self.z = [z.copy()]
+        self.z0 = z0_total
+        self.certainty = np.zeros(n_steps + 1)
+        self.certainty[0] = 1.0 - total_uncertainty(z) / z0_total
+        self.sx, self.sy, self.so = (np.zeros(shape, np.int64) for _ in range(3))
+        self.fx, self.fy, self.fo = (np.zeros(shape, np.int64) for _ in range(3))
+        for a, b in ((self.sx, state.x), (self.sy, state.y), (self.so, state.o),
+                     (self.fx, state.x), (self.fy, state.y), (self.fo, state.o)):
+            a[0] = b
+        self.alive = np.zeros(shape, bool)
+        self.alive[0] = state.alive
+        self.visit = np.zeros((n_steps, n), bool)
+        self.box = np.zeros((n_steps, n), bool)
+        self.replan = np.zeros((n_steps, n), bool)
+        self.steps = n_steps
+
+    def add(
+        self, t1: int, z: NDArray[np.float64], sched: TeamState, fx: NDArray[np.int64],
+        fy: NDArray[np.int64], fo: NDArray[np.int64], alive: NDArray[np.bool_],
+        visit: NDArray[np.bool_], box: NDArray[np.bool_], replan: NDArray[np.bool_],
+    ) -> None:
+        self.z.append(z.copy())
+        self.certainty[t1] = 1.0 - total_uncertainty(z) / self.z0
+        self.sx[t1], self.sy[t1], self.so[t1] = sched.x, sched.y, sched.o
+        self.fx[t1], self.fy[t1], self.fo[t1] = fx, fy, fo
+        self.alive[t1] = alive
+        self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
+
+    def truncate(self, steps: int) -> None:
+        self.steps = steps
+
+    def z_hist(self) -> NDArray[np.float64]:
+        return np.stack(self.z[: self.steps + 1])

@@ -1,0 +1,224 @@
+"""Before a flight: can every turn the planner may order be flown at this cell size, speed, bank?
+
+:func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
+``V`` and the usable bank, a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
+45-degree turn per cell is flyable when each cell edge holds the two tangent lengths
+``R tan(22.5 deg)`` (straight edges flown at ``V``, diagonal edges at ``sqrt(2) V``), and the
+smallest such cell is reported (:func:`bridge.flight_spec.smallest_cell`).
+
+:func:`fly_check` then flies it: one aircraft of each model flies a route of the worst turns the
+planner can order (a full circle of 45-degree turns, left-right reversals every cell, a long
+diagonal run, the switch between straight and diagonal steps) through the same generator and
+autopilot as a mission, and reports the realised maximum bank, load factor, turn rate,
+minimum airspeed margin over stall, cross-track error against the reference, and the share of
+cell visits flown, against the limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bridge.flight_spec import DIAGONAL, smallest_cell
+from bridge.scenario import Scenario, ScenarioError
+from flight.envelope import G0, turn_radius
+
+WORST_TURNS = np.array(
+    [0, 1, 0, 0, 0]            # straight, then a long diagonal run (speed up to sqrt(2) V)
+    + [1] * 8                  # a full circle of 45-degree turns, one per cell
+    + [-1, 1] * 4              # reversals: the bank swings from one limit to the other
+    + [-1, -1, 0, 1, 0, -1]    # straight/diagonal switches
+    + [0, 0],
+    dtype=np.int64,
+)
+"""Turns (-1 left, 0 straight, +1 right, 45 degrees each) of the flyability route."""
+
+
+@dataclass(frozen=True)
+class ModelCheck:
+    """Geometric flyability of one model (SI units; degrees where named)."""
+
+    model: str
+    airspeed_mps: float
+    diagonal_airspeed_mps: float
+    v_low_mps: float
+    v_max_mps: float
+    bank_deg: float
+    turn_radius_m: float
+    turn_radius_diagonal_m: float
+    min_cell_m: float
+    cell_m: float
+
+    @property
+    def flyable(self) -> bool:
+        """Whether the cell holds the turns and both step speeds lie in the envelope."""
+        return (
+            self.cell_m >= self.min_cell_m
+            and self.airspeed_mps >= self.v_low_mps - 1e-9
+            and self.diagonal_airspeed_mps <= self.v_max_mps + 1e-9
+        )
+
+
+def check_scenario(scenario: Scenario) -> list[ModelCheck]:
+    """Geometric check of every model in ``scenario.flight`` (ScenarioError without one)."""
+    from bridge.flight_spec import STALL_MARGIN
+
+    spec = scenario.flight
+    if spec is None:
+        raise ScenarioError(f"{scenario.name}: no [flight] section to validate")
+    v = spec.nominal_airspeed
+    out = []
+    for model in spec.model_names:
+        env = spec.envelope(model)
+        bank = env.usable_bank_rad
+        out.append(ModelCheck(
+            model=model, airspeed_mps=v, diagonal_airspeed_mps=DIAGONAL * v,
+            v_low_mps=env.v_min_mps * (1.0 + STALL_MARGIN), v_max_mps=env.v_max_mps,
+            bank_deg=math.degrees(bank), turn_radius_m=turn_radius(v, bank),
+            turn_radius_diagonal_m=turn_radius(DIAGONAL * v, bank),
+            min_cell_m=smallest_cell(v, bank), cell_m=float(spec.cell_size_m),
+        ))
+    return out
+
+
+@dataclass(frozen=True)
+class FlyCheck:
+    """Realised figures of one model flying :data:`WORST_TURNS` (SI units; degrees where named)."""
+
+    model: str
+    steps: int
+    max_bank_deg: float
+    bank_limit_deg: float
+    max_load_factor: float
+    load_factor_limit: float
+    max_turn_rate_deg_s: float
+    turn_rate_limit_deg_s: float
+    min_airspeed_margin_mps: float
+    cross_track_p95_m: float
+    cross_track_max_m: float
+    visits_flown: float
+    in_box: float
+    fallbacks: int
+    lost: str | None
+
+    @property
+    def within_limits(self) -> bool:
+        """Whether every realised figure respects its limit and every visit was flown."""
+        return (
+            self.lost is None
+            and self.max_bank_deg <= self.bank_limit_deg * 1.05
+            and self.max_load_factor <= self.load_factor_limit
+            and self.min_airspeed_margin_mps > 0.0
+            and self.visits_flown >= 1.0
+        )
+
+
+def fly_check(scenario: Scenario, turns: NDArray[np.int64] | None = None) -> list[FlyCheck]:
+    """Fly the worst-case route once per model of ``scenario.flight`` and report the figures."""
+    from bridge.closed_loop import flight_setup
+    from bridge.fleet import StepOrder, VehicleSetup, VehicleStack
+    from flight.reference import TimedWaypoints
+    from flight.routes import turn_route
+
+    setup = flight_setup(scenario, workers=1)
+    spec = scenario.flight
+    if spec is None:  # flight_setup raised already
+        raise ScenarioError(f"{scenario.name}: no [flight] section")
+    route = WORST_TURNS if turns is None else np.asarray(turns, dtype=np.int64)
+    s, dt, v = setup.frame.cell_size_m, setup.dt_step_s, setup.airspeed_mps
+    start = (0.5 * s, 0.5 * s)
+    wps = turn_route(route, s, dt, start=start, heading_index=0, tolerance_m=setup.tolerance_m)
+    horizon = scenario.strategy.plan_ahead + 1
+    up = setup.frame.base_altitude_m
+    out = []
+    for model in spec.model_names:
+        env = spec.envelope(model)
+        stack = VehicleStack(VehicleSetup(
+            vehicle_id=0, model=model, aircraft_dir=setup.aircraft_dir, envelope=env,
+            origin=(setup.frame.origin_lat_deg, setup.frame.origin_lon_deg, 0.0),
+            start=(start[0], start[1], up), heading_rad=0.0, airspeed_mps=v,
+            wind=setup.wind, trajectory=setup.trajectory,
+        ))
+        reports: list[dict[str, float]] = []
+        visits = boxes = fallbacks = 0
+        lost = None
+        k_done = 0
+        for k in range(route.size):
+            sel = slice(k, min(k + horizon, route.size))
+            order = StepOrder(0, TimedWaypoints(wps.position[sel], wps.time[sel],
+                                                wps.tolerance[sel]), (k + 1) * dt, up)
+            r = stack.step(order)
+            k_done = k + 1
+            fallbacks += int(r.fallback)
+            if r.report:
+                reports.append(r.report)
+            if r.lost is not None:
+                lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
+                break
+            e, n = float(r.flown["east"][-1]), float(r.flown["north"][-1])
+            cx, cy = setup.frame.cell_of(e, n)
+            tx, ty = setup.frame.cell_of(*wps.position[k])
+            visits += int(cx == tx and cy == ty)
+            boxes += int(max(abs(e - wps.position[k, 0]), abs(n - wps.position[k, 1]))
+                         <= setup.tolerance_m)
+        out.append(FlyCheck(
+            model=model, steps=k_done,
+            max_bank_deg=math.degrees(_worst(reports, "max_bank_rad", max)),
+            bank_limit_deg=math.degrees(env.usable_bank_rad),
+            max_load_factor=_worst(reports, "max_load_factor", max),
+            load_factor_limit=env.load_factor_max,
+            max_turn_rate_deg_s=math.degrees(_worst(reports, "max_turn_rate_rad_s", max)),
+            turn_rate_limit_deg_s=math.degrees(G0 * math.tan(env.usable_bank_rad) / env.v_min_mps),
+            min_airspeed_margin_mps=_worst(reports, "min_airspeed_margin_mps", min),
+            cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
+            cross_track_max_m=_worst(reports, "cross_track_max_m", max),
+            visits_flown=visits / route.size, in_box=boxes / route.size,
+            fallbacks=fallbacks, lost=lost,
+        ))
+    return out
+
+
+def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
+    vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
+    return float(fn(vals)) if vals else float("nan")
+
+
+def format_checks(checks: list[ModelCheck]) -> str:
+    """A table of the geometric checks, one row per model, and a verdict line."""
+    lines = [
+        f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank':>5} "
+        f"{'R m':>6} {'R_diag':>6} {'min cell':>8} {'cell':>6}  verdict",
+    ]
+    for c in checks:
+        lines.append(
+            f"{c.model:<10} {c.airspeed_mps:6.1f} {c.diagonal_airspeed_mps:6.1f} "
+            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:5.1f} {c.turn_radius_m:6.0f} "
+            f"{c.turn_radius_diagonal_m:6.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
+            f"{'flyable' if c.flyable else 'NOT flyable'}"
+        )
+    worst = max(c.min_cell_m for c in checks)
+    lines.append(f"smallest flyable cell size for this team: {math.ceil(worst)} m")
+    return "\n".join(lines)
+
+
+def format_fly_checks(checks: list[FlyCheck]) -> str:
+    """A table of the flown figures against the limits, one row per model."""
+    lines = [
+        f"{'model':<10} {'bank deg':>13} {'load factor':>13} {'turn deg/s':>13} "
+        f"{'v margin':>8} {'xtrack p95/max m':>17} {'visits':>7} {'in box':>7} {'fb':>3}  result",
+    ]
+    for c in checks:
+        lines.append(
+            f"{c.model:<10} {c.max_bank_deg:5.1f} / {c.bank_limit_deg:5.1f} "
+            f"{c.max_load_factor:5.2f} / {c.load_factor_limit:5.2f} "
+            f"{c.max_turn_rate_deg_s:5.1f} / {c.turn_rate_limit_deg_s:5.1f} "
+            f"{c.min_airspeed_margin_mps:8.1f} {c.cross_track_p95_m:8.1f}/{c.cross_track_max_m:<8.1f} "
+            f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
+            f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
+            + (f" (lost: {c.lost})" if c.lost else "")
+        )
+    return "\n".join(lines)
