@@ -1,0 +1,138 @@
+"""Trajectory generator solve times over a 200-waypoint random route of 45-degree turns.
+
+Closed loop with the generator alone: at each waypoint's scheduled time the aircraft state is
+taken from the previous reference (optionally perturbed, standing in for tracking error) and the
+next ``horizon_waypoints`` waypoints are replanned. The same route is run warm-started (the
+normal mode) and cold (warm start forgotten before every solve), side by side. Printed: median,
+p99 and max solve time per replan (wall, ms), the whole ``plan`` call time, iterations,
+failures, fallbacks and box misses; and how often a purely straight-line schedule (centre to
+centre at ``distance / dt``) would need speeds outside the envelope or accelerations beyond the
+limit, which is why diagonal steps are scheduled by the optimiser inside boxes instead.
+
+Default aircraft: a c172x-like envelope built directly (30 deg bank, 15 deg/s, stall 25 m/s,
+v_max 60 m/s, 3.8 g) at 35 m/s with 250 m cells (dt = cell / speed). ``--model c172x`` uses the
+measured ``envelope_for`` and its cruise speed instead.
+
+    .venv/bin/python benchmarks/trajectory_solve.py [--waypoints 200] [--seed 1] [--noise 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from flight.envelope import Envelope, envelope_for, min_cell_size
+from flight.reference import TimedWaypoints
+from flight.routes import random_turns, straight_line_speeds, turn_route
+from flight.trajectory import TrajectoryGenerator, TrajectorySettings
+
+
+def fly(
+    gen: TrajectoryGenerator,
+    route: TimedWaypoints,
+    v0: float,
+    *,
+    cold: bool,
+    noise: float,
+    rng: np.random.Generator,
+) -> tuple[list[float], float]:
+    """Replan at every waypoint time; return per-plan wall times (s) and max centre offset (m)."""
+    state = np.array([0.0, 0.0, 0.0, 0.0, v0])
+    t0 = 0.0
+    plan_times: list[float] = []
+    worst = 0.0
+    scale = np.array([5.0, 5.0, math.radians(2.0), math.radians(2.0), 0.5]) * noise
+    for i in range(len(route.time) - 1):
+        if cold:
+            gen.reset()
+        start = time.perf_counter()
+        ref = gen.plan(t0, *state, route)
+        plan_times.append(time.perf_counter() - start)
+        t0 = float(route.time[i])
+        s = ref.sample(t0)
+        state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
+        worst = max(worst, float(np.abs(state[:2] - route.position[i]).max()))
+        state = state + scale * rng.standard_normal(5)
+    return plan_times, worst
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--waypoints", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--cell", type=float, default=250.0, help="cell size, m")
+    parser.add_argument("--model", default=None, help="use envelope_for(MODEL) and its cruise")
+    parser.add_argument("--noise", type=float, default=1.0, help="tracking-error scale (0 = none)")
+    args = parser.parse_args()
+
+    if args.model:
+        env = envelope_for(args.model)
+        speed = env.v_cruise_mps
+    else:
+        env = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
+        speed = 35.0
+    settings = TrajectorySettings()
+    dt = args.cell / speed
+    route = turn_route(
+        random_turns(args.waypoints, np.random.default_rng(args.seed)), args.cell, dt
+    )
+    print(
+        f"{env.model}: speed {speed:.1f} m/s, cell {args.cell:.0f} m, dt {dt:.2f} s, usable bank "
+        f"{math.degrees(env.usable_bank_rad):.0f} deg, min cell {min_cell_size(speed, env.usable_bank_rad):.0f} m "
+        f"straight / {min_cell_size(speed, env.usable_bank_rad, diagonal=True):.0f} m diagonal; "
+        f"horizon {settings.horizon_waypoints} waypoints x {settings.nodes_per_waypoint} intervals"
+    )
+
+    rows = {}
+    for mode in ("warm", "cold"):
+        gen = TrajectoryGenerator(env, settings)
+        plan_t, worst = fly(
+            gen,
+            route,
+            speed,
+            cold=mode == "cold",
+            noise=args.noise,
+            rng=np.random.default_rng(args.seed + 1),
+        )
+        st = gen.stats
+        solve = np.asarray(st.solve_times_s) * 1e3
+        rows[mode] = {
+            "median ms": float(np.median(solve)),
+            "p99 ms": float(np.percentile(solve, 99)),
+            "max ms": float(np.max(solve)),
+            "plan median ms": float(np.median(plan_t) * 1e3),
+            "mean iter": float(np.mean(st.iterations)),
+            "max iter": float(np.max(st.iterations)),
+            "solves": float(st.solves),
+            "failures": float(st.failures),
+            "over budget": float(st.over_budget),
+            "fallbacks": float(st.fallbacks),
+            "box misses": float(st.box_misses),
+            "worst offset m": worst,
+        }
+        if st.fallback_reasons:
+            print(f"  {mode} fallback reasons: {sorted(set(st.fallback_reasons))}")
+
+    print(f"\n{'':>16} {'warm':>10} {'cold':>10} {'cold/warm':>10}")
+    for key in rows["warm"]:
+        w, c = rows["warm"][key], rows["cold"][key]
+        ratio = f"{c / w:10.2f}" if w > 0 else f"{'-':>10}"
+        print(f"{key:>16} {w:10.2f} {c:10.2f} {ratio}")
+
+    lim = TrajectoryGenerator(env, settings).limits
+    sp = straight_line_speeds(route, (0.0, 0.0), 0.0)
+    outside = (sp < lim.v_lo_mps) | (sp > lim.v_hi_mps)
+    accel = np.abs(np.diff(np.concatenate([[speed], sp]))) / dt
+    print(
+        f"\nstraight-line schedule over {sp.size} legs: speeds {sp.min():.1f}-{sp.max():.1f} m/s; "
+        f"outside [{lim.v_lo_mps:.1f}, {lim.v_hi_mps:.1f}] m/s: {outside.sum()} "
+        f"({100 * outside.mean():.0f} %); speed steps needing > {lim.accel_max_mps2} m/s^2: "
+        f"{(accel > lim.accel_max_mps2).sum()} ({100 * (accel > lim.accel_max_mps2).mean():.0f} %)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,241 @@
+"""Trajectory generator: envelope at every sample, boxes on time, warm start, counted fallback."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from flight.envelope import G0, Envelope
+from flight.reference import Reference, TimedWaypoints
+from flight.routes import turn_route
+from flight.trajectory import FlightLimits, TrajectoryGenerator, TrajectorySettings
+
+ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
+# Timing must not decide these tests on a loaded machine: a generous budget.
+SETTINGS = TrajectorySettings(time_budget_s=2.0)
+TOL_REL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def gen() -> TrajectoryGenerator:
+    return TrajectoryGenerator(ENV, SETTINGS)
+
+
+def assert_within_envelope(ref: Reference, lim: FlightLimits) -> None:
+    """Every sample within bank, load factor, speed; rates between samples within limits."""
+    k = 1.0 + TOL_REL
+    assert np.all(np.abs(ref.bank) <= lim.bank_max_rad * k), np.abs(ref.bank).max()
+    assert np.all(1.0 / np.cos(ref.bank) <= ENV.load_factor_max * k)
+    assert np.all(ref.airspeed >= lim.v_lo_mps / k), ref.airspeed.min()
+    assert np.all(ref.airspeed <= lim.v_hi_mps * k), ref.airspeed.max()
+    dt = np.diff(ref.t)
+    assert np.all(dt > 0)
+    # Bank and speed are piecewise linear in time, so sample differences give the true rates.
+    assert np.all(np.abs(np.diff(ref.bank)) / dt <= lim.bank_rate_max_rad_s * k + 1e-9)
+    assert np.all(np.abs(np.diff(ref.airspeed)) / dt <= lim.accel_max_mps2 * k + 1e-9)
+    assert np.all((ref.heading >= 0.0) & (ref.heading < 2 * math.pi))
+
+
+def assert_in_boxes(ref: Reference, wps: TimedWaypoints, slack_m: float = 0.05) -> None:
+    """Check the reference is inside each waypoint box in its horizon at the box time."""
+    for p, t, tol in zip(wps.position, wps.time, wps.tolerance, strict=True):
+        if t <= ref.t[0] + 1e-9 or t > ref.t[-1] + 1e-9:
+            continue
+        s = ref.sample(float(t))
+        off = max(abs(s["east"] - p[0]), abs(s["north"] - p[1]))
+        assert off <= tol + slack_m, f"box at t={t:.2f} missed: offset {off:.2f} m > {tol:.2f}"
+
+
+def flyable_request(
+    rng: np.random.Generator, lim: FlightLimits, n_wp: int
+) -> tuple[np.ndarray, TimedWaypoints]:
+    """Sample a start state and waypoints from a random trajectory that is itself flyable.
+
+    The trajectory is integrated here (Euler, 0.05 s) with bank rate and acceleration inside the
+    limits and bank and speed kept off their bounds, so the request is feasible by construction.
+    """
+    v = rng.uniform(lim.v_lo_mps + 2, lim.v_hi_mps - 2)
+    phi = rng.uniform(-0.5, 0.5) * lim.bank_max_rad
+    psi = rng.uniform(0, 2 * math.pi)
+    x0 = np.array([0.0, 0.0, psi, phi, v])
+    durations = rng.uniform(4.0, 9.0, size=n_wp)
+    times = np.cumsum(durations)
+    e = n = 0.0
+    t, dt = 0.0, 0.05
+    pos = []
+    phi_cmd = rng.uniform(-0.9, 0.9) * lim.bank_max_rad
+    v_cmd = rng.uniform(lim.v_lo_mps + 1, lim.v_hi_mps - 1)
+    for t_wp in times:
+        while t < t_wp - 1e-9:
+            if rng.random() < dt / 3.0:
+                phi_cmd = rng.uniform(-0.9, 0.9) * lim.bank_max_rad
+                v_cmd = rng.uniform(lim.v_lo_mps + 1, lim.v_hi_mps - 1)
+            step = min(dt, t_wp - t)
+            phi += np.clip(
+                phi_cmd - phi,
+                -0.9 * lim.bank_rate_max_rad_s * step,
+                0.9 * lim.bank_rate_max_rad_s * step,
+            )
+            v += np.clip(
+                v_cmd - v, -0.9 * lim.accel_max_mps2 * step, 0.9 * lim.accel_max_mps2 * step
+            )
+            psi += G0 * math.tan(phi) / v * step
+            e += v * math.sin(psi) * step
+            n += v * math.cos(psi) * step
+            t += step
+        pos.append((e, n))
+    tol = rng.uniform(20.0, 80.0, size=n_wp)
+    offset = rng.uniform(-0.5, 0.5, size=(n_wp, 2)) * tol[:, None]
+    return x0, TimedWaypoints(np.asarray(pos) + offset, times, tol)
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(seed=st.integers(0, 2**31 - 1), n_wp=st.integers(1, 4))
+def test_random_flyable_requests_respect_envelope_and_boxes(
+    gen: TrajectoryGenerator, seed: int, n_wp: int
+) -> None:
+    gen.reset()
+    x0, wps = flyable_request(np.random.default_rng(seed), gen.limits, n_wp)
+    ref = gen.plan(0.0, *x0, wps)
+    assert gen.last is not None
+    assert not ref.fallback, gen.last.reason
+    assert_within_envelope(ref, gen.limits)
+    assert_in_boxes(ref, wps)
+    assert ref.t[0] == 0.0 and ref.east[0] == x0[0] and ref.north[0] == x0[1]
+
+
+def route_c172x(turns: list[int]) -> TimedWaypoints:
+    return turn_route(np.asarray(turns), 250.0, 250.0 / 35.0)
+
+
+def test_closed_loop_route_has_no_fallback_and_passes_every_box() -> None:
+    gen = TrajectoryGenerator(ENV, SETTINGS)
+    rng = np.random.default_rng(7)
+    turns = [0, *rng.integers(-1, 2, size=24).tolist()]
+    route = route_c172x(turns)
+    state = np.array([0.0, 0.0, 0.0, 0.0, 35.0])
+    t0 = 0.0
+    for i in range(len(turns) - 1):
+        ref = gen.plan(t0, *state, route)
+        assert not ref.fallback, gen.last.reason if gen.last else ""
+        assert_within_envelope(ref, gen.limits)
+        assert_in_boxes(ref, route)
+        t0 = float(route.time[i])
+        s = ref.sample(t0)
+        state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
+    assert gen.stats.fallbacks == 0 and gen.stats.failures == 0
+    assert gen.stats.solves == len(turns) - 1
+
+
+def test_warm_start_reduces_iterations() -> None:
+    route = route_c172x([0, 1, 0, -1, -1, 0, 0, 1, 1, 0, -1, 0, 0, 1, 0])
+    iters = {}
+    for mode in ("warm", "cold"):
+        gen = TrajectoryGenerator(ENV, SETTINGS)
+        state = np.array([0.0, 0.0, 0.0, 0.0, 35.0])
+        t0 = 0.0
+        for i in range(len(route.time) - 1):
+            if mode == "cold":
+                gen.reset()
+            ref = gen.plan(t0, *state, route)
+            t0 = float(route.time[i])
+            s = ref.sample(t0)
+            state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
+        assert gen.stats.fallbacks == 0
+        iters[mode] = np.asarray(gen.stats.iterations)
+    assert not gen.stats.warm[0] and gen.stats.warm.count(True) == 0
+    assert iters["warm"].sum() < iters["cold"].sum(), iters
+    # Re-solving an unchanged problem from its own solution converges at once.
+    gen = TrajectoryGenerator(ENV, SETTINGS)
+    gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    cold = gen.stats.iterations[-1]
+    gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    assert gen.stats.warm[-1] and gen.stats.iterations[-1] <= 2 < cold
+
+
+def test_unreachable_waypoints_give_counted_fallback(gen: TrajectoryGenerator) -> None:
+    gen.reset()
+    before = (gen.stats.fallbacks, gen.stats.infeasible, gen.stats.solves)
+    far = TimedWaypoints(
+        np.array([[0.0, 2000.0], [0.0, 4000.0]]), np.array([10.0, 20.0]), np.array([50.0, 50.0])
+    )
+    ref = gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, far)
+    assert ref.fallback
+    assert gen.last is not None and gen.last.fallback and "box missed" in gen.last.reason
+    assert (gen.stats.fallbacks, gen.stats.infeasible, gen.stats.solves) == (
+        before[0] + 1,
+        before[1] + 1,
+        before[2] + 1,
+    )
+    assert gen.stats.fallback_reasons[-1] == gen.last.reason
+    assert_within_envelope(ref, gen.limits)
+    # The fallback heads for the waypoint, speeding up at the acceleration limit.
+    full = min(gen.limits.v_hi_mps, 35.0 + gen.limits.accel_max_mps2 * 20.0)
+    assert ref.sample(20.0)["airspeed"] == pytest.approx(full)
+    assert ref.north[-1] > ref.north[0] + 500.0
+
+
+def test_solver_failure_and_overrun_are_counted_fallbacks() -> None:
+    route = route_c172x([0, 1, 0])
+    failing = TrajectoryGenerator(ENV, TrajectorySettings(max_iter=1, time_budget_s=2.0))
+    ref = failing.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    assert ref.fallback and failing.stats.failures == 1 and failing.stats.fallbacks == 1
+    assert failing.last is not None and failing.last.reason.startswith("solver:")
+    assert_within_envelope(ref, failing.limits)
+    slow = TrajectoryGenerator(ENV, TrajectorySettings(time_budget_s=1e-7))
+    ref = slow.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    assert ref.fallback and slow.stats.over_budget == 1 and slow.stats.fallbacks == 1
+
+
+def test_state_outside_envelope_is_clipped_and_bad_requests_raise(
+    gen: TrajectoryGenerator,
+) -> None:
+    gen.reset()
+    route = route_c172x([0, 0, 0])
+    ref = gen.plan(0.0, 0.0, 0.0, 0.0, math.radians(50), 20.0, route)
+    assert ref.bank[0] == pytest.approx(gen.limits.bank_max_rad)
+    assert ref.airspeed[0] == pytest.approx(gen.limits.v_lo_mps)
+    assert_within_envelope(ref, gen.limits)
+    with pytest.raises(ValueError, match="no waypoint after t0"):
+        gen.plan(100.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    with pytest.raises(ValueError, match="horizon_waypoints"):
+        TrajectorySettings(horizon_waypoints=0)
+    with pytest.raises(ValueError, match="speed band"):
+        TrajectoryGenerator(ENV, TrajectorySettings(stall_margin=2.0))
+
+
+# Golden: c172x-like, start north at 35 m/s, waypoints straight, right diagonal, straight
+# (250 m cells, dt = 250/35 s); the reference at the three waypoint times.
+GOLDEN = np.array(
+    [  # east m, north m, heading rad, bank rad, airspeed m/s
+        [35.42113, 246.44142, 0.34944, 0.20172, 35.13662],
+        [150.00022, 469.69601, 0.51744, -0.03144, 35.20735],
+        [261.46727, 694.98831, 0.38997, -0.07123, 35.22119],
+    ]
+)
+GOLDEN_TOL = np.array([0.5, 0.5, 2e-3, 2e-3, 0.02])  # solver tolerance 1e-4, across platforms
+
+
+def test_golden_short_solve() -> None:
+    gen = TrajectoryGenerator(ENV, SETTINGS)
+    route = route_c172x([0, 1, -1])
+    ref = gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
+    assert not ref.fallback
+    got = np.array(
+        [
+            [ref.sample(float(t))[k] for k in ("east", "north", "heading", "bank", "airspeed")]
+            for t in route.time
+        ]
+    )
+    diff = np.abs(got - GOLDEN)
+    worst = np.unravel_index(np.argmax(diff / GOLDEN_TOL), diff.shape)
+    assert np.all(diff <= GOLDEN_TOL), (
+        f"largest difference {diff[worst]:.3g} at waypoint {worst[0]}, field {worst[1]}; "
+        f"got\n{np.array2string(got, precision=6, separator=', ')}"
+    )
