@@ -137,6 +137,7 @@ class Aircraft:
         self.model = model
         self.frame = frame if frame is not None else LocalFrame(0.0, 0.0, 0.0)
         folder = str(aircraft_dir) if aircraft_dir is not None else None
+        self.aircraft_dir = folder
         self.fdm = make_fdm(model, folder, rate_hz)
         self.envelope = envelope if envelope is not None else envelope_for(model, folder)
         trim_range = measure_trim_range(model, folder)
@@ -226,8 +227,9 @@ class Aircraft:
         """Fast raw read for guidance (floats, SI): the values named in the tuple below.
 
         ``(t, east, north, up, v_east, v_north, v_up, roll, pitch, heading, p, q, r,
-        airspeed, alpha, beta, load_factor, h_agl)``. East/north/up use a local linearisation
-        of the frame, re-anchored (exactly, via pymap3d) every ~500 m, good to centimetres.
+        airspeed, alpha, beta, load_factor, h_agl, lat, lon, alt)`` (lat/lon deg, alt m).
+        East/north/up use a local linearisation of the frame, re-anchored (exactly, via
+        pymap3d) every ~500 m, good to centimetres.
         """
         v = [node.get_double_value() for node in self._nodes]
         lat, lon, alt = v[1], v[2], v[3] * FT
@@ -257,6 +259,9 @@ class Aircraft:
             v[15],
             v[16],
             v[17] * FT,
+            lat,
+            lon,
+            alt,
         )
 
     def geodetic(self) -> tuple[float, float, float]:

@@ -104,8 +104,8 @@ _LIMITS: dict[str, _ModelLimits] = {
     "c172x": _ModelLimits(45.0, 30.0, 3.8, 50.0, 81.0),
     # Beechcraft T-6A Texan II (aerobatic trainer, +7 g), max operating 316 kt.
     "t6texan2": _ModelLimits(60.0, 45.0, 7.0, 90.0, 160.0),
-    # F-16 (+9 g): speed capped at 250 m/s for low-altitude search work, not by the airframe.
-    "f16": _ModelLimits(60.0, 60.0, 9.0, 160.0, 250.0),
+    # Cessna T-37 jet trainer (+6.67 g), cruise ~ 235 kt; speed capped at 180 m/s (Vne ~ 360 kt).
+    "T37": _ModelLimits(60.0, 45.0, 6.67, 120.0, 180.0),
 }
 _GENERIC = _ModelLimits(30.0, 15.0, 2.5, math.nan, math.nan)
 

@@ -1,0 +1,348 @@
+"""Guidance and autopilot that make a JSBSim aircraft follow a ``Reference``.
+
+Lateral: the aircraft is projected onto the reference path; a nonlinear path-following law
+turns cross-track error ``y`` (m, positive right of the path) and track-angle error
+``chi_e`` into a lateral acceleration ``a = -w**2 sat(y) - 2 zeta w V sin(chi_e)`` added to
+the reference's own bank (feed-forward, sampled ``lead_s`` ahead so the roll-in is centred on
+the reference's bank step): ``tan(phi_cmd) = tan(phi_ref) + a / g``, limited to the
+envelope's usable bank. ``sat`` caps the intercept angle at 45 degrees. A roll loop turns the
+bank command into a roll-rate command (limited to the envelope's bank rate) and that into
+aileron (feed-forward from the measured roll authority, proportional rate feedback, integral
+on bank error). Rudder cancels sideslip.
+
+Longitudinal (a PID design): altitude error gives a flight-path-angle command; the elevator
+loop tracks the load factor ``n_cmd = cos(gamma) / cos(phi) + V/g * k_gamma (gamma_cmd -
+gamma)`` (so turns are compensated), with feed-forward from the measured elevator authority
+and integral action; throttle holds airspeed (PI), the airspeed command being the
+reference's speed corrected by the schedule error (ahead of schedule: slow down).
+
+Gains come from the envelope (turn rate at usable bank and cruise speed sets the path
+bandwidth ``w``) and from the control authorities measured on the model at cruise
+(``measure_authority``: roll rate per unit aileron, load factor per unit elevator). Guidance
+runs at ``guidance_hz`` (default 20 Hz), JSBSim at the aircraft's rate (default 120 Hz).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flight.aircraft import Aircraft, LostStatus
+from flight.envelope import G0, Envelope
+from flight.frame import LocalFrame
+from flight.reference import Reference
+
+
+@dataclass(frozen=True)
+class FlownTrack:
+    """What an aircraft flew, sampled at the guidance rate (arrays of one length n).
+
+    ``t`` s; ``east``, ``north``, ``up`` m in the aircraft's frame; ``heading`` rad clockwise
+    from north; ``bank`` rad right wing down; ``airspeed`` m/s true; ``load_factor`` g;
+    ``lat``, ``lon`` deg; ``alt`` m (ellipsoid). ``lost`` is the loss status if the aircraft
+    was lost during the flight (the track then ends there).
+    """
+
+    t: NDArray[np.float64]
+    east: NDArray[np.float64]
+    north: NDArray[np.float64]
+    up: NDArray[np.float64]
+    heading: NDArray[np.float64]
+    bank: NDArray[np.float64]
+    airspeed: NDArray[np.float64]
+    load_factor: NDArray[np.float64]
+    lat: NDArray[np.float64]
+    lon: NDArray[np.float64]
+    alt: NDArray[np.float64]
+    lost: LostStatus | None = None
+
+
+@dataclass(frozen=True)
+class Authority:
+    """Measured control authority at cruise: roll rate (rad/s) and load factor (g) per unit."""
+
+    roll_rate_per_aileron: float
+    load_factor_per_elevator: float
+
+
+@functools.lru_cache(maxsize=32)
+def measure_authority(model: str, aircraft_dir: str | None = None) -> Authority:
+    """Measure roll and pitch authority with open-loop steps on a trimmed aircraft (cached).
+
+    Aileron +0.1 for 1 s gives the roll rate per unit aileron; elevator -0.1 (nose up) gives
+    the peak load-factor increment within 1 s per unit elevator (reported positive).
+    """
+    aircraft = Aircraft(model, LocalFrame(45.0, 8.0, 0.0), aircraft_dir=aircraft_dir)
+    v = aircraft.envelope.v_cruise_mps
+    aircraft.trim(0.0, 0.0, 1000.0, 0.0, v)
+    c = aircraft.trim_controls
+    aircraft.set_controls(c.aileron + 0.1, c.elevator, c.rudder, c.throttle)
+    aircraft.step(round(1.0 / aircraft.dt))
+    roll = aircraft.sample()[10] / 0.1
+    aircraft.trim(0.0, 0.0, 1000.0, 0.0, v)
+    aircraft.set_controls(c.aileron, c.elevator - 0.1, c.rudder, c.throttle)
+    peak = 1.0
+    for _ in range(20):
+        aircraft.step(max(1, round(0.05 / aircraft.dt)))
+        peak = max(peak, aircraft.sample()[16])
+    return Authority(max(roll, 0.05), max((peak - 1.0) / 0.1, 0.5))
+
+
+@dataclass(frozen=True)
+class AutopilotGains:
+    """Gains of the guidance and autopilot loops (SI units, rad, per-unit controls)."""
+
+    path_omega: float
+    path_zeta: float
+    lead_s: float
+    roll_to_rate: float
+    rate_ff: float
+    rate_p: float
+    roll_i: float
+    beta_to_rudder: float
+    alt_time_s: float
+    gamma_max_rad: float
+    gamma_to_n: float
+    elev_ff: float
+    n_p: float
+    n_i: float
+    speed_p: float
+    speed_i: float
+    schedule_gain: float
+
+    @staticmethod
+    def derive(envelope: Envelope, authority: Authority, trim_throttle: float) -> AutopilotGains:
+        """Derive the gains from the envelope and the measured authorities (see module doc)."""
+        v = envelope.v_cruise_mps
+        turn_rate = G0 * math.tan(envelope.usable_bank_rad) / v
+        return AutopilotGains(
+            path_omega=min(0.6, max(0.12, 1.5 * turn_rate)),
+            path_zeta=0.8,
+            lead_s=1.0 / 3.0,
+            roll_to_rate=3.0,
+            rate_ff=1.0 / authority.roll_rate_per_aileron,
+            rate_p=0.6 / authority.roll_rate_per_aileron,
+            roll_i=0.5 / authority.roll_rate_per_aileron,
+            beta_to_rudder=2.0,
+            alt_time_s=6.0,
+            gamma_max_rad=math.radians(8.0),
+            gamma_to_n=0.5,
+            elev_ff=1.0 / authority.load_factor_per_elevator,
+            n_p=0.1 / authority.load_factor_per_elevator,
+            n_i=0.8 / authority.load_factor_per_elevator,
+            speed_p=10.0 * max(trim_throttle, 0.1) / v,
+            speed_i=3.0 * max(trim_throttle, 0.1) / v,
+            schedule_gain=0.05,
+        )
+
+
+class Autopilot:
+    """Path guidance plus roll, load-factor and airspeed loops for one ``Aircraft``.
+
+    Call ``fly`` repeatedly with fresh references (the loops keep their state); the aircraft
+    must be trimmed first. ``guidance_hz`` must divide the aircraft's integration rate.
+    """
+
+    def __init__(
+        self,
+        aircraft: Aircraft,
+        envelope: Envelope | None = None,
+        *,
+        guidance_hz: float = 20.0,
+        gains: AutopilotGains | None = None,
+    ) -> None:
+        self.aircraft = aircraft
+        self.envelope = envelope if envelope is not None else aircraft.envelope
+        steps = (1.0 / aircraft.dt) / guidance_hz
+        if guidance_hz <= 0 or abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(
+                f"guidance_hz {guidance_hz} must divide the aircraft rate {1.0 / aircraft.dt} Hz"
+            )
+        self.steps_per_tick = round(steps)
+        self.dt = self.steps_per_tick * aircraft.dt
+        if gains is None:
+            authority = measure_authority(aircraft.model, aircraft.aircraft_dir)
+            gains = AutopilotGains.derive(
+                self.envelope, authority, max(aircraft.trim_controls.throttle, 0.1)
+            )
+        self.gains = gains
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the loops' integrators (call after re-trimming the aircraft)."""
+        c = self.aircraft.trim_controls
+        self._trim = c
+        self._i_roll = 0.0
+        self._i_n = 0.0
+        self._i_speed = 0.0
+
+    def fly(self, reference: Reference, until_s: float) -> FlownTrack:
+        """Follow ``reference`` until aircraft time ``until_s`` (s) or loss; return the track.
+
+        Past the reference's end the target continues straight along its last heading at its
+        last airspeed and altitude, wings level.
+        """
+        g = self.gains
+        env = self.envelope
+        ac = self.aircraft
+        c0 = self._trim
+        bank_lim = env.usable_bank_rad
+        rate_lim = 0.9 * env.bank_rate_max_rad_s
+        n_max = env.load_factor_max
+        v_lo = 1.2 * env.v_min_mps
+        v_hi = env.v_max_mps
+        dt = self.dt
+        steps = self.steps_per_tick
+        w2 = g.path_omega**2
+        damp = 2.0 * g.path_zeta * g.path_omega
+        y_sat = 0.7071 * damp / w2  # times ground speed: caps the intercept angle at 45 deg
+
+        t_ref = [float(x) for x in reference.t]
+        e_ref = [float(x) for x in reference.east]
+        n_ref = [float(x) for x in reference.north]
+        u_ref = [float(x) for x in reference.up]
+        psi_ref = [float(x) for x in np.unwrap(reference.heading)]
+        phi_ref = _centred_rate_limit(reference.t, reference.bank, rate_lim)
+        v_ref = [float(x) for x in reference.airspeed]
+        extra = max(until_s - t_ref[-1], 0.0) + 60.0
+        t_ref.append(t_ref[-1] + extra)
+        e_ref.append(e_ref[-1] + v_ref[-1] * extra * math.sin(psi_ref[-1]))
+        n_ref.append(n_ref[-1] + v_ref[-1] * extra * math.cos(psi_ref[-1]))
+        u_ref.append(u_ref[-1])
+        psi_ref.append(psi_ref[-1])
+        phi_ref.append(0.0)
+        v_ref.append(v_ref[-1])
+        last = len(t_ref) - 2
+        window = 20.0  # s: the path projection stays within this much of the schedule
+
+        rec: list[tuple[float, ...]] = []
+        j = 0  # path segment cursor
+        k = 0  # schedule cursor
+        sin, cos, tan, atan, asin = math.sin, math.cos, math.tan, math.atan, math.asin
+        while True:
+            s = ac.sample()
+            t = s[0]
+            rec.append(s)
+            if t >= until_s - 1e-9 or ac.lost is not None:
+                break
+            e, n, u = s[1], s[2], s[3]
+            ve, vn, vu = s[4], s[5], s[6]
+            phi, theta = s[7], s[8]
+            p, q, r = s[10], s[11], s[12]
+            vt = s[13]
+            # schedule point: reference at the current time
+            while k < last and t_ref[k + 1] <= t:
+                k += 1
+            # project onto the path near the schedule point
+            while j < last and t_ref[j + 1] < t - window:
+                j += 1
+            if j > 0 and t_ref[j] > t + window:
+                j = k
+            while True:
+                de, dn = e_ref[j + 1] - e_ref[j], n_ref[j + 1] - n_ref[j]
+                seg2 = de * de + dn * dn
+                f = ((e - e_ref[j]) * de + (n - n_ref[j]) * dn) / seg2 if seg2 > 0.0 else 1.0
+                if f > 1.0 and j < last and t_ref[j + 1] < t + window:
+                    j += 1
+                    continue
+                if f < 0.0 and j > 0 and t_ref[j] > t - window:
+                    j -= 1
+                    de2, dn2 = e_ref[j + 1] - e_ref[j], n_ref[j + 1] - n_ref[j]
+                    seg2b = de2 * de2 + dn2 * dn2
+                    fb = ((e - e_ref[j]) * de2 + (n - n_ref[j]) * dn2) / seg2b if seg2b > 0 else 0.0
+                    if fb <= 1.0:
+                        continue
+                    j += 1
+                break
+            f = min(1.0, max(0.0, f))
+            pe = e_ref[j] + f * (e_ref[j + 1] - e_ref[j])
+            pn = n_ref[j] + f * (n_ref[j + 1] - n_ref[j])
+            psi_p = psi_ref[j] + f * (psi_ref[j + 1] - psi_ref[j])
+            t_p = t_ref[j] + f * (t_ref[j + 1] - t_ref[j])
+            # lateral guidance
+            sp, cp = sin(psi_p), cos(psi_p)
+            y = (e - pe) * cp - (n - pn) * sp
+            vg = math.hypot(ve, vn)
+            chi_e = math.atan2(ve, vn) - psi_p
+            chi_e = (chi_e + math.pi) % (2.0 * math.pi) - math.pi
+            ys = y_sat * vg
+            y = ys if y > ys else (-ys if y < -ys else y)
+            a_lat = -w2 * y - damp * vg * sin(chi_e)
+            t_lead = t_p + g.lead_s
+            m = j
+            while m < last and t_ref[m + 1] < t_lead:
+                m += 1
+            fl = (t_lead - t_ref[m]) / (t_ref[m + 1] - t_ref[m])
+            fl = min(1.0, max(0.0, fl))
+            phi_ff = phi_ref[m] + fl * (phi_ref[m + 1] - phi_ref[m])
+            phi_cmd = atan(tan(phi_ff) + a_lat / G0)
+            phi_cmd = (
+                bank_lim if phi_cmd > bank_lim else (-bank_lim if phi_cmd < -bank_lim else phi_cmd)
+            )
+            # roll loop
+            phi_dot = p + tan(theta) * (q * sin(phi) + r * cos(phi))
+            p_cmd = g.roll_to_rate * (phi_cmd - phi)
+            p_cmd = rate_lim if p_cmd > rate_lim else (-rate_lim if p_cmd < -rate_lim else p_cmd)
+            if abs(phi_cmd - phi) < 0.1:  # integrate near the command only (no wind-up)
+                self._i_roll = min(0.3, max(-0.3, self._i_roll + g.roll_i * (phi_cmd - phi) * dt))
+            aileron = c0.aileron + g.rate_ff * p_cmd + g.rate_p * (p_cmd - phi_dot) + self._i_roll
+            rudder = c0.rudder - g.beta_to_rudder * s[15]
+            # vertical: flight-path command from altitude error
+            fs = (t - t_ref[k]) / (t_ref[k + 1] - t_ref[k])
+            fs = min(1.0, max(0.0, fs))
+            h_cmd = u_ref[k] + fs * (u_ref[k + 1] - u_ref[k])
+            v_sched = v_ref[k] + fs * (v_ref[k + 1] - v_ref[k])
+            vt_safe = max(vt, 1.0)
+            gamma = asin(max(-1.0, min(1.0, vu / vt_safe)))
+            gamma_cmd = (h_cmd - u) / (g.alt_time_s * vt_safe)
+            gm = g.gamma_max_rad
+            gamma_cmd = gm if gamma_cmd > gm else (-gm if gamma_cmd < -gm else gamma_cmd)
+            n_cmd = cos(gamma) / max(cos(phi), 0.2) + vt / G0 * g.gamma_to_n * (gamma_cmd - gamma)
+            n_cmd = min(n_max, max(0.0, n_cmd))
+            n_err = n_cmd - s[16]
+            self._i_n = min(0.5, max(-0.5, self._i_n + g.n_i * n_err * dt))
+            elevator = c0.elevator - g.elev_ff * (n_cmd - 1.0) - g.n_p * n_err - self._i_n
+            # speed: schedule error (t_p - t > 0: ahead of schedule) slows the aircraft
+            v_cmd = v_sched * (1.0 - g.schedule_gain * (t_p - t))
+            v_cmd = min(v_hi, max(v_lo, min(1.1 * v_sched, max(0.9 * v_sched, v_cmd))))
+            v_err = v_cmd - vt
+            self._i_speed = min(0.6, max(-0.6, self._i_speed + g.speed_i * v_err * dt))
+            throttle = c0.throttle + g.speed_p * v_err + self._i_speed
+            ac.set_controls(aileron, elevator, rudder, throttle)
+            ac.step(steps)
+        return _track(rec, ac.lost)
+
+
+def _centred_rate_limit(
+    t: NDArray[np.float64], bank: NDArray[np.float64], rate: float
+) -> list[float]:
+    """Bank feed-forward (rad) the roll loop can follow: steps become ramps of slope ``rate``.
+
+    The mean of a forward and a backward pass, each limited to ``2 * rate``, turns a step at
+    ``t0`` into a ramp of slope ``rate`` centred on ``t0`` (so the path error of the roll-in is
+    symmetric about the reference's corner); an already flyable profile passes unchanged.
+    """
+    n = len(t)
+    fwd = [float(bank[0])] * n
+    bwd = [float(bank[-1])] * n
+    for i in range(1, n):
+        step = 2.0 * rate * float(t[i] - t[i - 1])
+        fwd[i] = min(fwd[i - 1] + step, max(fwd[i - 1] - step, float(bank[i])))
+    for i in range(n - 2, -1, -1):
+        step = 2.0 * rate * float(t[i + 1] - t[i])
+        bwd[i] = min(bwd[i + 1] + step, max(bwd[i + 1] - step, float(bank[i])))
+    return [0.5 * (a + b) for a, b in zip(fwd, bwd, strict=True)]
+
+
+def _track(rec: list[tuple[float, ...]], lost: LostStatus | None) -> FlownTrack:
+    """Build a FlownTrack from ``Aircraft.sample`` tuples."""
+    a = np.asarray(rec, dtype=np.float64).reshape(-1, 21)
+    return FlownTrack(
+        t=a[:, 0], east=a[:, 1], north=a[:, 2], up=a[:, 3],
+        heading=np.mod(a[:, 9], 2.0 * np.pi), bank=a[:, 7], airspeed=a[:, 13],
+        load_factor=a[:, 16], lat=a[:, 18], lon=a[:, 19], alt=a[:, 20], lost=lost,
+    )  # fmt: skip
