@@ -4,7 +4,8 @@ Closed loop with the generator alone: at each waypoint's scheduled time the airc
 taken from the previous reference (optionally perturbed, standing in for tracking error) and the
 next ``horizon_waypoints`` waypoints are replanned. The same route is run warm-started (the
 normal mode) and cold (warm start forgotten before every solve), side by side. Printed: median,
-p99 and max solve time per replan (wall, ms), the whole ``plan`` call time, iterations,
+p99 and max solve time per replan (wall, ms; and process CPU time, which a loaded machine
+disturbs less), the whole ``plan`` call time, iterations,
 failures, fallbacks and box misses; and how often a purely straight-line schedule (centre to
 centre at ``distance / dt``) would need speeds outside the envelope or accelerations beyond the
 limit, which is why diagonal steps are scheduled by the optimiser inside boxes instead.
@@ -79,10 +80,11 @@ def main() -> None:
     route = turn_route(
         random_turns(args.waypoints, np.random.default_rng(args.seed)), args.cell, dt
     )
+    bank = env.usable_bank_rad
     print(
         f"{env.model}: speed {speed:.1f} m/s, cell {args.cell:.0f} m, dt {dt:.2f} s, usable bank "
-        f"{math.degrees(env.usable_bank_rad):.0f} deg, min cell {min_cell_size(speed, env.usable_bank_rad):.0f} m "
-        f"straight / {min_cell_size(speed, env.usable_bank_rad, diagonal=True):.0f} m diagonal; "
+        f"{math.degrees(bank):.0f} deg, min cell {min_cell_size(speed, bank):.0f} m "
+        f"straight / {min_cell_size(speed, bank, diagonal=True):.0f} m diagonal; "
         f"horizon {settings.horizon_waypoints} waypoints x {settings.nodes_per_waypoint} intervals"
     )
 
@@ -99,10 +101,13 @@ def main() -> None:
         )
         st = gen.stats
         solve = np.asarray(st.solve_times_s) * 1e3
+        cpu = np.asarray(st.solve_cpu_s) * 1e3
         rows[mode] = {
             "median ms": float(np.median(solve)),
             "p99 ms": float(np.percentile(solve, 99)),
             "max ms": float(np.max(solve)),
+            "cpu median ms": float(np.median(cpu)),
+            "cpu p99 ms": float(np.percentile(cpu, 99)),
             "plan median ms": float(np.median(plan_t) * 1e3),
             "mean iter": float(np.mean(st.iterations)),
             "max iter": float(np.max(st.iterations)),

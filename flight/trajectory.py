@@ -132,8 +132,9 @@ class SolverStats:
     a hard limit beyond tolerance. ``infeasible``: solutions missing a box by more than
     ``max_box_miss_m``. ``box_misses``: accepted solutions that missed a box by a smaller
     positive amount (graceful degradation). ``fallbacks``: references replaced by the fallback
-    (each with ``fallback_reasons`` entry). Lists hold one entry per solve: wall time (s),
-    iterations, whether it was warm-started.
+    (each with ``fallback_reasons`` entry). Lists hold one entry per solve: wall time (s, the
+    budget's clock), process CPU time (s, less sensitive to machine load), iterations, whether
+    it was warm-started.
     """
 
     solves: int = 0
@@ -144,6 +145,7 @@ class SolverStats:
     box_misses: int = 0
     fallbacks: int = 0
     solve_times_s: list[float] = field(default_factory=list)
+    solve_cpu_s: list[float] = field(default_factory=list)
     iterations: list[int] = field(default_factory=list)
     warm: list[bool] = field(default_factory=list)
     fallback_reasons: list[str] = field(default_factory=list)
@@ -274,6 +276,7 @@ class TrajectoryGenerator:
         w0, lam_x0, lam_g0 = self._initial_guess(problem)
 
         t_start = time.perf_counter()
+        c_start = time.process_time()
         lbx = self._lbx.copy()
         ubx = self._ubx.copy()
         lbx[:NX] = x0
@@ -292,11 +295,13 @@ class TrajectoryGenerator:
         solver = self.ocp.warm_solver if warm else self.ocp.solver
         sol = solver(**args)
         elapsed = time.perf_counter() - t_start
+        cpu = time.process_time() - c_start
         st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         iters = int(st.get("iter_count", -1))
         self.stats.solves += 1
         self.stats.solve_times_s.append(elapsed)
+        self.stats.solve_cpu_s.append(cpu)
         self.stats.iterations.append(iters)
         self.stats.warm.append(warm)
 
