@@ -12,7 +12,8 @@ limit, which is why diagonal steps are scheduled by the optimiser inside boxes i
 
 Default aircraft: a c172x-like envelope built directly (30 deg bank, 15 deg/s, stall 25 m/s,
 v_max 60 m/s, 3.8 g) at 35 m/s with 250 m cells (dt = cell / speed). ``--model c172x`` uses the
-measured ``envelope_for`` and its cruise speed instead.
+measured ``envelope_for`` and its cruise speed instead; ``--speed`` sets the straight-step speed
+(``dt = cell / speed``).
 
     .venv/bin/python benchmarks/trajectory_solve.py [--waypoints 200] [--seed 1] [--noise 1]
 """
@@ -66,6 +67,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--cell", type=float, default=250.0, help="cell size, m")
     parser.add_argument("--model", default=None, help="use envelope_for(MODEL) and its cruise")
+    parser.add_argument("--speed", type=float, default=None, help="straight-step speed, m/s")
     parser.add_argument("--noise", type=float, default=1.0, help="tracking-error scale (0 = none)")
     args = parser.parse_args()
 
@@ -75,6 +77,8 @@ def main() -> None:
     else:
         env = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
         speed = 35.0
+    if args.speed is not None:
+        speed = args.speed
     settings = TrajectorySettings()
     dt = args.cell / speed
     route = turn_route(
