@@ -41,11 +41,31 @@ from bridge.sensing import scan_counts
 from flight.envelope import Envelope
 from flight.reference import TimedWaypoints
 from planner.headings import heading_from_delta
-from planner.team import TeamState, queued_state
+from planner.strategies import Strategy
+from planner.team import TeamState, make_team, queued_state
 from planner.uncertainty import initial_map, scan, total_uncertainty
 
-ProgressFn = Callable[[int, float, int], None]
-"""``progress(step, certainty, live vehicles)`` called after every flown step."""
+
+
+@dataclass(frozen=True)
+class StepEvent:
+    """What a finished flown step left behind, for callers writing rows as the run goes.
+
+    ``step``: ``t+1``; ``z``: (lx, ly) map after the step's scans; ``certainty``; ``x, y, o``:
+    (n,) the flown cells and headings (the state the next decision starts from); ``alive``.
+    """
+
+    step: int
+    z: NDArray[np.float64]
+    certainty: float
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+    alive: NDArray[np.bool_]
+
+
+ProgressFn = Callable[[StepEvent], None]
+"""Called after every flown step (and once for step 0, the start)."""
 
 
 @dataclass(frozen=True)
@@ -114,6 +134,53 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
         losses=dict(scenario.loss_schedule),
         trajectory={"time_budget_s": 0.25, "accel_max_mps2": 1.0},
     )
+
+
+def build_strategy(scenario: Scenario) -> Strategy:
+    """The scenario's ``[strategy]`` as a planner strategy (one instance per run)."""
+    from planner.estimators import AloneEstimator, UniformCompetitorEstimator
+    from planner.strategies import (
+        CooperativeStrategy,
+        GreedyStrategy,
+        LawnMowerStrategy,
+        RandomStrategy,
+    )
+
+    st, eta = scenario.strategy, float(scenario.sensor.eta)
+    if st.kind == "greedy":
+        return GreedyStrategy(eta, st.tie_break)
+    if st.kind == "cooperative":
+        est = AloneEstimator() if st.estimator_kind == "alone" else UniformCompetitorEstimator()
+        return CooperativeStrategy(eta, est, st.tie_break)
+    if st.kind == "random":
+        return RandomStrategy()
+    return LawnMowerStrategy(scenario.grid)
+
+
+def start_team(scenario: Scenario) -> TeamState:
+    """The team at ``t = 0``: start states, first moves, plan-ahead ``q``."""
+    x0, y0, o0 = scenario.start_states
+    return make_team(scenario.grid, x0, y0, o0, first_moves=scenario.first_moves,
+                     plan_ahead=scenario.strategy.plan_ahead)
+
+
+def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray[np.float64]:
+    """Certainty curve ``(steps+1,)`` of the same scenario, strategy and seed on the grid alone.
+
+    The planner's own driver (:func:`planner.simulation.run_search`) with the same builders and
+    generator seed as :func:`fly_search`: if every scheduled visit is flown, the two agree.
+    """
+    from planner.simulation import Loss, SearchParams, run_search
+
+    n_steps = scenario.steps if steps is None else steps
+    params = SearchParams(scenario.grid, float(scenario.sensor.eta), float(scenario.sensor.C))
+    losses = [Loss(v, s) for v, s in scenario.loss_schedule.items()]
+    rows = run_search(
+        start_team(scenario), initial_map(scenario.grid, params.C, scenario.prior),
+        build_strategy(scenario), params, np.random.default_rng(scenario.seed), n_steps,
+        losses=losses,
+    )
+    return np.array([r.certainty for r in rows])
 
 
 def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
@@ -196,9 +263,7 @@ def fly_search(
     progress: ProgressFn | None = None,
 ) -> FlightRecord:
     """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record."""
-    from bridge.grid_run import build_strategy
-    from planner.simulation import advance, decide, replace_states
-    from planner.team import make_team
+    from planner.simulation import advance, decide, lose, replace_states
 
     wall_start = time.perf_counter()
     setup = flight_setup(scenario, workers=workers)
@@ -207,9 +272,7 @@ def fly_search(
     rng = np.random.default_rng(scenario.seed)
     strategy = build_strategy(scenario)
     eta, C = float(scenario.sensor.eta), float(scenario.sensor.C)
-    x0, y0, o0 = scenario.start_states
-    state = make_team(area, x0, y0, o0, first_moves=scenario.first_moves,
-                      plan_ahead=scenario.strategy.plan_ahead)
+    state = start_team(scenario)
     n = state.n
     ids = state.ids.copy()
     z = initial_map(area, C, scenario.prior)
@@ -221,7 +284,6 @@ def fly_search(
     rec = _Recorder(n, n_steps, z, z0_total, state)
     flown_buf, planned_buf = TrackBuffer(), TrackBuffer()
     lost: dict[int, LossRecord] = {}
-    lost_reason: list[str | None] = [None] * n
     up = frame.layer_altitude(np.arange(n))
     reports: list[dict[str, float]] = []
     fallbacks = 0
@@ -229,22 +291,29 @@ def fly_search(
     solve_s = fly_s = 0.0
 
     fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
+    if progress is not None:
+        progress(StepEvent(0, z, float(rec.certainty[0]), state.x, state.y, state.o, state.alive))
     start_flying = time.perf_counter()
     try:
         for t in range(n_steps):
+            # scheduled losses take effect at the start of their step (as in run_search)
+            gone = [v for v, at in setup.losses.items() if at == t and t > 0]
+            if gone:
+                for vid in gone:
+                    i = int(np.flatnonzero(ids == vid)[0])
+                    if state.alive[i]:
+                        e_l, n_l = frame.cell_centre(state.x[i], state.y[i])
+                        lost[vid] = LossRecord(vid, t, t * dt, "scheduled loss", float(e_l),
+                                               float(n_l), float(up[i]))
+                state = lose(state, gone)
             # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
-            moves, _ = decide(state, z, strategy, area, rng)
+            moves, _ = decide(state, z, strategy, area, rng, eta)
             scheduled = advance(state, moves)
-            for vid, step in setup.losses.items():
-                i = int(np.flatnonzero(ids == vid)[0])
-                if step == t + 1 and scheduled.alive[i]:
-                    scheduled.alive[i] = False
-                    lost_reason[i] = "scheduled loss"
             # -- trajectory + fly: each live aircraft through its scheduled cells --
             wps = cell_waypoints(frame, scheduled, t + 1, dt, setup.tolerance_m)
             orders = [
                 StepOrder(int(ids[i]), wps[i], (t + 1) * dt, float(up[i]),
-                          _faults_at(setup.faults, int(ids[i]), t + 1))
+                          _faults_at(setup.faults, int(ids[i]), t))
                 for i in range(n) if scheduled.alive[i]
             ]
             results = fleet.step(orders)
@@ -255,10 +324,6 @@ def fly_search(
             fx, fy, fo = scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy()
             for i in range(n):
                 vid = int(ids[i])
-                if lost_reason[i] == "scheduled loss" and vid not in lost:
-                    lost[vid] = LossRecord(vid, t + 1, (t + 1) * dt, "scheduled loss",
-                                           *map(float, _last_position(flown_buf, vid, frame,
-                                                                      state, i, up)))
                 if vid not in results:
                     continue
                 r = results[vid]
@@ -280,7 +345,6 @@ def fly_search(
                     fx[i], fy[i], fo[i], ex[i], nx[i] = cx, cy, co, e1, n1
                 else:
                     alive[i] = False
-                    lost_reason[i] = reason
                     f = r.flown
                     lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
                                            float(f["north"][-1]), float(f["up"][-1]))
@@ -297,7 +361,7 @@ def fly_search(
             state.alive = alive
             rec.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan)
             if progress is not None:
-                progress(t + 1, rec.certainty[t + 1], int(alive.sum()))
+                progress(StepEvent(t + 1, z, float(rec.certainty[t + 1]), fx, fy, fo, alive))
             if not alive.any():
                 rec.truncate(t + 1)
                 break
@@ -330,7 +394,7 @@ def fly_search(
 
 
 def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tuple[Fault, ...]:
-    """Faults switched on for vehicle ``vid`` at the start of flight step ``step``."""
+    """Faults switched on for vehicle ``vid`` at time ``step * dt`` (the step ``step -> step+1``)."""
     f = faults.get(vid)
     return (f[1],) if f is not None and f[0] == step else ()
 
@@ -343,19 +407,6 @@ def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.f
 
 def _ref_columns(r: dict[str, NDArray[np.float64]]) -> tuple[NDArray[np.float64], ...]:
     return tuple(r[k] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
-
-
-def _last_position(
-    buf: TrackBuffer, vid: int, frame: GridFrame, state: TeamState, i: int,
-    up: NDArray[np.float64],
-) -> tuple[float, float, float]:
-    """Where vehicle ``vid`` was last: its last flown sample, or its current cell's centre."""
-    for k in range(len(buf.parts["vehicle_id"]) - 1, -1, -1):
-        if buf.parts["vehicle_id"][k].size and buf.parts["vehicle_id"][k][0] == vid:
-            return (float(buf.parts["east"][k][-1]), float(buf.parts["north"][k][-1]),
-                    float(buf.parts["up"][k][-1]))
-    e, n = frame.cell_centre(state.x[i], state.y[i])
-    return float(e), float(n), float(up[i])
 
 
 def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None, float]:
