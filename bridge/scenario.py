@@ -46,7 +46,7 @@ from planner.viability import Area
 STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
 """Values accepted by ``strategy.kind``."""
 
-ESTIMATOR_KINDS = ("alone", "uniform")
+ESTIMATOR_KINDS = ("alone", "uniform", "learned")
 """Values accepted by ``strategy.estimator`` (used by ``kind = "cooperative"`` only)."""
 
 LAYOUTS = ("south-edge",)
@@ -233,10 +233,10 @@ class StrategySpec(_Model):
     kind: Literal["greedy", "cooperative", "random", "lawnmower"] = Field(
         description="one of: " + ", ".join(f'"{k}"' for k in STRATEGY_KINDS)
     )
-    estimator: Literal["alone", "uniform"] | None = Field(
+    estimator: Literal["alone", "uniform", "learned"] | None = Field(
         default=None,
-        description='one of "alone" (nu2 = 1), "uniform" (competitors pick uniformly); '
-        'cooperative only, default "uniform"',
+        description='one of "alone" (nu2 = 1), "uniform" (competitors pick uniformly), '
+        '"learned" (CL/DL/OCL networks, needs [learning]); cooperative only, default "uniform"',
     )
     tie_break: Literal["random", "first"] = Field(
         default="random", description='one of "random" (seeded) or "first" (fixed order l, f, r)'
@@ -260,6 +260,60 @@ class StrategySpec(_Model):
         if self.kind != "cooperative":
             return None
         return self.estimator or "uniform"
+
+
+class LMSpec(_Model):
+    """``[learning.lm]``: Levenberg-Marquardt settings (``planner.levenberg_marquardt``)."""
+
+    iterations: PositiveInt = Field(
+        default=3, description="an integer >= 1 (LM iterations per update)"
+    )
+    window: PositiveInt = Field(
+        default=64, description="an integer >= 1 (samples kept per network)"
+    )
+    mu_init: StrictFloat = Field(default=1e-2, gt=0, description="a damping > 0")
+    mu_min: StrictFloat = Field(default=1e-8, gt=0, description="a damping > 0, <= mu_init")
+    mu_max: StrictFloat = Field(default=1e8, gt=0, description="a damping >= mu_init")
+    factor: StrictFloat = Field(default=10.0, gt=1, description="a number > 1 (damping change)")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> LMSpec:
+        """Require ``mu_min <= mu_init <= mu_max``."""
+        if not self.mu_min <= self.mu_init <= self.mu_max:
+            raise _FieldProblem(
+                "mu_init",
+                self.mu_init,
+                f"mu_min <= mu_init <= mu_max = [{self.mu_min}, {self.mu_max}]",
+            )
+        return self
+
+
+class LearningSpec(_Model):
+    """``[learning]``: the Sec. 8 protocol (train with resets, evaluate frozen) and the learner.
+
+    With this section a run is the two-phase protocol of ``planner.protocol``; ``mode`` and the
+    network settings are used by ``strategy.estimator = "learned"``.
+    """
+
+    mode: Literal["cl", "dl", "ocl"] = Field(
+        default="ocl",
+        description='one of "cl", "dl", "ocl" (centralized, decentralized, opportunistic)',
+    )
+    pi: StrictFloat = Field(
+        default=0.5, ge=0, le=1, description="a copy probability in [0, 1] (OCL)"
+    )
+    alpha: StrictFloat = Field(
+        default=0.1, gt=0, le=1, description="a reward-average rate in (0, 1] (OCL)"
+    )
+    hidden: PositiveInt = Field(
+        default=6, description="an integer >= 1 (tanh units per sub-network)"
+    )
+    n_train: StrictInt = Field(default=100, ge=0, description="an integer >= 0 (training steps)")
+    n_eval: PositiveInt = Field(default=400, description="an integer >= 1 (evaluation steps)")
+    reset_after_visits: PositiveInt = Field(
+        default=3, description="an integer >= 1 (visits after which a cell resets to 1 in training)"
+    )
+    lm: LMSpec = Field(default_factory=LMSpec)
 
 
 class LossSpec(_Model):
@@ -314,6 +368,7 @@ class Scenario(_Model):
     losses: tuple[LossSpec, ...] = Field(default=(), description="a list of {vehicle, step}")
     targets: TargetsSpec | None = None
     flight: FlightSpec | None = None
+    learning: LearningSpec | None = None
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -372,6 +427,10 @@ class Scenario(_Model):
                 )
         if self.flight is not None:
             self.flight.check_team(n, self.steps)
+        if self.strategy.estimator == "learned" and self.learning is None:
+            raise _FieldProblem(
+                "strategy.estimator", "learned", "a [learning] section with it (mode, pi, ...)"
+            )
         if self.targets is not None:
             for i, (tx, ty) in enumerate(self.targets.cells):
                 if not (0 <= tx < area.lx and 0 <= ty < area.ly):
