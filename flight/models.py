@@ -86,6 +86,9 @@ def make_fdm(
         ok = fdm.load_model(model)
     if not ok:
         raise UnknownModelError(f"JSBSim failed to load model {model!r} from {where}")
+    for i in range(64):  # models that declare <output> files: point them at /dev/null
+        if not fdm.set_output_filename(i, os.devnull):
+            break
     fdm.disable_output()
     fdm.set_dt(1.0 / rate_hz)
     return fdm

@@ -1,0 +1,85 @@
+import math
+
+import numpy as np
+import pytest
+
+from flight.aircraft import Aircraft
+from flight.arcs import arc_reference
+from flight.checks import track_report
+from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
+from flight.frame import LocalFrame
+from flight.guidance import Autopilot
+from flight.reference import Reference
+
+FRAME = LocalFrame(47.0, 8.0, 400.0)
+
+
+def _fly(model: str, turns: list[int], until: float | None = None):
+    env = envelope_for(model)
+    v, bank = env.v_cruise_mps, env.usable_bank_rad
+    cell = min_cell_size(v, bank)
+    ref = arc_reference(turns, cell, v, bank, up_m=300.0)
+    aircraft = Aircraft(model, FRAME)
+    aircraft.trim(ref.east[0], ref.north[0], 300.0, ref.heading[0], v)
+    flown = Autopilot(aircraft).fly(ref, ref.t[-1] if until is None else until)
+    return env, cell, ref, flown
+
+
+def test_c172x_flies_scheduled_45_degree_turns_at_the_smallest_cell() -> None:
+    turns = [0, 1, 0, -1, -1, 0, 1, 1, 0, -1, 1, 0]
+    env, cell, ref, flown = _fly("c172x", turns)
+    assert flown.lost is None
+    assert flown.t[-1] == pytest.approx(ref.t[-1], abs=0.06)
+    report = track_report(flown, ref, env)
+    assert report.cross_track_p95_m < 0.15 * cell, report
+    assert report.timing_p95_s < 2.0, report
+    assert report.max_load_factor < env.load_factor_max
+    assert report.min_airspeed_margin_mps > 0.0
+    # it really turned: 45-degree turns at 45 degrees of bank
+    assert math.degrees(report.max_bank_rad) > 40.0
+
+
+@pytest.mark.parametrize("model", SUPPORTED_MODELS)
+def test_every_supported_aircraft_flies_a_turn(model: str) -> None:
+    env, cell, ref, flown = _fly(model, [0, 0, 1, 0])
+    assert flown.lost is None
+    report = track_report(flown, ref, env)
+    assert report.cross_track_p95_m < 0.15 * cell, report
+    heading_change = (flown.heading[-1] - flown.heading[0] + math.pi) % (2 * math.pi) - math.pi
+    assert math.degrees(heading_change) == pytest.approx(45.0, abs=5.0)
+    assert np.all(np.abs(flown.up - 300.0) < 15.0)
+
+
+# Golden values: a c172x, trimmed at (0, 0, 300) m heading north at 50 m/s, follows a
+# reference that turns 45 degrees right; position after 20 s. Deterministic (JSBSim and the
+# autopilot have no randomness); the tolerance absorbs JSBSim version-level numerical drift.
+GOLDEN_20S = (565.18, 776.21, 299.31)
+GOLDEN_TOL_M = 2.0
+
+
+def test_short_flight_matches_golden_position() -> None:
+    *_, flown = _fly("c172x", [0, 1, 0], until=20.0)
+    got = (flown.east[-1], flown.north[-1], flown.up[-1])
+    diff = max(abs(a - b) for a, b in zip(got, GOLDEN_20S, strict=True))
+    assert diff < GOLDEN_TOL_M, (
+        f"position after 20 s {got}, golden {GOLDEN_20S}, off by {diff:.2f} m"
+    )
+
+
+def test_autopilot_rejects_a_rate_that_does_not_divide() -> None:
+    aircraft = Aircraft("c172x", FRAME)
+    aircraft.trim(0.0, 0.0, 300.0, 0.0, 50.0)
+    with pytest.raises(ValueError, match="guidance_hz"):
+        Autopilot(aircraft, guidance_hz=50.0)
+
+
+def test_flying_past_the_reference_end_continues_straight() -> None:
+    aircraft = Aircraft("c172x", FRAME)
+    aircraft.trim(0.0, 0.0, 300.0, 0.0, 50.0)
+    t = np.linspace(0.0, 5.0, 11)
+    ref = Reference(t, np.zeros(11), 50.0 * t, np.full(11, 300.0), np.zeros(11), np.zeros(11),
+                    np.full(11, 50.0))  # fmt: skip
+    flown = Autopilot(aircraft).fly(ref, 15.0)
+    assert flown.t[-1] == pytest.approx(15.0, abs=0.06)
+    assert abs(flown.east[-1]) < 5.0
+    assert flown.north[-1] == pytest.approx(750.0, rel=0.02)
