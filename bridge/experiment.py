@@ -51,20 +51,35 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
 from bridge.scenario import (
     CERTAINTY_LEVELS,
+    Scenario,
     ScenarioError,
     load_scenario,
     scenario_from_dict,
 )
 
+if TYPE_CHECKING:
+    from planner.estimators import OccupancyEstimator
+    from planner.protocol import ProtocolResult
+
 EXECUTORS = ("local", "ray")
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
+EVAL_COLUMNS = (
+    "step",
+    "certainty",
+    "total_uncertainty",
+    "scans",
+    "repeat_scans",
+    "abs_error_sum",
+    "n_predictions",
+)
 RUN_COLUMNS_FIXED = (
     "run_id",
     "base",
@@ -178,6 +193,11 @@ def _slug(value: Any) -> str:
     return keep[:40]
 
 
+def _superseded(key: str, overrides: Mapping[str, Any]) -> bool:
+    """Whether a variant's overrides set ``key`` itself or a table holding it."""
+    return any(key == k or key.startswith(k + ".") for k in overrides)
+
+
 def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
     """All runs of the experiment, in a fixed order; raises ScenarioError for a bad override."""
     runs: list[RunSpec] = []
@@ -190,14 +210,15 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
         base_data = scenario.model_dump(mode="json")
         for variant in spec.variants:
             for combo in combos:
-                params = dict(zip(keys, combo, strict=True))
+                live = [k for k in keys if not _superseded(k, variant.set)]
+                params = {k: v for k, v in zip(keys, combo, strict=True) if k in live}
                 params.update(variant.set)
                 for seed in spec.seed_list:
                     data = json.loads(json.dumps(base_data))
                     for key, value in params.items():
                         set_path(data, key, value)
                     data["seed"] = seed
-                    grid_part = "-".join(f"{k.split('.')[-1]}{_slug(params[k])}" for k in keys)
+                    grid_part = "-".join(f"{k.split('.')[-1]}{_slug(params[k])}" for k in live)
                     run_id = "-".join(
                         p for p in (scenario.name, variant.name, grid_part, f"s{seed}") if p
                     )
@@ -220,6 +241,132 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
     return runs
 
 
+def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str, Any]]:
+    """Run a scenario through the Sec. 8 protocol; returns the result and its summary fields.
+
+    The strategy comes from ``[strategy]`` (``estimator = "learned"``: a
+    ``planner.learning.LearnedEstimator`` set up from ``[learning]``); one numpy generator
+    seeded from ``scenario.seed`` feeds the networks' initial weights, then every decision.
+    Without ``[learning]`` there is no training and ``steps`` evaluation steps.
+    """
+    from planner.estimators import AloneEstimator, UniformCompetitorEstimator
+    from planner.learning import LearnedEstimator, LearningSettings
+    from planner.levenberg_marquardt import LMSettings
+    from planner.protocol import ProtocolSettings, run_protocol
+    from planner.simulation import Loss, SearchParams
+    from planner.strategies import (
+        CooperativeStrategy,
+        GreedyStrategy,
+        LawnMowerStrategy,
+        RandomStrategy,
+        Strategy,
+    )
+    from planner.team import make_team
+    from planner.uncertainty import initial_map
+
+    rng = np.random.default_rng(scenario.seed)
+    area = scenario.grid
+    eta, tie = scenario.sensor.eta, scenario.strategy.tie_break
+    n = scenario.team.n_vehicles
+    learning = scenario.learning
+    kind = scenario.strategy.kind
+    estimator: OccupancyEstimator | None = None
+    mode = kind
+    pi: float | None = None
+    if kind == "cooperative":
+        est_kind = scenario.strategy.estimator_kind
+        if est_kind == "learned" and learning is not None:
+            lm = LMSettings(**learning.lm.model_dump())
+            settings = LearningSettings(
+                mode=learning.mode,
+                hidden=learning.hidden,
+                pi=learning.pi,
+                alpha=learning.alpha,
+                lm=lm,
+            )
+            estimator = LearnedEstimator(n, settings, rng)
+            mode = learning.mode
+            pi = learning.pi if learning.mode == "ocl" else None
+        elif est_kind == "alone":
+            estimator, mode = AloneEstimator(), "cooperative-alone"
+        else:
+            estimator, mode = UniformCompetitorEstimator(), "cooperative-uniform"
+    strategy: Strategy
+    if kind == "greedy":
+        strategy = GreedyStrategy(eta, tie)
+    elif kind == "cooperative":
+        if estimator is None:  # excluded above
+            raise ScenarioError("strategy.estimator: no estimator built")
+        strategy = CooperativeStrategy(eta, estimator, tie)
+    elif kind == "random":
+        strategy = RandomStrategy()
+    else:
+        strategy = LawnMowerStrategy(area)
+    if learning is not None:
+        protocol = ProtocolSettings(
+            n_train=learning.n_train
+            if estimator is not None and mode in ("cl", "dl", "ocl")
+            else 0,
+            n_eval=learning.n_eval,
+            reset_after_visits=learning.reset_after_visits,
+        )
+    else:
+        protocol = ProtocolSettings(n_train=0, n_eval=scenario.steps)
+    x, y, o = scenario.start_states
+    state = make_team(
+        area, x, y, o, first_moves=scenario.first_moves, plan_ahead=scenario.strategy.plan_ahead
+    )
+    params = SearchParams(area=area, eta=eta, C=scenario.sensor.C)
+    losses = tuple(Loss(vehicle_id=v, step=s) for v, s in scenario.loss_schedule.items())
+    z_prior = initial_map(area, scenario.sensor.C, scenario.prior)
+    result = run_protocol(state, z_prior, strategy, params, rng, protocol, estimator, losses)
+    summary = {
+        "n_vehicles": n,
+        "lx": area.lx,
+        "ly": area.ly,
+        "mode": mode,
+        "pi": pi,
+        "n_train": protocol.n_train,
+        "n_eval": protocol.n_eval,
+        "steps_to_certainty": {str(p): result.steps_to(p / 100.0) for p in CERTAINTY_LEVELS},
+        "final_certainty": result.eval[-1].certainty,
+        "prediction_mae": result.prediction_mae,
+        "overlap_50": result.overlap_until(0.5),
+        "copies": int(getattr(estimator, "copies", 0)),
+    }
+    return result, summary
+
+
+def write_run_tables(result: ProtocolResult, folder: Path) -> None:
+    """Write ``eval.csv``, ``paths.csv`` and ``train.csv`` of one run into ``folder``."""
+    with (folder / "eval.csv").open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(EVAL_COLUMNS)
+        for r in result.eval:
+            w.writerow(
+                (
+                    r.step,
+                    f"{r.certainty:.6f}",
+                    f"{r.total_uncertainty:.6f}",
+                    r.scans,
+                    r.repeat_scans,
+                    f"{r.abs_error_sum:.6f}",
+                    r.n_predictions,
+                )
+            )
+    with (folder / "paths.csv").open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(("step", "vehicle_id", "x", "y", "heading", "alive"))
+        for r in result.eval:
+            for i in range(len(r.x)):
+                w.writerow((r.step, i, int(r.x[i]), int(r.y[i]), int(r.o[i]), int(r.alive[i])))
+    with (folder / "train.csv").open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(("step", "certainty", "copies"))
+        for t in result.train:
+            w.writerow((t.step, f"{t.certainty:.6f}", t.copies))
+
+
 def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     """Run one experiment run and write its folder atomically; returns its summary row.
 
@@ -230,14 +377,14 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     torch.set_num_threads(run.threads)
     scenario = scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
     start = time.perf_counter()
-    result = run_protocol_scenario(scenario)
+    result, fields = run_protocol_scenario(scenario)
     wall = time.perf_counter() - start
     final = Path(out_dir) / RUNS_DIR / run.run_id
     tmp = final.with_name(f".{run.run_id}.tmp{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    result.write_tables(tmp)
+    write_run_tables(result, tmp)
     summary = {
         "run_id": run.run_id,
         "base": run.base,
@@ -245,7 +392,7 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
         "seed": run.seed,
         "params": run.params,
         "wall_s": wall,
-        **result.summary(),
+        **fields,
     }
     (tmp / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if final.exists():  # another worker finished the same run first

@@ -1,0 +1,215 @@
+"""The two-phase experiment protocol of Sec. 8: train with the reset rule, then evaluate frozen.
+
+*Training phase*: ``n_train`` steps of the search with learning on, where a cell's
+uncertainty is reset to 1 once it has been visited ``reset_after_visits`` times ("repeatedly
+reset to 1 after they are visited a few times, thus creating greater opportunity for
+learning"); the estimator learns from every observation. *Evaluation phase*: ``n_eval``
+steps on a fresh map (the a priori map again) from the same start states, learning off; the
+predictions the decisions used are compared with the true occupancies.
+
+A strategy without a learned estimator (greedy, or cooperative with a fixed estimator) has
+nothing to train, so its training phase is skipped. Its prediction error is that of the
+estimator it would use; greedy is scored as assuming ``nu = 1`` (alone).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.decision import DecisionContext
+from planner.estimators import AloneEstimator, Observation, OccupancyEstimator
+from planner.simulation import Loss, SearchParams, StepRecord, run_search
+from planner.strategies import Strategy
+from planner.team import TeamState
+
+
+@dataclass(frozen=True)
+class ProtocolSettings:
+    """Lengths of the two phases and the training reset rule (Sec. 8)."""
+
+    n_train: int = 100
+    n_eval: int = 400
+    reset_after_visits: int = 3
+
+    def __post_init__(self) -> None:
+        if self.n_train < 0:
+            raise ValueError(f"n_train must be >= 0 steps, got {self.n_train}")
+        if self.n_eval < 1:
+            raise ValueError(f"n_eval must be >= 1 step, got {self.n_eval}")
+        if self.reset_after_visits < 1:
+            raise ValueError(f"reset_after_visits must be >= 1, got {self.reset_after_visits}")
+
+
+class ErrorMeter:
+    """Estimator wrapper that scores ``|nu_hat - nu_true|`` on every delivered observation.
+
+    Counts live vehicles' allowed candidates only (the ones a decision can pick). Errors are
+    kept per delivery; ``learn`` is passed on to the wrapped estimator.
+    """
+
+    def __init__(self, inner: OccupancyEstimator) -> None:
+        self.inner = inner
+        self.abs_error_sum: list[float] = []
+        self.n_predictions: list[int] = []
+
+    def predict(self, ctx: DecisionContext) -> NDArray[np.float64]:
+        """Predictions of the wrapped estimator."""
+        return self.inner.predict(ctx)
+
+    def learn(self, obs: Observation, rng: np.random.Generator) -> None:
+        """Score the predictions for ``obs.ctx`` (unchanged since, learning being off)."""
+        mask = obs.ctx.allowed & (obs.alive & obs.ctx.alive)[:, None]
+        err = np.abs(self.inner.predict(obs.ctx) - obs.nu2_true)
+        self.abs_error_sum.append(float(err[mask].sum()))
+        self.n_predictions.append(int(mask.sum()))
+        self.inner.learn(obs, rng)
+
+
+@dataclass(frozen=True)
+class EvalStep:
+    """One evaluation step: map figures, scans, and the team's cells (for path plots).
+
+    ``scans`` = vehicle scans of searched cells at this step; ``repeat_scans`` = those on a
+    cell scanned at an earlier step, plus all but one of several scans of one fresh cell.
+    ``abs_error_sum`` / ``n_predictions``: prediction errors of the observations delivered
+    at this step. ``x, y, o, alive`` (n,) the team at this step.
+    """
+
+    step: int
+    certainty: float
+    total_uncertainty: float
+    scans: int
+    repeat_scans: int
+    abs_error_sum: float
+    n_predictions: int
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+    alive: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class TrainStep:
+    """One training step: certainty of the (reset) map and OCL copies made so far."""
+
+    step: int
+    certainty: float
+    copies: int
+
+
+@dataclass
+class ProtocolResult:
+    """Both phases' per-step records."""
+
+    train: list[TrainStep] = field(default_factory=list)
+    eval: list[EvalStep] = field(default_factory=list)
+
+    def steps_to(self, level: float) -> int | None:
+        """First evaluation step with certainty >= ``level`` (a fraction), or None."""
+        for rec in self.eval:
+            if rec.certainty >= level:
+                return rec.step
+        return None
+
+    @property
+    def prediction_mae(self) -> float | None:
+        """Mean ``|nu_hat - nu_true|`` over the evaluation phase (None without predictions)."""
+        n = sum(r.n_predictions for r in self.eval)
+        return sum(r.abs_error_sum for r in self.eval) / n if n else None
+
+    def overlap_until(self, level: float) -> float | None:
+        """Share of repeat scans among all scans up to the first step at ``level`` certainty."""
+        scans = repeats = 0
+        for rec in self.eval:
+            scans += rec.scans
+            repeats += rec.repeat_scans
+            if rec.certainty >= level:
+                return repeats / scans if scans else None
+        return None
+
+
+def _scans(record: StepRecord, lx: int, ly: int, seen: NDArray[np.bool_]) -> tuple[int, int]:
+    """Count scans and repeat scans of the record's cells; marks them in ``seen`` (lx*ly,)."""
+    st = record.state
+    inside = st.alive & (st.x >= 0) & (st.x < lx) & (st.y >= 0) & (st.y < ly)
+    flat = (st.x * ly + st.y)[inside]
+    counts = np.bincount(flat, minlength=lx * ly)
+    hit = counts > 0
+    fresh = int(np.count_nonzero(hit & ~seen))
+    seen |= hit
+    return int(flat.size), int(flat.size) - fresh
+
+
+def run_protocol(
+    state: TeamState,
+    z_prior: NDArray[np.float64],
+    strategy: Strategy,
+    params: SearchParams,
+    rng: np.random.Generator,
+    settings: ProtocolSettings,
+    estimator: OccupancyEstimator | None = None,
+    losses: tuple[Loss, ...] = (),
+) -> ProtocolResult:
+    """Run the training then the evaluation phase; ``estimator`` is the strategy's, if any.
+
+    An estimator with a ``learning`` attribute (``planner.learning.LearnedEstimator``) is
+    trained in the first phase and frozen for the second; scheduled ``losses`` apply to the
+    evaluation phase.
+    """
+    result = ProtocolResult()
+    learnable = estimator is not None and hasattr(estimator, "learning")
+    if learnable and settings.n_train > 0:
+        estimator.learning = True  # type: ignore[union-attr]
+        train_params = replace(params, reset_after_visits=settings.reset_after_visits)
+        for rec in run_search(
+            state.copy(),
+            z_prior,
+            strategy,
+            train_params,
+            rng,
+            settings.n_train,
+            estimator=estimator,
+        ):
+            copies = int(getattr(estimator, "copies", 0))
+            result.train.append(TrainStep(rec.step, rec.certainty, copies))
+    if learnable:
+        estimator.learning = False  # type: ignore[union-attr]
+    meter = ErrorMeter(estimator if estimator is not None else AloneEstimator())
+    eval_params = replace(params, reset_after_visits=None)
+    lx, ly = params.area.lx, params.area.ly
+    seen = np.zeros(lx * ly, dtype=bool)
+    delivered = 0
+    for rec in run_search(
+        state.copy(),
+        z_prior,
+        strategy,
+        eval_params,
+        rng,
+        settings.n_eval,
+        estimator=meter,
+        losses=losses,
+    ):
+        scans, repeats = _scans(rec, lx, ly, seen)
+        errs = meter.abs_error_sum[delivered:]
+        preds = meter.n_predictions[delivered:]
+        delivered = len(meter.abs_error_sum)
+        st = rec.state
+        result.eval.append(
+            EvalStep(
+                step=rec.step,
+                certainty=rec.certainty,
+                total_uncertainty=rec.total_uncertainty,
+                scans=scans,
+                repeat_scans=repeats,
+                abs_error_sum=float(sum(errs)),
+                n_predictions=int(sum(preds)),
+                x=st.x.copy(),
+                y=st.y.copy(),
+                o=st.o.copy(),
+                alive=st.alive.copy(),
+            )
+        )
+    return result
