@@ -213,7 +213,7 @@ def _nearest_viable(area: Area, x: int, y: int, o: int) -> tuple[int, int, int]:
 class StepRecord:
     """One row of a search: the team and map after step ``step`` (step 0: after the start scan).
 
-    ``info`` is None for step 0. ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior``
+    ``info`` is None for step 0; ``counts`` (lx, ly) are the scans made at ``step``. ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior``
     the a priori map's total (before the start scan).
     """
 
@@ -225,6 +225,7 @@ class StepRecord:
     certainty: float
     fully_searched: int
     n_alive: int
+    counts: NDArray[np.int64]
     lost: tuple[int, ...] = field(default=())
 
 
@@ -260,7 +261,7 @@ def run_search(
     visits = counts.copy()
     if params.reset_after_visits is not None:
         z, visits = reset_visited(z, visits, params.reset_after_visits)
-    yield _record(0, state, z, None, z0_total, params, tuple(loss_at.get(0, ())))
+    yield _record(0, state, z, None, counts, z0_total, params, tuple(loss_at.get(0, ())))
     pending: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()
     q = state.plan_ahead
     for t in range(steps):
@@ -277,7 +278,7 @@ def run_search(
         if params.reset_after_visits is not None:
             visits = visits + info.counts
             z, visits = reset_visited(z, visits, params.reset_after_visits)
-        yield _record(t + 1, state, z, info, z0_total, params, lost_now)
+        yield _record(t + 1, state, z, info, info.counts, z0_total, params, lost_now)
 
 
 def reset_visited(
@@ -317,6 +318,7 @@ def _record(
     state: TeamState,
     z: NDArray[np.float64],
     info: StepInfo | None,
+    counts: NDArray[np.int64],
     z0_total: float,
     params: SearchParams,
     lost: tuple[int, ...],
@@ -331,5 +333,6 @@ def _record(
         certainty=1.0 - total / z0_total,
         fully_searched=int(np.count_nonzero(fully_searched(z, params.C))),
         n_alive=state.n_alive,
+        counts=counts,
         lost=lost,
     )
