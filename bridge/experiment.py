@@ -99,7 +99,7 @@ RUN_COLUMNS_FIXED = (
 )
 
 
-class ExperimentError(ValueError):
+class ExperimentError(ScenarioError):
     """An experiment file the schema refuses; one-line message naming field and value."""
 
 

@@ -1,0 +1,97 @@
+"""Experiments: a small one runs locally, a rerun skips what finished, Ray matches local."""
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from bridge.experiment import (
+    ExperimentError,
+    expand,
+    load_experiment,
+    run_experiment,
+)
+from bridge.report import write_report
+
+SMOKE = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "smoke.toml"
+
+
+def _summaries(out: Path) -> dict[str, dict]:
+    result = {}
+    for p in sorted((out / "runs").iterdir()):
+        s = json.loads((p / "summary.json").read_text())
+        s.pop("wall_s")
+        result[p.name] = s
+    return result
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("smoke")
+    run_experiment(SMOKE, out=out, progress_bar=False)
+    return out
+
+
+def test_small_experiment_runs_locally(local_run: Path) -> None:
+    runs = expand(load_experiment(SMOKE), SMOKE.parent)
+    assert len(runs) == 6  # 3 variants x 2 seeds; greedy's superseded grid key dropped
+    with (local_run / "runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in runs)
+    modes = {r["variant"]: r["mode"] for r in rows}
+    assert modes == {"greedy": "greedy", "cl": "cl", "ocl-0.5": "ocl"}
+    for r in rows:
+        assert int(r["n_eval"]) == 40
+        assert int(r["n_train"]) == (0 if r["mode"] == "greedy" else 5)
+        assert 0.0 < float(r["final_certainty"]) <= 1.0
+    with (local_run / "certainty.csv").open() as f:
+        assert sum(1 for _ in f) == 1 + 6 * 41  # header + steps 0..40 of every run
+
+
+def test_rerun_skips_finished_and_reproduces(local_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "copy"
+    shutil.copytree(local_run, out)
+    before = _summaries(out)
+    removed = sorted(before)[0]
+    shutil.rmtree(out / "runs" / removed)
+    kept = {p.name: (p / "summary.json").stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    run_experiment(SMOKE, out=out, progress_bar=False, workers=1)
+    after = _summaries(out)
+    assert after == before  # the rerun run is identical, seed for seed
+    for name, mtime in kept.items():
+        assert (out / "runs" / name / "summary.json").stat().st_mtime_ns == mtime
+
+
+def test_interrupted_experiment_keeps_what_finished(tmp_path: Path, local_run: Path) -> None:
+    out = tmp_path / "partial"
+    run_experiment(SMOKE, out=out, progress_bar=False, workers=1, limit=2)
+    assert len(list((out / "runs").iterdir())) == 2
+    with (out / "runs.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == 2
+    run_experiment(SMOKE, out=out, progress_bar=False, workers=2)
+    assert _summaries(out) == _summaries(local_run)  # one process == two processes
+
+
+def test_report_from_smoke(local_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    shutil.copytree(local_run, out)
+    path = write_report(out)
+    text = path.read_text()
+    assert "## Verdicts" in text and "Greedy performs much worse" in text
+    assert (out / "fig5_certainty.png").is_file() and (out / "steps_to.csv").is_file()
+
+
+def test_bad_experiment_file_names_the_field(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nbases = ["a.toml"]\nseeds = "many"\n')
+    with pytest.raises(ExperimentError, match="seeds"):
+        load_experiment(bad)
+
+
+def test_ray_executor_matches_local(local_run: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    run_experiment(SMOKE, out=out, progress_bar=False, executor="ray", workers=2)
+    assert _summaries(out) == _summaries(local_run)
