@@ -213,8 +213,9 @@ def _nearest_viable(area: Area, x: int, y: int, o: int) -> tuple[int, int, int]:
 class StepRecord:
     """One row of a search: the team and map after step ``step`` (step 0: after the start scan).
 
-    ``info`` is None for step 0; ``counts`` (lx, ly) are the scans made at ``step``. ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior``
-    the a priori map's total (before the start scan).
+    ``info`` is None for step 0; ``counts`` (lx, ly) are the scans made at ``step``.
+    ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior`` the a priori map's total
+    (before the start scan).
     """
 
     step: int
