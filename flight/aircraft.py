@@ -201,10 +201,10 @@ class Aircraft:
 
     def set_controls(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         """Command the control surfaces and all throttles (clipped to their ranges)."""
-        self._aileron.set_double_value(min(1.0, max(-1.0, aileron)))
-        self._elevator.set_double_value(min(1.0, max(-1.0, elevator)))
-        self._rudder.set_double_value(min(1.0, max(-1.0, rudder)))
-        thr = min(1.0, max(0.0, throttle))
+        self._aileron.set_double_value(-1.0 if aileron < -1.0 else min(aileron, 1.0))
+        self._elevator.set_double_value(-1.0 if elevator < -1.0 else min(elevator, 1.0))
+        self._rudder.set_double_value(-1.0 if rudder < -1.0 else min(rudder, 1.0))
+        thr = 0.0 if throttle < 0.0 else min(throttle, 1.0)
         for node in self._throttles:
             node.set_double_value(thr)
 
@@ -229,13 +229,13 @@ class Aircraft:
         ``(t, east, north, up, v_east, v_north, v_up, roll, pitch, heading, p, q, r,
         airspeed, alpha, beta, load_factor, h_agl, lat, lon, alt)`` (lat/lon deg, alt m).
         East/north/up use a local linearisation of the frame, re-anchored (exactly, via
-        pymap3d) every ~500 m, good to centimetres.
+        pymap3d) every ~1 km, good to a few decimetres.
         """
         v = [node.get_double_value() for node in self._nodes]
         lat, lon, alt = v[1], v[2], v[3] * FT
         a = self._anchor
         dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
-        if abs(dlat) > 0.005 or abs(dlon) > 0.005:
+        if abs(dlat) > 0.01 or abs(dlon) > 0.01:
             self._set_anchor(lat, lon, alt)
             a = self._anchor
             dlat, dlon, dalt = 0.0, 0.0, 0.0

@@ -201,13 +201,13 @@ class Autopilot:
         damp = 2.0 * g.path_zeta * g.path_omega
         y_sat = 0.7071 * damp / w2  # times ground speed: caps the intercept angle at 45 deg
 
-        t_ref = [float(x) for x in reference.t]
-        e_ref = [float(x) for x in reference.east]
-        n_ref = [float(x) for x in reference.north]
-        u_ref = [float(x) for x in reference.up]
-        psi_ref = [float(x) for x in np.unwrap(reference.heading)]
-        phi_ref = _centred_rate_limit(reference.t, reference.bank, rate_lim)
-        v_ref = [float(x) for x in reference.airspeed]
+        t_ref: list[float] = np.asarray(reference.t, dtype=np.float64).tolist()
+        e_ref: list[float] = np.asarray(reference.east, dtype=np.float64).tolist()
+        n_ref: list[float] = np.asarray(reference.north, dtype=np.float64).tolist()
+        u_ref: list[float] = np.asarray(reference.up, dtype=np.float64).tolist()
+        psi_ref: list[float] = np.unwrap(reference.heading).astype(np.float64).tolist()
+        phi_ref = _centred_rate_limit(t_ref, reference.bank.tolist(), rate_lim)
+        v_ref: list[float] = np.asarray(reference.airspeed, dtype=np.float64).tolist()
         extra = max(until_s - t_ref[-1], 0.0) + 60.0
         t_ref.append(t_ref[-1] + extra)
         e_ref.append(e_ref[-1] + v_ref[-1] * extra * math.sin(psi_ref[-1]))
@@ -223,6 +223,21 @@ class Autopilot:
         j = 0  # path segment cursor
         k = 0  # schedule cursor
         sin, cos, tan, atan, asin = math.sin, math.cos, math.tan, math.atan, math.asin
+        k_lead_s = g.lead_s
+        k_roll_to_rate = g.roll_to_rate
+        k_rate_ff = g.rate_ff
+        k_rate_p = g.rate_p
+        k_roll_i = g.roll_i
+        k_beta_to_rudder = g.beta_to_rudder
+        k_alt_time_s = g.alt_time_s
+        k_gamma_max_rad = g.gamma_max_rad
+        k_gamma_to_n = g.gamma_to_n
+        k_elev_ff = g.elev_ff
+        k_n_p = g.n_p
+        k_n_i = g.n_i
+        k_speed_p = g.speed_p
+        k_speed_i = g.speed_i
+        k_schedule_gain = g.schedule_gain
         while True:
             s = ac.sample()
             t = s[0]
@@ -258,7 +273,7 @@ class Autopilot:
                         continue
                     j += 1
                 break
-            f = min(1.0, max(0.0, f))
+            f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
             pe = e_ref[j] + f * (e_ref[j + 1] - e_ref[j])
             pn = n_ref[j] + f * (n_ref[j + 1] - n_ref[j])
             psi_p = psi_ref[j] + f * (psi_ref[j + 1] - psi_ref[j])
@@ -272,12 +287,12 @@ class Autopilot:
             ys = y_sat * vg
             y = ys if y > ys else (-ys if y < -ys else y)
             a_lat = -w2 * y - damp * vg * sin(chi_e)
-            t_lead = t_p + g.lead_s
+            t_lead = t_p + k_lead_s
             m = j
             while m < last and t_ref[m + 1] < t_lead:
                 m += 1
             fl = (t_lead - t_ref[m]) / (t_ref[m + 1] - t_ref[m])
-            fl = min(1.0, max(0.0, fl))
+            fl = 0.0 if fl < 0.0 else (1.0 if fl > 1.0 else fl)
             phi_ff = phi_ref[m] + fl * (phi_ref[m + 1] - phi_ref[m])
             phi_cmd = atan(tan(phi_ff) + a_lat / G0)
             phi_cmd = (
@@ -285,41 +300,40 @@ class Autopilot:
             )
             # roll loop
             phi_dot = p + tan(theta) * (q * sin(phi) + r * cos(phi))
-            p_cmd = g.roll_to_rate * (phi_cmd - phi)
+            p_cmd = k_roll_to_rate * (phi_cmd - phi)
             p_cmd = rate_lim if p_cmd > rate_lim else (-rate_lim if p_cmd < -rate_lim else p_cmd)
             if abs(phi_cmd - phi) < 0.1:  # integrate near the command only (no wind-up)
-                self._i_roll = min(0.3, max(-0.3, self._i_roll + g.roll_i * (phi_cmd - phi) * dt))
-            aileron = c0.aileron + g.rate_ff * p_cmd + g.rate_p * (p_cmd - phi_dot) + self._i_roll
-            rudder = c0.rudder - g.beta_to_rudder * s[15]
+                self._i_roll = min(0.3, max(-0.3, self._i_roll + k_roll_i * (phi_cmd - phi) * dt))
+            aileron = c0.aileron + k_rate_ff * p_cmd + k_rate_p * (p_cmd - phi_dot) + self._i_roll
+            rudder = c0.rudder - k_beta_to_rudder * s[15]
             # vertical: flight-path command from altitude error
             fs = (t - t_ref[k]) / (t_ref[k + 1] - t_ref[k])
-            fs = min(1.0, max(0.0, fs))
+            fs = 0.0 if fs < 0.0 else (1.0 if fs > 1.0 else fs)
             h_cmd = u_ref[k] + fs * (u_ref[k + 1] - u_ref[k])
             v_sched = v_ref[k] + fs * (v_ref[k + 1] - v_ref[k])
-            vt_safe = max(vt, 1.0)
-            gamma = asin(max(-1.0, min(1.0, vu / vt_safe)))
-            gamma_cmd = (h_cmd - u) / (g.alt_time_s * vt_safe)
-            gm = g.gamma_max_rad
+            vt_safe = vt if vt > 1.0 else 1.0
+            sg = vu / vt_safe
+            gamma = asin(-1.0 if sg < -1.0 else (1.0 if sg > 1.0 else sg))
+            gamma_cmd = (h_cmd - u) / (k_alt_time_s * vt_safe)
+            gm = k_gamma_max_rad
             gamma_cmd = gm if gamma_cmd > gm else (-gm if gamma_cmd < -gm else gamma_cmd)
-            n_cmd = cos(gamma) / max(cos(phi), 0.2) + vt / G0 * g.gamma_to_n * (gamma_cmd - gamma)
-            n_cmd = min(n_max, max(0.0, n_cmd))
+            n_cmd = cos(gamma) / max(cos(phi), 0.2) + vt / G0 * k_gamma_to_n * (gamma_cmd - gamma)
+            n_cmd = 0.0 if n_cmd < 0.0 else (n_max if n_cmd > n_max else n_cmd)
             n_err = n_cmd - s[16]
-            self._i_n = min(0.5, max(-0.5, self._i_n + g.n_i * n_err * dt))
-            elevator = c0.elevator - g.elev_ff * (n_cmd - 1.0) - g.n_p * n_err - self._i_n
+            self._i_n = min(0.5, max(-0.5, self._i_n + k_n_i * n_err * dt))
+            elevator = c0.elevator - k_elev_ff * (n_cmd - 1.0) - k_n_p * n_err - self._i_n
             # speed: schedule error (t_p - t > 0: ahead of schedule) slows the aircraft
-            v_cmd = v_sched * (1.0 - g.schedule_gain * (t_p - t))
+            v_cmd = v_sched * (1.0 - k_schedule_gain * (t_p - t))
             v_cmd = min(v_hi, max(v_lo, min(1.1 * v_sched, max(0.9 * v_sched, v_cmd))))
             v_err = v_cmd - vt
-            self._i_speed = min(0.6, max(-0.6, self._i_speed + g.speed_i * v_err * dt))
-            throttle = c0.throttle + g.speed_p * v_err + self._i_speed
+            self._i_speed = min(0.6, max(-0.6, self._i_speed + k_speed_i * v_err * dt))
+            throttle = c0.throttle + k_speed_p * v_err + self._i_speed
             ac.set_controls(aileron, elevator, rudder, throttle)
             ac.step(steps)
-        return _track(rec, ac.lost)
+        return _track(rec, ac.lost, ac.frame)
 
 
-def _centred_rate_limit(
-    t: NDArray[np.float64], bank: NDArray[np.float64], rate: float
-) -> list[float]:
+def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[float]:
     """Bank feed-forward (rad) the roll loop can follow: steps become ramps of slope ``rate``.
 
     The mean of a forward and a backward pass, each limited to ``2 * rate``, turns a step at
@@ -327,22 +341,32 @@ def _centred_rate_limit(
     symmetric about the reference's corner); an already flyable profile passes unchanged.
     """
     n = len(t)
-    fwd = [float(bank[0])] * n
-    bwd = [float(bank[-1])] * n
+    fwd = bank[:]
+    bwd = bank[:]
+    two = 2.0 * rate
     for i in range(1, n):
-        step = 2.0 * rate * float(t[i] - t[i - 1])
-        fwd[i] = min(fwd[i - 1] + step, max(fwd[i - 1] - step, float(bank[i])))
+        step = two * (t[i] - t[i - 1])
+        prev = fwd[i - 1]
+        if fwd[i] > prev + step:
+            fwd[i] = prev + step
+        elif fwd[i] < prev - step:
+            fwd[i] = prev - step
     for i in range(n - 2, -1, -1):
-        step = 2.0 * rate * float(t[i + 1] - t[i])
-        bwd[i] = min(bwd[i + 1] + step, max(bwd[i + 1] - step, float(bank[i])))
+        step = two * (t[i + 1] - t[i])
+        nxt = bwd[i + 1]
+        if bwd[i] > nxt + step:
+            bwd[i] = nxt + step
+        elif bwd[i] < nxt - step:
+            bwd[i] = nxt - step
     return [0.5 * (a + b) for a, b in zip(fwd, bwd, strict=True)]
 
 
-def _track(rec: list[tuple[float, ...]], lost: LostStatus | None) -> FlownTrack:
-    """Build a FlownTrack from ``Aircraft.sample`` tuples."""
+def _track(rec: list[tuple[float, ...]], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
+    """Build a FlownTrack from ``Aircraft.sample`` tuples, ENU converted exactly (pymap3d)."""
     a = np.asarray(rec, dtype=np.float64).reshape(-1, 21)
+    east, north, up = frame.to_enu(a[:, 18], a[:, 19], a[:, 20])
     return FlownTrack(
-        t=a[:, 0], east=a[:, 1], north=a[:, 2], up=a[:, 3],
+        t=a[:, 0], east=east, north=north, up=up,
         heading=np.mod(a[:, 9], 2.0 * np.pi), bank=a[:, 7], airspeed=a[:, 13],
         load_factor=a[:, 16], lat=a[:, 18], lon=a[:, 19], alt=a[:, 20], lost=lost,
     )  # fmt: skip

@@ -1,0 +1,167 @@
+"""Tracking overhead and tracking quality of the guided JSBSim aircraft.
+
+(a) Overhead: wall time of a guided flight (``Autopilot.fly``, guidance at 20 Hz, JSBSim at
+120 Hz) divided by the wall time of bare ``FGFDMExec.run()`` stepping of the same model for
+the same aircraft-seconds (best of ``--repeats`` runs each, measured side by side). Target
+<= 1.3.
+
+(b) Quality per supported aircraft on a route of 45-degree turns at the smallest flyable cell
+size ``min_cell_size(v_cruise, usable bank)`` (random turns, seeded):
+  - route "arcs": the analytic reference (cell-centre polygon, corners rounded by arcs flown
+    at the usable bank, ``flight.arcs``), flown in one go;
+  - route "casadi": the same waypoints, one per cell at ``dt = cell / v_cruise``, replanned
+    by ``flight.trajectory.TrajectoryGenerator`` from the flown state at every waypoint time
+    and flown until the next one (cross-track against the reference in force).
+Printed: p95 cross-track error as a share of the cell (target < 15 %), p95 timing error, max
+bank vs the usable bank limit, max load factor vs its limit, min airspeed margin over stall,
+and for "casadi" the generator's fallbacks.
+
+    .venv/bin/python benchmarks/tracking.py [--turns 24] [--seed 3] [--seconds 60] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from flight.aircraft import Aircraft
+from flight.arcs import arc_reference
+from flight.checks import cross_track, track_report
+from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
+from flight.frame import LocalFrame
+from flight.guidance import Autopilot, FlownTrack
+from flight.reference import Reference
+from flight.routes import random_turns, turn_route
+
+FRAME = LocalFrame(47.0, 8.0, 400.0)
+UP = 300.0
+_FIELDS = ("t", "east", "north", "up", "heading", "bank", "airspeed", "load_factor", "lat",
+           "lon", "alt")  # fmt: skip
+
+
+def overhead(model: str, seconds: float, repeats: int) -> tuple[float, float]:
+    """Best wall times (s) of bare stepping and of guided flight over ``seconds`` of flight."""
+    env = envelope_for(model)
+    v = env.v_cruise_mps
+    cell = min_cell_size(v, env.usable_bank_rad)
+    cells = math.ceil(seconds * v / cell) + 2
+    turns = np.tile([0, 1, 0, -1], cells // 4 + 1)[:cells]
+    ref = arc_reference(turns, cell, v, env.usable_bank_rad, up_m=UP)
+    bare, guided = math.inf, math.inf
+    for _ in range(repeats):
+        ac = Aircraft(model, FRAME)
+        ac.trim(0.0, 0.0, UP, 0.0, v)
+        fdm, n = ac.fdm, round(seconds / ac.dt)
+        start = time.perf_counter()
+        for _ in range(n):
+            fdm.run()
+        bare = min(bare, time.perf_counter() - start)
+        ac = Aircraft(model, FRAME)
+        ac.trim(0.0, 0.0, UP, 0.0, v)
+        pilot = Autopilot(ac)
+        start = time.perf_counter()
+        pilot.fly(ref, seconds)
+        guided = min(guided, time.perf_counter() - start)
+    return bare, guided
+
+
+def fly_arcs(model: str, turns: np.ndarray) -> tuple[FlownTrack, Reference, float]:
+    """Fly the analytic arc reference of ``turns``; return track, reference and cell (m)."""
+    env = envelope_for(model)
+    v, bank = env.v_cruise_mps, env.usable_bank_rad
+    cell = min_cell_size(v, bank)
+    ref = arc_reference(turns, cell, v, bank, up_m=UP)
+    ac = Aircraft(model, FRAME)
+    ac.trim(0.0, 0.0, UP, 0.0, v)
+    return Autopilot(ac).fly(ref, float(ref.t[-1])), ref, cell
+
+
+def fly_casadi(model: str, turns: np.ndarray) -> tuple[FlownTrack, np.ndarray, np.ndarray, int]:
+    """Fly the route replanned by the CasADi generator at every waypoint.
+
+    Returns the joined track, the per-sample cross-track (m) and timing (s) errors against
+    the reference in force, and the number of fallbacks.
+    """
+    from flight.trajectory import TrajectoryGenerator
+
+    env = envelope_for(model)
+    v = env.v_cruise_mps
+    cell = min_cell_size(v, env.usable_bank_rad)
+    route = turn_route(turns, cell, cell / v)
+    gen = TrajectoryGenerator(env)
+    ac = Aircraft(model, FRAME)
+    ac.trim(0.0, 0.0, UP, 0.0, v)
+    pilot = Autopilot(ac)
+    parts: list[FlownTrack] = []
+    dists: list[np.ndarray] = []
+    timings: list[np.ndarray] = []
+    for t_next in route.time[:-1]:
+        s = ac.state
+        ref = gen.plan(s.time, s.east, s.north, s.heading, s.roll, s.airspeed, route, up=UP)
+        part = pilot.fly(ref, float(t_next))
+        if parts:  # the first sample repeats the previous part's last one
+            part = FlownTrack(**{f: getattr(part, f)[1:] for f in _FIELDS}, lost=part.lost)
+        d, tm = cross_track(part, ref)
+        parts.append(part)
+        dists.append(d)
+        timings.append(tm)
+        if part.lost is not None:
+            break
+    fields = {f: np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS}
+    joined = FlownTrack(**fields, lost=parts[-1].lost)
+    return joined, np.concatenate(dists), np.concatenate(timings), gen.stats.fallbacks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--turns", type=int, default=24, help="cells on the route")
+    parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--seconds", type=float, default=60.0, help="flight time for (a)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-casadi", action="store_true", help="skip the CasADi route")
+    args = parser.parse_args()
+
+    print("(a) tracking overhead: guided flight / bare FGFDMExec.run(), "
+          f"{args.seconds:.0f} s of flight, best of {args.repeats}")  # fmt: skip
+    print(f"{'model':>10} {'bare s':>8} {'guided s':>9} {'ratio':>6}  target <= 1.3")
+    for model in SUPPORTED_MODELS:
+        bare, guided = overhead(model, args.seconds, args.repeats)
+        print(f"{model:>10} {bare:8.3f} {guided:9.3f} {guided / bare:6.2f}")
+
+    rng = np.random.default_rng(args.seed)
+    turns = random_turns(args.turns, rng)
+    turns[0] = 0
+    print(f"\n(b) tracking quality, {args.turns} cells of random 45-degree turns (seed "
+          f"{args.seed}) at the smallest flyable cell; target p95 cross-track < 15 %")  # fmt: skip
+    print(f"{'model':>10} {'route':>7} {'cell m':>7} {'p95 xt m':>9} {'share':>6} "
+          f"{'p95 dt s':>8} {'bank/lim deg':>13} {'n/lim':>10} {'min dv m/s':>10} "
+          f"{'fallbk':>6} lost")  # fmt: skip
+    routes = ["arcs"] if args.no_casadi else ["arcs", "casadi"]
+    for model in SUPPORTED_MODELS:
+        env = envelope_for(model)
+        cell = min_cell_size(env.v_cruise_mps, env.usable_bank_rad)
+        for route in routes:
+            if route == "arcs":
+                flown, ref, _ = fly_arcs(model, turns)
+                rep = track_report(flown, ref, env)
+                p95, tp95, fb = rep.cross_track_p95_m, rep.timing_p95_s, "-"
+            else:
+                flown, dist, timing, n_fb = fly_casadi(model, turns)
+                rep = track_report(flown, None, env)
+                p95 = float(np.percentile(dist, 95))
+                tp95 = float(np.percentile(np.abs(timing), 95))
+                fb = str(n_fb)
+            lost = flown.lost.reason if flown.lost else "-"
+            print(
+                f"{model:>10} {route:>7} {cell:7.1f} {p95:9.1f} {p95 / cell:6.1%} {tp95:8.2f} "
+                f"{math.degrees(rep.max_bank_rad):6.1f}/{math.degrees(rep.bank_limit_rad):<6.1f} "
+                f"{rep.max_load_factor:4.2f}/{rep.load_factor_limit:<5.2f} "
+                f"{rep.min_airspeed_margin_mps:10.1f} {fb:>6} {lost}"
+            )
+
+
+if __name__ == "__main__":
+    main()
