@@ -1,5 +1,7 @@
 """CL/DL/OCL estimators: who trains on what, the reward average, the copy rule, determinism."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -210,3 +212,68 @@ def test_settings_refuse_bad_values() -> None:
         LearningSettings(alpha=0.0)
     with pytest.raises(ValueError, match="mode"):
         LearningSettings(mode="xl")  # type: ignore[arg-type]
+
+
+def _protocol_parts(n_train: int, reset: int, seed: int = 0, mode: str = "ocl") -> tuple:
+    from planner.protocol import ProtocolSettings
+    from planner.simulation import SearchParams
+    from planner.strategies import CooperativeStrategy
+    from planner.uncertainty import initial_map
+
+    area = Area(8, 6, margin=1)
+    state = make_team(area, np.array([1, 3, 5, 6]), np.zeros(4), np.zeros(4, dtype=np.int64))
+    rng = np.random.default_rng(seed)
+    est = LearnedEstimator(4, LearningSettings(mode=mode, lm=SMALL_LM, hidden=4), rng)
+    strategy = CooperativeStrategy(0.5, est)
+    params = SearchParams(area=area, eta=0.5, C=0.02)
+    settings = ProtocolSettings(n_train=n_train, n_eval=30, reset_after_visits=reset)
+    return state, initial_map(area, 0.02), strategy, params, rng, settings, est
+
+
+def test_reset_rule_in_training_and_fresh_map_for_evaluation() -> None:
+    from planner.protocol import run_protocol
+
+    # reset after 1 visit: every scanned cell is back at 1 at once, so certainty stays 0
+    *args, est = _protocol_parts(n_train=20, reset=1)
+    res = run_protocol(*args, estimator=est)
+    assert len(res.train) == 21 and all(t.certainty == 0.0 for t in res.train)
+    # reset after 3 visits: no cell gets below eta**2 = 0.25, so certainty <= 0.75
+    *args, est = _protocol_parts(n_train=40, reset=3)
+    res = run_protocol(*args, estimator=est)
+    assert max(t.certainty for t in res.train) <= 0.75 + 1e-12
+    assert max(t.certainty for t in res.train) > 0.0
+    # evaluation starts on a fresh map: step 0 is just the start scan of 4 cells
+    assert res.eval[0].certainty == pytest.approx(4 * 0.5 / 48)
+    assert not est.learning and est.window.filled.any()
+    assert res.prediction_mae is not None and res.prediction_mae >= 0.0
+
+
+def test_evaluation_does_not_learn() -> None:
+    from planner.protocol import run_protocol
+
+    *args, est = _protocol_parts(n_train=10, reset=3)
+    run_protocol(*args, estimator=est)
+    frozen = est.nets.params.clone()
+    state, z, strategy, params, rng, settings = args
+    no_training = dataclasses.replace(settings, n_train=0)
+    run_protocol(state, z, strategy, params, rng, no_training, estimator=est)
+    assert torch.equal(est.nets.params, frozen)
+
+
+@pytest.mark.parametrize("mode", ["cl", "dl", "ocl"])
+def test_protocol_deterministic_with_one_seed(mode: str) -> None:
+    from planner.protocol import run_protocol
+
+    results = []
+    for _ in range(2):
+        *args, est = _protocol_parts(n_train=15, reset=3, seed=21, mode=mode)
+        res = run_protocol(*args, estimator=est)
+        results.append(
+            (
+                [(t.certainty, t.copies) for t in res.train],
+                [(e.certainty, e.abs_error_sum, e.x.tolist(), e.y.tolist()) for e in res.eval],
+                est.nets.params.clone(),
+            )
+        )
+    assert results[0][:2] == results[1][:2]
+    assert torch.equal(results[0][2], results[1][2])
