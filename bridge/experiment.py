@@ -476,15 +476,19 @@ def run_experiment(
     address: str | None = None,
     progress_bar: bool = True,
     limit: int | None = None,
+    seeds: int | None = None,
 ) -> Path:
     """Run every unfinished run of an experiment file, then write the aggregate tables.
 
-    Returns the output folder. ``limit`` runs at most that many new runs (for measuring).
+    Returns the output folder. ``limit`` runs at most that many new runs, ``seeds`` replaces
+    the file's seeds by ``0..seeds-1`` (both for measuring on a smaller experiment).
     """
     from tqdm import tqdm
 
     path = Path(path)
     spec = load_experiment(path)
+    if seeds is not None:
+        spec = spec.model_copy(update={"seeds": seeds})
     out_dir = Path(out) if out is not None else Path("runs") / "experiments" / spec.name
     runs = expand(spec, path.parent)
     done = finished(out_dir)
