@@ -327,6 +327,9 @@ def fly_search(
                 if vid not in results:
                     continue
                 r = results[vid]
+                reason, when = _loss_of(frame, r, (t + 1) * dt)
+                if reason is not None:  # keep the track up to the loss only
+                    r = _until(r, when)
                 flown_buf.add(frame, vid, *_skip_first(r.flown, t))
                 planned_buf.add(frame, vid, *_ref_columns(r.reference))
                 if r.fallback:
@@ -337,7 +340,6 @@ def fly_search(
                 fly_s += r.fly_time_s
                 if r.report:
                     reports.append(r.report)
-                reason, when = _loss_of(frame, r, (t + 1) * dt)
                 if reason is None:
                     cx, cy, co, e1, n1, _ = flown_state(
                         frame, r, (int(state.x[i]), int(state.y[i])), int(scheduled.o[i])
@@ -407,6 +409,15 @@ def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.f
 
 def _ref_columns(r: dict[str, NDArray[np.float64]]) -> tuple[NDArray[np.float64], ...]:
     return tuple(r[k] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
+
+
+def _until(r: StepResult, t_loss: float) -> StepResult:
+    """``r`` with its flown samples cut after ``t_loss`` (s); at least one sample is kept."""
+    import dataclasses
+
+    keep = r.flown["t"] <= t_loss + 1e-9
+    keep[0] = True
+    return dataclasses.replace(r, flown={k: v[keep] for k, v in r.flown.items()})
 
 
 def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None, float]:

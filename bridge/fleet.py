@@ -235,16 +235,18 @@ def set_wind(fdm: Any, wind: Wind) -> None:
 
 
 def cut_engines(fdm: Any) -> None:
-    """Induced engine failure: mixture to cut-off (piston) and fuel cut-off (turbine), all engines."""
-    n = int(fdm.get_propulsion().get_num_engines())
-    for i in range(n):
-        fdm[f"fcs/mixture-cmd-norm[{i}]"] = 0.0
-        fdm[f"propulsion/engine[{i}]/set-running"] = 0
-        try:
-            fdm[f"propulsion/engine[{i}]/cutoff_cmd"] = 1
-        except (KeyError, RuntimeError):
-            pass
-    fdm["propulsion/cutoff_cmd"] = 1
+    """Induced engine failure: empty every fuel tank, so all engines (piston or turbine) starve.
+
+    (The c172x's mixture command is overridden by its own FCS; fuel starvation works for every
+    engine type JSBSim models.)
+    """
+    pm = fdm.get_property_manager()
+    i = 0
+    while pm.hasNode(f"propulsion/tank[{i}]/contents-lbs"):
+        fdm[f"propulsion/tank[{i}]/contents-lbs"] = 0.0
+        i += 1
+    if pm.hasNode("propulsion/magneto_cmd"):
+        fdm["propulsion/magneto_cmd"] = 0
 
 
 # ----- the team of stacks, in process or in workers ---------------------------------------

@@ -76,8 +76,10 @@ class FailureSpec(_Section):
 
     vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
     step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it fails")
-    kind: Literal["engine"] = Field(
-        default="engine", description='"engine" (all engines cut: the aircraft glides down)'
+    kind: Literal["engine", "guidance"] = Field(
+        default="engine",
+        description='"engine" (all engines cut: the aircraft glides down) or "guidance" (the '
+        "tracking is lost: the aircraft holds its heading and ignores its waypoints)",
     )
 
 

@@ -1,0 +1,73 @@
+"""The rerun recording of a flown run, read back with rerun's own reader (bridge/recording.py)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bridge.closed_loop import fly_search
+from bridge.flight_outputs import FlightRecord
+from bridge.plots3d import plot_tracks_3d
+from bridge.recording import recording_entities, recording_rows, uncertainty_colours, write_recording
+from bridge.scenario import load_scenario
+
+SCENARIO = """
+name = "rec"
+seed = 5
+steps = 8
+[area]
+lx = 4
+ly = 4
+[sensor]
+eta = 0.5
+C = 0.02
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+[flight]
+cell_size_m = 300
+[[flight.failures]]
+vehicle = 1
+step = 1
+kind = "guidance"
+"""
+
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory: pytest.TempPathFactory) -> FlightRecord:
+    path = tmp_path_factory.mktemp("rec") / "rec.toml"
+    path.write_text(SCENARIO, encoding="utf-8")
+    return fly_search(load_scenario(path))
+
+
+def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: Path) -> None:
+    assert [x.vehicle_id for x in record.losses] == [1]  # vehicle 1 flies off and is lost
+    path = write_recording(record, tmp_path / "run.rrd")
+    entities = set(recording_entities(path))
+    expected = {"/world/area", "/world/map", "/world/waypoints", "/metrics/certainty",
+                "/world/lost/1"} | {
+        f"/world/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown", "planned")
+    }
+    assert expected <= entities, expected - entities
+    rows = recording_rows(path)
+    steps = record.steps
+    assert rows["/world/map"][0] == steps + 1 and "step" in rows["/world/map"][1]
+    assert "flight_time" in rows["/world/map"][1]
+    assert rows["/metrics/certainty"][0] == steps + 1
+    assert rows["/world/vehicles/0/flown"][0] == steps
+    n0 = int(np.count_nonzero(record.flown["vehicle_id"] == 0))
+    assert rows["/world/vehicles/0/aircraft"][0] == n0 + 1  # one row per sample, one static
+    assert rows["/world/lost/1"][0] == 1
+
+
+def test_uncertainty_colours_run_from_hot_to_cold() -> None:
+    c = uncertainty_colours(np.array([1.0, 0.5, 0.02, 0.001]), 0.02)
+    assert c.dtype == np.uint8 and c.shape == (4, 3)
+    assert c[0, 0] > c[1, 0] > c[2, 0] and np.array_equal(c[2], c[3])
+
+
+def test_static_3d_png(record: FlightRecord, tmp_path: Path) -> None:
+    out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
