@@ -56,9 +56,10 @@ class SearchParams:
 
 @dataclass(frozen=True)
 class Loss:
-    """Vehicle ``vehicle_id`` is lost at step ``step``: it then decides, flies, scans nothing.
+    """Vehicle ``vehicle_id`` is lost at step ``step``: absent from the team from that step on.
 
-    It takes effect at the start of that step, before the decision.
+    It is removed before the team step that reaches ``step``: it neither scans at ``step``
+    nor decides or flies from then on (step 0: it is lost before the start scan).
     """
 
     vehicle_id: int
@@ -243,7 +244,8 @@ def run_search(
 ) -> Iterator[StepRecord]:
     """Drive ``steps`` team steps from the a priori map, yielding a record per step (0 first).
 
-    Scheduled ``losses`` take effect at the start of their step. When ``estimator`` is given,
+    A scheduled loss at step ``s`` removes the vehicle before step ``s`` is reached (see
+    :class:`Loss`); the record of step ``s`` lists it in ``lost``. When ``estimator`` is given,
     the observation of the decision of step ``t`` is passed to ``estimator.learn`` once its
     cells have been entered (after step ``t + q``, i.e. at ``t + 2`` for ``q = 1``).
     With ``params.reset_after_visits`` set, the training-phase reset rule applies after each scan.
@@ -266,7 +268,7 @@ def run_search(
     pending: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()
     q = state.plan_ahead
     for t in range(steps):
-        lost_now = tuple(loss_at.get(t, ())) if t > 0 else ()
+        lost_now = tuple(loss_at.get(t + 1, ()))
         if lost_now:
             state = lose(state, lost_now)
         state, z_new, info = team_step(state, z, strategy, params, rng)
