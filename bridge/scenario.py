@@ -272,7 +272,7 @@ class LMSpec(_Model):
         default=64, description="an integer >= 1 (samples kept per network)"
     )
     mu_init: StrictFloat = Field(default=1e-2, gt=0, description="a damping > 0")
-    mu_min: StrictFloat = Field(default=1e-8, gt=0, description="a damping > 0, <= mu_init")
+    mu_min: StrictFloat = Field(default=1e-3, gt=0, description="a damping > 0, <= mu_init")
     mu_max: StrictFloat = Field(default=1e8, gt=0, description="a damping >= mu_init")
     factor: StrictFloat = Field(default=10.0, gt=1, description="a number > 1 (damping change)")
 

@@ -11,9 +11,12 @@ settings; ours, with their defaults (``LMSettings``):
 - **Step**: solve ``(J^T J + mu I) dw = J^T e`` per sub-network (``torch.linalg.solve`` on the
   stacked ``(G, P, P)`` systems), ``e = nu_true - nu_hat``; a step is accepted only if it lowers
   that network's loss.
-- **Damping** (``mu_init = 1e-2``, bounded to ``[mu_min, mu_max] = [1e-8, 1e8]``, factor 10):
+- **Damping** (``mu_init = 1e-2``, bounded to ``[mu_min, mu_max] = [1e-3, 1e8]``, factor 10):
   each sub-network has its own ``mu``, divided by 10 after an accepted step and multiplied
   by 10 after a rejected one (the step is then undone). ``mu`` carries over between updates.
+  The floor matters: the windows hold many identical states, so ``J^T J`` is rank-deficient,
+  and with ``mu_min = 1e-8`` the weights drifted along its null space to |w| ~ 1e3 over 100
+  online updates (predictions up to ~900 for rarely seen states); ``1e-3`` keeps them ~10-40.
 - **Iterations** (``iterations = 3``): a fixed number of LM iterations per online update.
 
 Every operation is batched over the leading network axis ``G``; running the same function on
@@ -38,7 +41,7 @@ class LMSettings:
     iterations: int = 3
     window: int = 64
     mu_init: float = 1e-2
-    mu_min: float = 1e-8
+    mu_min: float = 1e-3
     mu_max: float = 1e8
     factor: float = 10.0
 
