@@ -40,11 +40,13 @@ Each run sets ``torch.set_num_threads(threads)`` (default 1) so parallel runs do
 
 from __future__ import annotations
 
+import argparse
 import csv
 import itertools
 import json
 import os
 import shutil
+import sys
 import time
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -271,7 +273,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
     learning = scenario.learning
     kind = scenario.strategy.kind
     estimator: OccupancyEstimator | None = None
-    mode = kind
+    mode: str = kind
     pi: float | None = None
     if kind == "cooperative":
         est_kind = scenario.strategy.estimator_kind
@@ -569,3 +571,42 @@ __all__ = [
     "run_experiment",
     "write_tables",
 ]
+
+
+def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch experiment``."""
+    parser.add_argument("experiment", type=Path, help="experiment file (.toml)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: runs/experiments/<name>)"
+    )
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="local", help="local processes (default) or ray"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="parallel runs (default: the file's, or cores)"
+    )
+    parser.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    parser.add_argument("--seeds", type=int, default=None, help="use seeds 0..N-1 instead")
+    parser.add_argument("--no-report", action="store_true", help="skip figures and report.md")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """Run ``uavsearch experiment``: the runs, the tables, then the report; print the folder."""
+    if args.workers is not None and args.workers < 1:
+        raise ExperimentError(f"--workers = {args.workers}: expected an integer >= 1")
+    out = run_experiment(
+        args.experiment,
+        out=args.out,
+        executor=args.executor,
+        workers=args.workers,
+        address=args.address,
+        progress_bar=not args.quiet,
+        seeds=args.seeds,
+    )
+    if not args.no_report:
+        from bridge.report import write_report
+
+        write_report(out)
+    sys.stdout.write(f"{out}\n")
+    return 0

@@ -132,7 +132,9 @@ def stat(values: Iterable[float | int | None]) -> Stat:
     return Stat(float(got.mean()), std, int(got.size), len(vals))
 
 
-def welch_t(a: Sequence[float], b: Sequence[float]) -> float:
+def welch_t(
+    a: Sequence[float] | NDArray[np.float64], b: Sequence[float] | NDArray[np.float64]
+) -> float:
     """Welch's t statistic of mean(a) - mean(b) (nan with fewer than two values each)."""
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if x.size < 2 or y.size < 2:
@@ -151,7 +153,7 @@ def _label(run: Run) -> str:
 
 
 def _steps(runs: Iterable[Run], level: int, *, penalise: bool = False) -> list[float]:
-    """List steps to ``level`` %; censored runs dropped, or counted as ``n_eval + 1`` if penalised."""
+    """List steps to ``level`` %; censored runs dropped, or ``n_eval + 1`` if penalised."""
     out = []
     for r in runs:
         v = r.steps_to[level]
