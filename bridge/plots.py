@@ -73,7 +73,8 @@ def plot_paths(
     """Plot the vehicles' paths over the final uncertainty map, margin drawn; return the PNG.
 
     Start cells are marked with circles, end cells with triangles, lost vehicles with a red
-    cross where they were last alive. ``vehicles`` picks vehicle ids to draw (default all).
+    cross where they were last alive, ground-truth targets (``targets.csv``) with stars.
+    ``vehicles`` picks vehicle ids to draw (default all).
     """
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "paths.png"
@@ -88,16 +89,21 @@ def plot_paths(
 
     fig = _new_figure(6.4, 6.4 * (ly + 2 * m) / (lx + 2 * m) * 0.9 + 0.6)
     ax = fig.add_subplot()
+    from matplotlib.colors import LogNorm
+
+    c = float(resolved["sensor"]["C"])
+    floor = c * c  # two decades around the full-search threshold C stay readable
     image = ax.imshow(
-        z.T,
+        np.clip(z, floor, 1.0).T,
         origin="lower",
         extent=(-0.5, lx - 0.5, -0.5, ly - 0.5),
         cmap="viridis",
-        vmin=0.0,
-        vmax=1.0,
+        norm=LogNorm(vmin=floor, vmax=1.0),
         interpolation="nearest",
     )
-    fig.colorbar(image, ax=ax, label="uncertainty z (final)", shrink=0.8)
+    bar = fig.colorbar(image, ax=ax, label="final uncertainty z (log scale)", shrink=0.8)
+    bar.ax.axhline(c, color="white", lw=1.5)
+    bar.ax.text(1.05, c, " C", transform=bar.ax.get_yaxis_transform(), va="center", fontsize=8)
     ax.add_patch(Rectangle((-0.5, -0.5), lx, ly, fill=False, ec="black", lw=1.2))
     ax.add_patch(
         Rectangle(
@@ -112,6 +118,7 @@ def plot_paths(
         )
     )
     colours = _colours(len(ids))
+    lw = 1.2 if paths["step"].max(initial=0) * len(ids) < 1000 else 0.6
     lost_label = "lost"
     for colour, vid in zip(colours, ids.tolist(), strict=True):
         rows = paths["vehicle_id"] == vid
@@ -120,13 +127,17 @@ def plot_paths(
         x, y, alive = x[order], y[order], alive[order].astype(bool)
         live = alive if alive.any() else np.ones_like(alive)
         last = int(np.flatnonzero(live)[-1])
-        ax.plot(x[: last + 1], y[: last + 1], "-", color=colour, lw=1.0, alpha=0.85)
+        ax.plot(x[: last + 1], y[: last + 1], "-", color=colour, lw=lw, alpha=0.8)
         ax.plot(x[0], y[0], "o", color=colour, ms=5, mec="black", mew=0.5)
         if alive[-1]:
             ax.plot(x[last], y[last], "^", color=colour, ms=6, mec="black", mew=0.5)
         else:
             ax.plot(x[last], y[last], "x", color="red", ms=9, mew=2.0, label=lost_label)
             lost_label = "_nolegend_"
+    targets_file = run_dir / "targets.csv"
+    if targets_file.exists():
+        t = np.loadtxt(targets_file, delimiter=",", skiprows=1, usecols=(1, 2), ndmin=2)
+        ax.plot(t[:, 0], t[:, 1], "*", color="white", mec="black", ms=12, label="target")
     ax.plot([], [], "o", color="0.6", mec="black", mew=0.5, label="start")
     ax.plot([], [], "^", color="0.6", mec="black", mew=0.5, label="end")
     ax.set_xlim(-m - 1, lx + m)

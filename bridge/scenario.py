@@ -40,7 +40,22 @@ from pydantic import (
 from pydantic.fields import FieldInfo
 
 from bridge.flight_spec import FlightSpec
+from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
+from planner.evidential import SensorBPA
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
+from planner.layouts import south_edge_layout
+from planner.lookahead import LookaheadStrategy
+from planner.simulation import Loss, SearchParams
+from planner.strategies import (
+    CooperativeStrategy,
+    GreedyStrategy,
+    LawnMowerStrategy,
+    RandomStrategy,
+    Strategy,
+)
+from planner.targets import DEFAULT_CONFIRM_BELIEF, DetectionModel, TargetTracker
+from planner.team import TeamState, make_team
+from planner.uncertainty import initial_map
 from planner.viability import Area
 
 STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
@@ -49,9 +64,9 @@ STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
 ESTIMATOR_KINDS = ("alone", "uniform", "learned")
 """Values accepted by ``strategy.estimator`` (used by ``kind = "cooperative"`` only)."""
 
-LAYOUTS = ("south-edge",)
-"""Values accepted by ``team.layout``: ``south-edge`` spreads the vehicles evenly along the
-southern row (``y = 0``) heading north, the paper's Figs. 8-9 set-up."""
+LAYOUTS = {"south-edge": south_edge_layout}
+"""Values accepted by ``team.layout``, each ``(area, n) -> (x, y, o)``: ``south-edge`` spreads
+the vehicles evenly along the southern row (``y = 0``) heading north (the paper's Figs. 8-9)."""
 
 CERTAINTY_LEVELS = (50, 75, 90, 98)
 """Certainty levels (percent) whose first step every run reports."""
@@ -336,10 +351,22 @@ class TargetsSpec(_Model):
         default=0.05, ge=0, lt=1, description="a false-alarm probability in [0, 1)"
     )
     confirm_belief: StrictFloat = Field(
-        default=0.95,
+        default=DEFAULT_CONFIRM_BELIEF,
         gt=0,
         lt=1,
         description="a belief m(F) in (0, 1) at which a target counts as confirmed",
+    )
+    m_f: StrictFloat = Field(
+        default=0.5,
+        gt=0,
+        lt=1,
+        description="a mass m_f in (0, 1) a detection puts on 'target' (Appendix, A13-A14)",
+    )
+    m_e: StrictFloat | None = Field(
+        default=None,
+        ge=0,
+        lt=1,
+        description="a mass m_e in [0, 1) a non-detection puts on 'empty' (default 1 - eta)",
     )
 
     @model_validator(mode="after")
@@ -402,6 +429,17 @@ class Scenario(_Model):
                     self.team.first_move,
                     f"a move that keeps vehicle {i} at {_show(state)} viable",
                 )
+        try:  # with q > 1 the first queue is the first move, then straight moves
+            make_team(
+                area, x, y, o, first_moves=self.first_moves, plan_ahead=self.strategy.plan_ahead
+            )
+        except ValueError as err:
+            raise _FieldProblem(
+                "team.first_move",
+                self.team.first_move,
+                f"a first queue of {self.strategy.plan_ahead} moves (first move, then straight) "
+                f"that stays viable: {err}",
+            ) from None
         n = self.team.n_vehicles
         seen: set[int] = set()
         for i, loss in enumerate(self.losses):
@@ -458,7 +496,8 @@ class Scenario(_Model):
                 np.array([v.y for v in s], dtype=np.int64),
                 np.array([v.heading for v in s], dtype=np.int64),
             )
-        return south_edge_layout(self.team.n_vehicles, self.area.lx)
+        layout = LAYOUTS[self.team.layout or "south-edge"]
+        return layout(Area(self.area.lx, self.area.ly, self.area.margin), self.team.n_vehicles)
 
     @cached_property
     def prior(self) -> NDArray[np.float64]:
@@ -492,14 +531,105 @@ class Scenario(_Model):
         """Scheduled losses as ``{vehicle id: step}``."""
         return {loss.vehicle: loss.step for loss in self.losses}
 
+    @property
+    def planner_losses(self) -> list[Loss]:
+        """Scheduled losses for :func:`planner.simulation.run_search`."""
+        return [Loss(loss.vehicle, loss.step) for loss in self.losses]
+
+    @property
+    def search_params(self) -> SearchParams:
+        """The planner's search settings (area, ``eta``, ``C``)."""
+        return SearchParams(self.grid, self.sensor.eta, self.sensor.C)
+
+    def initial_map(self) -> NDArray[np.float64]:
+        """Build the a priori map ``z`` before the start scan, (lx, ly) float64 in [C, 1]."""
+        return initial_map(self.grid, self.sensor.C, self.prior)
+
+    def build_team(self) -> TeamState:
+        """Build the team at ``t = 0``: start states, first moves, a queue of ``plan_ahead``."""
+        x, y, o = self.start_states
+        return make_team(
+            self.grid, x, y, o, first_moves=self.first_moves, plan_ahead=self.strategy.plan_ahead
+        )
+
+    def build_estimator(self, rng: np.random.Generator) -> OccupancyEstimator | None:
+        """Build the occupancy estimator of a cooperative strategy (None for the others).
+
+        ``"learned"`` builds a ``planner.learning.LearnedEstimator`` from ``[learning]`` (mode,
+        hidden units, pi, alpha, LM settings), its initial weights drawn from ``rng``; it then
+        learns online from every observation ``run_search`` delivers.
+        """
+        kind = self.strategy.estimator_kind
+        if kind is None:
+            return None
+        if kind == "alone":
+            return AloneEstimator()
+        if kind == "uniform":
+            return UniformCompetitorEstimator()
+        if kind == "learned" and self.learning is not None:
+            from planner.learning import LearnedEstimator, LearningSettings  # imports torch
+            from planner.levenberg_marquardt import LMSettings
+
+            learning = self.learning
+            settings = LearningSettings(
+                mode=learning.mode,
+                hidden=learning.hidden,
+                pi=learning.pi,
+                alpha=learning.alpha,
+                lm=LMSettings(**learning.lm.model_dump()),
+            )
+            return LearnedEstimator(self.team.n_vehicles, settings, rng)
+        raise ScenarioError(f"strategy.estimator = {_show(kind)}: no estimator of that kind")
+
+    def build_strategy(
+        self, rng: np.random.Generator, estimator: OccupancyEstimator | None = None
+    ) -> Strategy:
+        """Build the ``[strategy]`` as a planner strategy, one fresh instance per run.
+
+        Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
+        (:class:`~planner.lookahead.LookaheadStrategy`). A cooperative strategy uses
+        ``estimator``, or a new one from :meth:`build_estimator` when None.
+        """
+        st, eta = self.strategy, self.sensor.eta
+        if st.kind == "cooperative" and estimator is None:
+            estimator = self.build_estimator(rng)
+        if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
+            est = estimator if st.kind == "cooperative" else None
+            return LookaheadStrategy(eta, st.plan_ahead, est, st.tie_break)
+        if st.kind == "greedy":
+            return GreedyStrategy(eta, st.tie_break)
+        if st.kind == "cooperative":
+            if estimator is None:  # excluded: cooperative always has an estimator kind
+                raise ScenarioError("strategy.estimator: missing")
+            return CooperativeStrategy(eta, estimator, st.tie_break)
+        if st.kind == "random":
+            return RandomStrategy()
+        return LawnMowerStrategy(self.grid)
+
+    def build_targets(self) -> TargetTracker | None:
+        """Build the ground-truth targets' tracker (evidential map, confirmations), or None."""
+        t = self.targets
+        if t is None:
+            return None
+        cells = np.array(t.cells, dtype=np.int64).reshape(-1, 2)
+        m_e = 1.0 - self.sensor.eta if t.m_e is None else t.m_e
+        return TargetTracker(
+            area=self.grid,
+            tx=cells[:, 0],
+            ty=cells[:, 1],
+            model=DetectionModel(t.p_detect, t.p_false_alarm),
+            bpa=SensorBPA.of(t.m_f, m_e),
+            confirm_belief=t.confirm_belief,
+            z0=self.prior,
+        )
+
     def with_overrides(self, *, seed: int | None = None, steps: int | None = None) -> Scenario:
         """Return a copy with ``seed`` and/or ``steps`` replaced, validated again."""
         data = self.model_dump(mode="python")
         if seed is not None:
             data["seed"] = seed
         if steps is not None:
-            data["steps"] = steps
-            data["losses"] = [loss for loss in data["losses"] if loss["step"] <= steps]
+            data = _with_steps(data, steps)
         return scenario_from_dict(data, source="overrides")
 
     def resolved(self) -> dict[str, Any]:
@@ -516,18 +646,6 @@ class Scenario(_Model):
             "cells_of_no_interest": self.cells_of_no_interest,
         }
         return data
-
-
-def south_edge_layout(
-    n: int, lx: int
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """``n`` vehicles spread evenly along the southern row ``y = 0``, heading north (0).
-
-    Vehicle ``i`` sits at the centre of the ``i``-th of ``n`` equal slices of ``0..lx-1``
-    (several share a column when ``n > lx``).
-    """
-    x = np.floor((np.arange(n) + 0.5) * lx / n).astype(np.int64)
-    return x, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
 
 
 def read_mask(path: Path) -> NDArray[np.int64]:
@@ -576,8 +694,30 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     if seed is not None:
         data["seed"] = seed
     if steps is not None:
-        data["steps"] = steps
+        data = _with_steps(data, steps)
     return scenario_from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def _with_steps(data: dict[str, Any], steps: int) -> dict[str, Any]:
+    """Set ``steps``, dropping scheduled events (losses, flight failures) after the new end."""
+    out = dict(data, steps=steps)
+
+    def keep(events: Any) -> Any:
+        if not isinstance(events, list | tuple) or not isinstance(steps, int):
+            return events  # left for the schema to refuse with the field named
+        return [e for e in events if not (isinstance(e, dict) and _late(e.get("step"), steps))]
+
+    if "losses" in out:
+        out["losses"] = keep(out["losses"])
+    flight = out.get("flight")
+    if isinstance(flight, dict) and "failures" in flight:
+        out["flight"] = dict(flight, failures=keep(flight["failures"]))
+    return out
+
+
+def _late(step: Any, steps: int) -> bool:
+    """Whether an event's ``step`` is an integer after the last step."""
+    return isinstance(step, int) and not isinstance(step, bool) and step > steps
 
 
 def scenario_from_dict(
@@ -702,5 +842,4 @@ __all__ = [
     "load_scenario",
     "read_mask",
     "scenario_from_dict",
-    "south_edge_layout",
 ]

@@ -1,0 +1,203 @@
+"""The ``uavsearch`` command line: one small function per command, all registered in COMMANDS.
+
+To add a command, write ``add_<name>(parser)`` and ``cmd_<name>(args) -> int`` (import heavy
+modules inside ``cmd_<name>`` so ``--help`` stays fast) and append one :class:`Command` to
+:data:`COMMANDS`. A :class:`~bridge.scenario.ScenarioError` raised by any command prints
+``error: <message>`` on stderr and exits with status 2; no traceback reaches the user.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import textwrap
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from bridge.scenario import ScenarioError, load_scenario
+
+EXIT_USAGE = 2
+"""Exit status for a bad scenario or bad arguments (argparse uses 2 as well)."""
+
+EXIT_INTERRUPTED = 130
+"""Exit status after Ctrl-C (128 + SIGINT), the shell convention."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """A sub-command: its name, one-line help, long description (with examples) and handlers."""
+
+    name: str
+    help: str
+    description: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    examples: tuple[str, ...] = ()
+
+
+# ----- run ------------------------------------------------------------------------------------
+
+
+def add_run(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch run``."""
+    parser.add_argument("scenario", type=Path, help="scenario file (.toml, or a resolved .json)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run folder to write (default: runs/<scenario name>-<seed>)",
+    )
+    parser.add_argument("--seed", type=int, default=None, help="seed overriding the scenario's")
+    parser.add_argument(
+        "--steps", type=int, default=None, help="number of steps overriding the scenario's"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a grid-only search and write its run folder; print where it wrote."""
+    from bridge.grid_run import default_run_dir, run_grid
+
+    scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
+    out = args.out if args.out is not None else default_run_dir(scenario)
+    try:
+        result = run_grid(scenario, out, progress=not args.quiet, plots=not args.no_plots)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    s = result.summary
+    reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
+    print(f"wrote {out}")
+    print(
+        f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps; "
+        f"steps to certainty {reached}"
+    )
+    return 0
+
+
+# ----- bounds ---------------------------------------------------------------------------------
+
+
+def add_bounds(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch bounds``."""
+    parser.add_argument("scenario", type=Path, help="scenario file (.toml, or a resolved .json)")
+
+
+def cmd_bounds(args: argparse.Namespace) -> int:
+    """Print Eq. 11 (lower) and Eq. 18 (upper) search-time bounds of a scenario as JSON."""
+    from planner.analysis import scans_to_full_search, search_time_bounds
+
+    scenario = load_scenario(args.scenario)
+    eta, c = scenario.sensor.eta, scenario.sensor.C
+    n = scenario.team.n_vehicles
+    try:
+        bounds = search_time_bounds(scenario.grid, n, eta, c, scenario.prior)
+        scans_per_cell = scans_to_full_search(eta, c)
+    except ValueError as err:
+        raise ScenarioError(f"{args.scenario}: sensor: {err}") from None
+    upper = bounds["upper_bound_steps"]
+    out = {
+        "scenario": scenario.name,
+        "lower_bound_steps": bounds["lower_bound_steps"],
+        "upper_bound_steps": upper,
+        "upper_bound_steps_approx": f"{float(upper):.4e}",
+        "n_vehicles": n,
+        "cells": scenario.grid.n_cells,
+        "cells_of_no_interest": scenario.cells_of_no_interest,
+        "scans_per_cell": scans_per_cell,
+        "eta": eta,
+        "C": c,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+# ----- registry -------------------------------------------------------------------------------
+
+COMMANDS: list[Command] = [
+    Command(
+        name="run",
+        help="run a grid-only search and write a run folder",
+        description=(
+            "Run a scenario on the cellular grid (no flight) with a progress bar and write a "
+            "run folder: scenario.resolved.json, metrics.csv (step, total_uncertainty, "
+            "certainty, fully_searched_cells, live_vehicles), paths.csv (step, vehicle_id, "
+            "x, y, heading, alive), final_map.npy, summary.json (steps_to_certainty for 50/75/"
+            "90/98 %, final_certainty, status) and the plots certainty.png and paths.png. "
+            "Rows are flushed as steps finish: an interrupted run (Ctrl-C) keeps its finished "
+            'steps and a summary with status "interrupted".'
+        ),
+        add_arguments=add_run,
+        run=cmd_run,
+        examples=(
+            "uavsearch run scenarios/paper-greedy.toml",
+            "uavsearch run scenarios/paper-cooperative.toml --seed 3 --out runs/coop-3",
+            "uavsearch run scenarios/losses.toml --steps 100 --no-plots",
+        ),
+    ),
+    Command(
+        name="bounds",
+        help="print the paper's search-time bounds (Eqs. 11 and 18) as JSON",
+        description=(
+            "Print the strategy-independent lower bound on the search time (Eq. 11, "
+            "(A - I) / N * ceil(log_eta C), whole steps; cells of no interest counted from the "
+            "a priori map) and the upper bound of Prop. 4 (Eq. 18, A * 14**(L+8) / N * "
+            "ceil(log_eta C), an exact integer) for a scenario, as JSON with keys "
+            "lower_bound_steps and upper_bound_steps."
+        ),
+        add_arguments=add_bounds,
+        run=cmd_bounds,
+        examples=("uavsearch bounds scenarios/paper-greedy.toml   # lower 160, upper 1.9756e+34",),
+    ),
+]
+"""Every sub-command, in the order ``--help`` lists them. Add new commands here."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the top-level parser with one sub-parser per registered command."""
+    parser = argparse.ArgumentParser(
+        prog="uavsearch",
+        description=textwrap.fill(
+            "Multi-UAV cooperative search (Yang, Minai and Polycarpou 2007): run scenarios, "
+            "compute bounds. Run 'uavsearch COMMAND --help' for a command's options.",
+            88,
+        ),
+        epilog="examples:\n  " + "\n  ".join(c.examples[0] for c in COMMANDS if c.examples),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        examples = command.examples
+        epilog = "examples:\n  " + "\n  ".join(examples) if examples else None
+        p = sub.add_parser(
+            command.name,
+            help=command.help,
+            description=textwrap.fill(command.description, 88),
+            epilog=epilog,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        command.add_arguments(p)
+        p.set_defaults(_run=command.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``uavsearch`` console script; return the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        status: int = args._run(args)
+    except ScenarioError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # output piped into e.g. `head`, which closed it: not an error
+        sys.stdout = open(os.devnull, "w")  # the Python docs recipe for a closed pipe
+        return 0
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
