@@ -228,3 +228,22 @@ def test_top_level_help_lists_commands(capsys: pytest.CaptureFixture[str]) -> No
     assert info.value.code == 0
     text = capsys.readouterr().out
     assert all(c.name in text for c in COMMANDS)
+
+
+def test_targets_are_reported(tmp_path: Path) -> None:
+    path = tmp_path / "targets.toml"
+    path.write_text(
+        SMALL.replace("{kind}", "greedy")
+        + "\n[targets]\ncells = [[1, 0], [4, 5]]\np_detect = 1.0\np_false_alarm = 0.0\n"
+        + "confirm_belief = 0.4\n"
+    )
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 0
+    rows = (out / "targets.csv").read_text().strip().splitlines()
+    assert rows[0] == "target,x,y,first_confirmed_step,final_belief" and len(rows) == 3
+    targets = json.loads((out / "summary.json").read_text())["targets"]
+    assert targets["count"] == 2 and targets["false_confirmed_cells"] == 0
+    # (1, 0) is vehicle 0's start cell, scanned at step 0: one sure detection (m_f = 0.5)
+    assert targets["first_confirmed_step"][0] == 0
+    belief = np.load(out / "final_belief.npy")
+    assert belief.shape == (9, 6) and belief[1, 0] >= 0.5

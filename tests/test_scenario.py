@@ -304,3 +304,46 @@ def test_with_overrides_drops_losses_beyond_the_new_end() -> None:
     )
     short = s.with_overrides(steps=5, seed=3)
     assert short.loss_schedule == {0: 2} and short.seed == 3 and short.steps == 5
+
+
+def test_first_queue_of_plan_ahead_must_stay_viable() -> None:
+    # Heading north one row below the top: f, then f again, ends in the top margin row
+    # heading north, from which every move leaves area-plus-margin.
+    data = _with(_starts({"x": 5, "y": 6, "heading": "N"}))
+    data["strategy"]["plan_ahead"] = 2
+    with pytest.raises(ScenarioError, match=r"team\.first_move = \"f\": .*first queue of 2"):
+        scenario_from_dict(data)
+    data["team"]["first_move"] = "r"
+    assert scenario_from_dict(data).build_team().planned.tolist() == [[2, 1]]
+
+
+@pytest.mark.parametrize(
+    ("strategy", "expected"),
+    [
+        ({"kind": "greedy"}, "GreedyStrategy"),
+        ({"kind": "greedy", "plan_ahead": 2}, "LookaheadStrategy"),
+        ({"kind": "cooperative"}, "CooperativeStrategy"),
+        ({"kind": "cooperative", "estimator": "alone", "plan_ahead": 3}, "LookaheadStrategy"),
+        ({"kind": "random"}, "RandomStrategy"),
+        ({"kind": "lawnmower"}, "LawnMowerStrategy"),
+    ],
+)
+def test_build_strategy_follows_the_strategy_section(
+    strategy: dict[str, Any], expected: str
+) -> None:
+    s = scenario_from_dict(_with(lambda d: d.update(strategy=strategy)))
+    rng = np.random.default_rng(0)
+    estimator = s.build_estimator(rng)
+    assert (estimator is None) == (strategy["kind"] != "cooperative")
+    assert type(s.build_strategy(rng, estimator)).__name__ == expected
+    team = s.build_team()
+    assert team.plan_ahead == strategy.get("plan_ahead", 1) and team.n == 4
+
+
+def test_targets_build_a_tracker_with_the_sensor_bpa() -> None:
+    s = scenario_from_dict(_with(lambda d: d.update(targets={"cells": [[1, 2], [11, 7]]})))
+    tracker = s.build_targets()
+    assert tracker is not None
+    assert tracker.tx.tolist() == [1, 11] and tracker.ty.tolist() == [2, 7]
+    assert tracker.bpa.m_e == pytest.approx(0.5) and tracker.bpa.m_f == pytest.approx(0.5)
+    assert scenario_from_dict(BASE).build_targets() is None
