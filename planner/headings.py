@@ -43,7 +43,7 @@ def apply_move(
 def successors(
     x: NDArray[np.int64], y: NDArray[np.int64], o: NDArray[np.int64]
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """The three successor states (l, f, r) of each state: arrays of shape ``x.shape + (3,)``."""
+    """Return the three successor states (l, f, r) of each state, shaped ``x.shape + (3,)``."""
     u = np.arange(3)
     return apply_move(
         np.asarray(x)[..., None], np.asarray(y)[..., None], np.asarray(o)[..., None], u
