@@ -1,1 +1,4 @@
-"""Couples the cellular planner to the flying aircraft: frames, closed loop, scenarios, outputs, CLI."""
+"""Couples the cellular planner to the flying aircraft.
+
+Frames, the closed loop, sensing, scenarios, outputs and the CLI live here.
+"""

@@ -56,7 +56,7 @@ class Reference:
     fallback: bool = False
 
     def sample(self, time: float) -> dict[str, float]:
-        """Reference values at ``time`` (s), linearly interpolated, heading unwrapped."""
+        """Return the reference at ``time`` (s), linearly interpolated, heading unwrapped."""
         psi = np.unwrap(self.heading)
         return {
             "east": float(np.interp(time, self.t, self.east)),
