@@ -499,6 +499,14 @@ def verdicts(rep: Report) -> list[str]:
                 ok.append(bool(close))
             parts.append(f"{lb} {om:.1f} ({100 * rel:+.1f} %)")
         lines.append(f"n_train {n_train}: CL {clm:.1f}, " + ", ".join(parts))
+    faster = all(
+        np.mean(s98(lb, n)) < np.mean(s98("CL", n)) for lb in ocls for n in rep.train_lengths
+    )
+    if ocls and faster:
+        lines.append(
+            "note: every OCL variant is faster than CL at every training length, so the "
+            "claim's premise (CL best, OCL catching up with training) does not hold here"
+        )
     out.append(
         "3. *OCL (π > 0) is close to CL after about 50 training steps* — "
         f"{_verdict(ok)} (rule: mean steps to 98 % within 5 % of CL's at n_train >= 50). "
