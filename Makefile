@@ -9,7 +9,7 @@ SCENARIO ?= scenarios/quickstart.toml
 $(BIN)/uavsearch: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
-	$(BIN)/pip install -e '.[dev]'
+	$(BIN)/pip install -e '.[dev,ray]'
 	touch $@
 
 setup: $(BIN)/uavsearch
