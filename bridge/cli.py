@@ -116,6 +116,23 @@ def cmd_bounds(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----- experiment -----------------------------------------------------------------------------
+
+
+def add_experiment(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch experiment`` (defined in ``bridge.experiment``)."""
+    from bridge.experiment import add_experiment_arguments
+
+    add_experiment_arguments(parser)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """Run ``uavsearch experiment``: every unfinished run, the tables, the report."""
+    from bridge.experiment import cmd_experiment as run_it
+
+    return run_it(args)
+
+
 # ----- registry -------------------------------------------------------------------------------
 
 COMMANDS: list[Command] = [
@@ -152,6 +169,25 @@ COMMANDS: list[Command] = [
         add_arguments=add_bounds,
         run=cmd_bounds,
         examples=("uavsearch bounds scenarios/paper-greedy.toml   # lower 160, upper 1.9756e+34",),
+    ),
+    Command(
+        name="experiment",
+        help="run an experiment (scenarios x variants x grid x seeds) and write its report",
+        description=(
+            "Run every run of an experiment file (base scenarios x variants x parameter grid x "
+            "seeds, each through the Sec. 8 protocol: training with resets, then a frozen "
+            "evaluation) on local processes (default) or Ray, with a progress bar. Each "
+            "finished run is written at once to runs/<run_id>/; a rerun skips finished runs. "
+            "Then runs.csv, certainty.csv, steps_to.csv, prediction_mae.csv, the figures and "
+            "report.md (the paper's claims checked one by one) are written."
+        ),
+        add_arguments=add_experiment,
+        run=cmd_experiment,
+        examples=(
+            "uavsearch experiment scenarios/experiments/paper.toml",
+            "uavsearch experiment scenarios/experiments/smoke.toml --out /tmp/smoke --workers 1",
+            "uavsearch experiment scenarios/experiments/paper.toml --executor ray",
+        ),
     ),
 ]
 """Every sub-command, in the order ``--help`` lists them. Add new commands here."""
