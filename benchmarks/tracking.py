@@ -6,9 +6,14 @@ the same aircraft-seconds (best of ``--repeats`` runs each, measured side by sid
 <= 1.3.
 
 (b) Quality per supported aircraft on a route of 45-degree turns at the smallest flyable cell
-size ``min_cell_size(v_cruise, usable bank)`` (random turns, seeded):
+size ``min_cell_size(v_cruise, planning bank)`` (random turns, seeded), where the planning bank
+is ``TrajectorySettings.bank_share`` (0.85) of the usable bank: references leave the rest to
+the guidance, whose bank command saturates at 0.95 of the usable bank:
   - route "arcs": the analytic reference (cell-centre polygon, corners rounded by arcs flown
-    at the usable bank, ``flight.arcs``), flown in one go;
+    at the planning bank, ``flight.arcs``), flown in one go;
+  - route "arcs100" (stress row, not a target): arcs at the full usable bank at their own,
+    smaller, smallest cell; the guidance has no bank left to correct with there, so the
+    cross-track error is large by design, but the bank must still stay within the envelope;
   - route "casadi": the same waypoints, one per cell at ``dt = cell / v_cruise``, replanned
     by ``flight.trajectory.TrajectoryGenerator`` from the flown state at every waypoint time
     and flown until the next one (cross-track against the reference in force).
@@ -35,9 +40,17 @@ from flight.frame import LocalFrame
 from flight.guidance import Autopilot, FlownTrack
 from flight.reference import Reference
 from flight.routes import random_turns, turn_route
+from flight.trajectory import FlightLimits, TrajectorySettings
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)
 UP = 300.0
+
+
+def planning_bank(model: str) -> float:
+    """Return the bank (rad) references plan to: the generator's share of the usable bank."""
+    return FlightLimits.from_envelope(envelope_for(model), TrajectorySettings()).bank_max_rad
+
+
 _FIELDS = ("t", "east", "north", "up", "heading", "bank", "airspeed", "load_factor", "lat",
            "lon", "alt")  # fmt: skip
 
@@ -46,10 +59,11 @@ def overhead(model: str, seconds: float, repeats: int) -> tuple[float, float]:
     """Best wall times (s) of bare stepping and of guided flight over ``seconds`` of flight."""
     env = envelope_for(model)
     v = env.v_cruise_mps
-    cell = min_cell_size(v, env.usable_bank_rad)
+    bank = planning_bank(model)
+    cell = min_cell_size(v, bank)
     cells = math.ceil(seconds * v / cell) + 2
     turns = np.tile([0, 1, 0, -1], cells // 4 + 1)[:cells]
-    ref = arc_reference(turns, cell, v, env.usable_bank_rad, up_m=UP)
+    ref = arc_reference(turns, cell, v, bank, up_m=UP)
     bare, guided = math.inf, math.inf
     for _ in range(repeats):
         ac = Aircraft(model, FRAME)
@@ -68,10 +82,13 @@ def overhead(model: str, seconds: float, repeats: int) -> tuple[float, float]:
     return bare, guided
 
 
-def fly_arcs(model: str, turns: np.ndarray) -> tuple[FlownTrack, Reference, float]:
+def fly_arcs(
+    model: str, turns: np.ndarray, full_bank: bool = False
+) -> tuple[FlownTrack, Reference, float]:
     """Fly the analytic arc reference of ``turns``; return track, reference and cell (m)."""
     env = envelope_for(model)
-    v, bank = env.v_cruise_mps, env.usable_bank_rad
+    v = env.v_cruise_mps
+    bank = env.usable_bank_rad if full_bank else planning_bank(model)
     cell = min_cell_size(v, bank)
     ref = arc_reference(turns, cell, v, bank, up_m=UP)
     ac = Aircraft(model, FRAME)
@@ -89,7 +106,7 @@ def fly_casadi(model: str, turns: np.ndarray) -> tuple[FlownTrack, np.ndarray, n
 
     env = envelope_for(model)
     v = env.v_cruise_mps
-    cell = min_cell_size(v, env.usable_bank_rad)
+    cell = min_cell_size(v, planning_bank(model))
     route = turn_route(turns, cell, cell / v)
     gen = TrajectoryGenerator(env)
     ac = Aircraft(model, FRAME)
@@ -138,17 +155,17 @@ def main() -> None:
           f"{args.seed}) at the smallest flyable cell; target p95 cross-track < 15 %")  # fmt: skip
     print(f"{'model':>10} {'route':>7} {'cell m':>7} {'p95 xt m':>9} {'share':>6} "
           f"{'p95 dt s':>8} {'bank/lim deg':>13} {'n/lim':>10} {'min dv m/s':>10} "
-          f"{'fallbk':>6} lost")  # fmt: skip
-    routes = ["arcs"] if args.no_casadi else ["arcs", "casadi"]
+          f"{'fallbk':>6} {'in env':>6} lost")  # fmt: skip
+    routes = ["arcs", "arcs100"] if args.no_casadi else ["arcs", "casadi", "arcs100"]
     for model in SUPPORTED_MODELS:
         env = envelope_for(model)
-        cell = min_cell_size(env.v_cruise_mps, env.usable_bank_rad)
         for route in routes:
-            if route == "arcs":
-                flown, ref, _ = fly_arcs(model, turns)
+            if route.startswith("arcs"):
+                flown, ref, cell = fly_arcs(model, turns, full_bank=route == "arcs100")
                 rep = track_report(flown, ref, env)
                 p95, tp95, fb = rep.cross_track_p95_m, rep.timing_p95_s, "-"
             else:
+                cell = min_cell_size(env.v_cruise_mps, planning_bank(model))
                 flown, dist, timing, n_fb = fly_casadi(model, turns)
                 rep = track_report(flown, None, env)
                 p95 = float(np.percentile(dist, 95))
@@ -159,7 +176,7 @@ def main() -> None:
                 f"{model:>10} {route:>7} {cell:7.1f} {p95:9.1f} {p95 / cell:6.1%} {tp95:8.2f} "
                 f"{math.degrees(rep.max_bank_rad):6.1f}/{math.degrees(rep.bank_limit_rad):<6.1f} "
                 f"{rep.max_load_factor:4.2f}/{rep.load_factor_limit:<5.2f} "
-                f"{rep.min_airspeed_margin_mps:10.1f} {fb:>6} {lost}"
+                f"{rep.min_airspeed_margin_mps:10.1f} {fb:>6} {rep.within_envelope!s:>6} {lost}"
             )
 
 

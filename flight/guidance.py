@@ -4,11 +4,17 @@ Lateral: the aircraft is projected onto the reference path; a nonlinear path-fol
 turns cross-track error ``y`` (m, positive right of the path) and track-angle error
 ``chi_e`` into a lateral acceleration ``a = -w**2 sat(y) - 2 zeta w V sin(chi_e)`` added to
 the reference's own bank (feed-forward, sampled ``lead_s`` ahead so the roll-in is centred on
-the reference's bank step): ``tan(phi_cmd) = tan(phi_ref) + a / g``, limited to the
-envelope's usable bank. ``sat`` caps the intercept angle at 45 degrees. A roll loop turns the
-bank command into a roll-rate command (limited to the envelope's bank rate) and that into
-aileron (feed-forward from the measured roll authority, proportional rate feedback, integral
-on bank error). Rudder cancels sideslip.
+the reference's bank step): ``tan(phi_cmd) = tan(phi_ref) + a / g``. ``sat`` caps the
+intercept angle at 45 degrees. The bank command saturates at ``bank_share`` (0.95) of the
+envelope's usable bank; references plan to a smaller share (the trajectory generator's
+``TrajectorySettings.bank_share``, 0.85), which leaves the guidance room to correct.
+A roll loop turns the bank command into a roll-rate command: the reference's bank rate as
+feed-forward plus ``roll_to_rate`` times the bank error, the bank predicted one roll time
+constant ahead (``roll_lead_s``, measured) so the loop brakes before the command instead of
+overshooting it, and the rate toward the bank saturation capped by the same predicted
+bank; the rate command is limited to 0.9 of the envelope's bank rate. Aileron is the
+feed-forward from the measured roll authority, proportional and integral feedback on the
+roll-rate error. Rudder cancels sideslip.
 
 Longitudinal (a PID design): altitude error gives a flight-path-angle command; the elevator
 loop tracks the load factor ``n_cmd = cos(gamma) / cos(phi) + V/g * k_gamma (gamma_cmd -
@@ -63,33 +69,44 @@ class FlownTrack:
 
 @dataclass(frozen=True)
 class Authority:
-    """Measured control authority at cruise: roll rate (rad/s) and load factor (g) per unit."""
+    """Measured control authority at cruise: roll rate (rad/s) and load factor (g) per unit.
+
+    ``roll_time_constant_s``: time (s) for the roll rate to reach 63 % of its 1 s value after
+    an aileron step (roll mode plus actuator lag), which sets the roll loop's bank lead.
+    """
 
     roll_rate_per_aileron: float
     load_factor_per_elevator: float
+    roll_time_constant_s: float = 0.2
 
 
 @functools.lru_cache(maxsize=32)
 def measure_authority(model: str, aircraft_dir: str | None = None) -> Authority:
     """Measure roll and pitch authority with open-loop steps on a trimmed aircraft (cached).
 
-    Aileron +0.1 for 1 s gives the roll rate per unit aileron; elevator -0.1 (nose up) gives
-    the peak load-factor increment within 1 s per unit elevator (reported positive).
+    Aileron +0.1 for 1 s gives the roll rate per unit aileron and the roll time constant;
+    elevator -0.1 (nose up) gives the peak load-factor increment within 1 s per unit elevator
+    (reported positive).
     """
     aircraft = Aircraft(model, LocalFrame(45.0, 8.0, 0.0), aircraft_dir=aircraft_dir)
     v = aircraft.envelope.v_cruise_mps
     aircraft.trim(0.0, 0.0, 1000.0, 0.0, v)
     c = aircraft.trim_controls
     aircraft.set_controls(c.aileron + 0.1, c.elevator, c.rudder, c.throttle)
-    aircraft.step(round(1.0 / aircraft.dt))
-    roll = aircraft.sample()[10] / 0.1
+    rates = []
+    for _ in range(round(1.0 / aircraft.dt)):
+        aircraft.step(1)
+        rates.append(aircraft.sample()[10])
+    roll = rates[-1] / 0.1
+    rise = next((i for i, p in enumerate(rates) if p >= 0.63 * rates[-1]), len(rates) - 1)
+    tau = (rise + 1) * aircraft.dt
     aircraft.trim(0.0, 0.0, 1000.0, 0.0, v)
     aircraft.set_controls(c.aileron, c.elevator - 0.1, c.rudder, c.throttle)
     peak = 1.0
     for _ in range(20):
         aircraft.step(max(1, round(0.05 / aircraft.dt)))
         peak = max(peak, aircraft.sample()[16])
-    return Authority(max(roll, 0.05), max((peak - 1.0) / 0.1, 0.5))
+    return Authority(max(roll, 0.05), max((peak - 1.0) / 0.1, 0.5), min(max(tau, 0.05), 1.0))
 
 
 @dataclass(frozen=True)
@@ -113,6 +130,8 @@ class AutopilotGains:
     speed_p: float
     speed_i: float
     schedule_gain: float
+    bank_share: float = 0.95
+    roll_lead_s: float = 0.0
 
     @staticmethod
     def derive(envelope: Envelope, authority: Authority, trim_throttle: float) -> AutopilotGains:
@@ -126,7 +145,7 @@ class AutopilotGains:
             roll_to_rate=3.0,
             rate_ff=1.0 / authority.roll_rate_per_aileron,
             rate_p=0.6 / authority.roll_rate_per_aileron,
-            roll_i=0.5 / authority.roll_rate_per_aileron,
+            roll_i=1.5 / authority.roll_rate_per_aileron,
             beta_to_rudder=2.0,
             alt_time_s=6.0,
             gamma_max_rad=math.radians(8.0),
@@ -137,6 +156,7 @@ class AutopilotGains:
             speed_p=10.0 * max(trim_throttle, 0.1) / v,
             speed_i=3.0 * max(trim_throttle, 0.1) / v,
             schedule_gain=0.05,
+            roll_lead_s=authority.roll_time_constant_s,
         )
 
 
@@ -190,7 +210,7 @@ class Autopilot:
         env = self.envelope
         ac = self.aircraft
         c0 = self._trim
-        bank_lim = env.usable_bank_rad
+        bank_lim = g.bank_share * env.usable_bank_rad
         rate_lim = 0.9 * env.bank_rate_max_rad_s
         n_max = env.load_factor_max
         v_lo = 1.2 * env.v_min_mps
@@ -228,6 +248,7 @@ class Autopilot:
         k_rate_ff = g.rate_ff
         k_rate_p = g.rate_p
         k_roll_i = g.roll_i
+        k_roll_lead = g.roll_lead_s
         k_beta_to_rudder = g.beta_to_rudder
         k_alt_time_s = g.alt_time_s
         k_gamma_max_rad = g.gamma_max_rad
@@ -293,17 +314,28 @@ class Autopilot:
                 m += 1
             fl = (t_lead - t_ref[m]) / (t_ref[m + 1] - t_ref[m])
             fl = 0.0 if fl < 0.0 else (1.0 if fl > 1.0 else fl)
-            phi_ff = phi_ref[m] + fl * (phi_ref[m + 1] - phi_ref[m])
+            d_phi = phi_ref[m + 1] - phi_ref[m]
+            phi_ff = phi_ref[m] + fl * d_phi
             phi_cmd = atan(tan(phi_ff) + a_lat / G0)
-            phi_cmd = (
-                bank_lim if phi_cmd > bank_lim else (-bank_lim if phi_cmd < -bank_lim else phi_cmd)
-            )
-            # roll loop
+            # feed-forward roll rate: the reference's bank rate mapped through the atan above
+            cc, cf = cos(phi_cmd), cos(phi_ff)
+            p_ff = d_phi / (t_ref[m + 1] - t_ref[m]) * (cc * cc) / (cf * cf)
+            if phi_cmd > bank_lim:
+                phi_cmd = bank_lim
+                p_ff = 0.0 if p_ff > 0.0 else p_ff
+            elif phi_cmd < -bank_lim:
+                phi_cmd = -bank_lim
+                p_ff = 0.0 if p_ff < 0.0 else p_ff
+            # roll loop: rate command with a bank lead of one roll time constant
             phi_dot = p + tan(theta) * (q * sin(phi) + r * cos(phi))
-            p_cmd = k_roll_to_rate * (phi_cmd - phi)
+            phi_pred = phi + k_roll_lead * phi_dot
+            p_cmd = p_ff + k_roll_to_rate * (phi_cmd - phi_pred + k_roll_lead * p_ff)
+            # brake toward the bank limit on the predicted bank, so it is not overshot
+            p_hi = k_roll_to_rate * (bank_lim - phi_pred)
+            p_lo = -k_roll_to_rate * (bank_lim + phi_pred)
+            p_cmd = p_hi if p_cmd > p_hi else (p_lo if p_cmd < p_lo else p_cmd)
             p_cmd = rate_lim if p_cmd > rate_lim else (-rate_lim if p_cmd < -rate_lim else p_cmd)
-            if abs(phi_cmd - phi) < 0.1:  # integrate near the command only (no wind-up)
-                self._i_roll = min(0.3, max(-0.3, self._i_roll + k_roll_i * (phi_cmd - phi) * dt))
+            self._i_roll = min(0.3, max(-0.3, self._i_roll + k_roll_i * (p_cmd - phi_dot) * dt))
             aileron = c0.aileron + k_rate_ff * p_cmd + k_rate_p * (p_cmd - phi_dot) + self._i_roll
             rudder = c0.rudder - k_beta_to_rudder * s[15]
             # vertical: flight-path command from altitude error

@@ -2,9 +2,10 @@
 
 Each :meth:`TrajectoryGenerator.plan` call optimises the next ``horizon_waypoints`` waypoints
 from the current aircraft state with the model in :mod:`flight.trajectory_model`: every
-envelope limit (usable bank, bank rate, speed band above stall, load factor, longitudinal
-acceleration) is a hard bound, the waypoint boxes are soft with a heavy exact penalty. The solver
-is built once, and each solve is warm-started from the previous solution shifted in time.
+envelope limit (bank, planned to ``bank_share`` of the usable bank; bank rate, speed band above
+stall, load factor, longitudinal acceleration) is a hard bound, the waypoint boxes are soft
+with a heavy exact penalty. The solver is built once, and each solve is warm-started from the
+previous solution shifted in time.
 
 A solve that fails, comes back outside the envelope, misses a box by more than
 ``max_box_miss_m``, or takes longer than ``time_budget_s`` is replaced by the safe fallback
@@ -51,7 +52,11 @@ class TrajectorySettings:
     ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
     tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
     ``tol``: ipopt's convergence tolerance. ``warm_mu_init``: initial barrier parameter of a
-    warm-started solve.
+    warm-started solve. ``bank_share``: share of the envelope's usable bank the reference may
+    use (default 0.85); the rest is left to the tracking guidance, whose bank command
+    saturates at ``AutopilotGains.bank_share`` (0.95) of the usable bank, so that the flown
+    bank stays within the envelope. Size cells for the planned bank:
+    ``min_cell_size(v, FlightLimits.from_envelope(env, settings).bank_max_rad)``.
     """
 
     horizon_waypoints: int = 3
@@ -66,6 +71,7 @@ class TrajectorySettings:
     tol: float = 1e-4
     warm_mu_init: float = 1e-4
     weights: OcpWeights = field(default_factory=OcpWeights)
+    bank_share: float = 0.85
 
     def __post_init__(self) -> None:
         if self.horizon_waypoints < 1:
@@ -89,13 +95,16 @@ class TrajectorySettings:
             raise ValueError(f"max_box_miss_m must be >= 0, got {self.max_box_miss_m}")
         if not 0.0 < self.tol < 1.0:
             raise ValueError(f"tol must be in (0, 1), got {self.tol}")
+        if not 0.0 < self.bank_share <= 1.0:
+            raise ValueError(f"bank_share must be in (0, 1], got {self.bank_share}")
 
 
 @dataclass(frozen=True)
 class FlightLimits:
     """The hard limits a reference satisfies, derived from an envelope and the settings.
 
-    ``bank_max_rad``: usable bank (bank and load-factor limits); ``bank_rate_max_rad_s``;
+    ``bank_max_rad``: ``bank_share`` of the usable bank (bank and load-factor limits), the
+    planning bank; ``bank_rate_max_rad_s``;
     ``v_lo_mps = v_min * (1 + stall_margin)``; ``v_hi_mps = v_max``; ``accel_max_mps2``.
     """
 
@@ -115,7 +124,7 @@ class FlightLimits:
                 f"{v_lo:.1f} m/s >= v_max = {envelope.v_max_mps:.1f} m/s"
             )
         return cls(
-            bank_max_rad=envelope.usable_bank_rad,
+            bank_max_rad=settings.bank_share * envelope.usable_bank_rad,
             bank_rate_max_rad_s=envelope.bank_rate_max_rad_s,
             v_lo_mps=v_lo,
             v_hi_mps=envelope.v_max_mps,

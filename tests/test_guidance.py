@@ -10,13 +10,17 @@ from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
 from flight.frame import LocalFrame
 from flight.guidance import Autopilot
 from flight.reference import Reference
+from flight.trajectory import FlightLimits, TrajectorySettings
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)
 
 
-def _fly(model: str, turns: list[int], until: float | None = None):
+def _fly(model: str, turns: list[int], until: float | None = None, full_bank: bool = False):
+    """Fly arcs at the planning bank (the generator's share of the usable bank), or the full."""
     env = envelope_for(model)
-    v, bank = env.v_cruise_mps, env.usable_bank_rad
+    v = env.v_cruise_mps
+    planning = FlightLimits.from_envelope(env, TrajectorySettings()).bank_max_rad
+    bank = env.usable_bank_rad if full_bank else planning
     cell = min_cell_size(v, bank)
     ref = arc_reference(turns, cell, v, bank, up_m=300.0)
     aircraft = Aircraft(model, FRAME)
@@ -33,10 +37,20 @@ def test_c172x_flies_scheduled_45_degree_turns_at_the_smallest_cell() -> None:
     report = track_report(flown, ref, env)
     assert report.cross_track_p95_m < 0.15 * cell, report
     assert report.timing_p95_s < 2.0, report
-    assert report.max_load_factor < env.load_factor_max
-    assert report.min_airspeed_margin_mps > 0.0
-    # it really turned: 45-degree turns at 45 degrees of bank
-    assert math.degrees(report.max_bank_rad) > 40.0
+    assert report.within_envelope, report
+    # it really turned: 45-degree turns at the planning bank, 0.85 * 45 degrees
+    assert math.degrees(report.max_bank_rad) > 36.0
+
+
+@pytest.mark.parametrize("model", SUPPORTED_MODELS)
+def test_bank_stays_within_the_limit_when_the_reference_uses_all_of_it(model: str) -> None:
+    # Arcs at the full usable bank leave the guidance nothing to correct with: the bank command
+    # saturates at 0.95 of the limit and the roll loop must not overshoot past the limit.
+    env, _, ref, flown = _fly(model, [0, 1, 1, -1, -1, 1, 0], full_bank=True)
+    assert flown.lost is None
+    report = track_report(flown, ref, env)
+    assert report.within_envelope, report
+    assert report.max_bank_rad <= 0.97 * env.usable_bank_rad, math.degrees(report.max_bank_rad)
 
 
 @pytest.mark.parametrize("model", SUPPORTED_MODELS)
@@ -45,15 +59,17 @@ def test_every_supported_aircraft_flies_a_turn(model: str) -> None:
     assert flown.lost is None
     report = track_report(flown, ref, env)
     assert report.cross_track_p95_m < 0.15 * cell, report
+    assert report.within_envelope, report
     heading_change = (flown.heading[-1] - flown.heading[0] + math.pi) % (2 * math.pi) - math.pi
     assert math.degrees(heading_change) == pytest.approx(45.0, abs=5.0)
     assert np.all(np.abs(flown.up - 300.0) < 15.0)
 
 
 # Golden values: a c172x, trimmed at (0, 0, 300) m heading north at 50 m/s, follows a
-# reference that turns 45 degrees right; position after 20 s. Deterministic (JSBSim and the
+# reference that turns 45 degrees right at the planning bank (0.85 * 45 deg, cell sized for
+# it); position after 20 s. Deterministic (JSBSim and the
 # autopilot have no randomness); the tolerance absorbs JSBSim version-level numerical drift.
-GOLDEN_20S = (565.18, 776.21, 299.31)
+GOLDEN_20S = (527.67, 795.31, 300.90)
 GOLDEN_TOL_M = 2.0
 
 

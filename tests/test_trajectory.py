@@ -15,8 +15,10 @@ from flight.routes import turn_route
 from flight.trajectory import FlightLimits, TrajectoryGenerator, TrajectorySettings
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
-# Timing must not decide these tests on a loaded machine: a generous budget.
-SETTINGS = TrajectorySettings(time_budget_s=2.0)
+# Timing must not decide these tests on a loaded machine: a generous budget. The routes here
+# (250 m cells at 35 m/s) were sized for the full usable bank, so these mechanics tests plan to
+# all of it; the default planning share is tested on its own below.
+SETTINGS = TrajectorySettings(time_budget_s=2.0, bank_share=1.0)
 TOL_REL = 1e-6
 
 
@@ -208,6 +210,19 @@ def test_state_outside_envelope_is_clipped_and_bad_requests_raise(
         TrajectorySettings(horizon_waypoints=0)
     with pytest.raises(ValueError, match="speed band"):
         TrajectoryGenerator(ENV, TrajectorySettings(stall_margin=2.0))
+    with pytest.raises(ValueError, match="bank_share"):
+        TrajectorySettings(bank_share=1.2)
+
+
+def test_default_plans_leave_a_bank_margin_for_the_guidance() -> None:
+    gen = TrajectoryGenerator(ENV, TrajectorySettings(time_budget_s=2.0))
+    assert gen.limits.bank_max_rad == pytest.approx(0.85 * ENV.usable_bank_rad)
+    # Right turns through tight 10 m boxes want all the bank there is (30 deg with
+    # bank_share=1); the default plan stops at the share.
+    tight = turn_route(np.array([0, 1, 1, 1]), 250.0, 250.0 / 35.0, tolerance_m=10.0)
+    ref = gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, tight)
+    assert_within_envelope(ref, gen.limits)
+    assert np.abs(ref.bank).max() == pytest.approx(0.85 * ENV.usable_bank_rad, rel=1e-6)
 
 
 # Golden: c172x-like, start north at 35 m/s, waypoints straight, right diagonal, straight
