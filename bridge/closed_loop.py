@@ -1,5 +1,7 @@
-"""The closed loop: the planner's cell decisions flown by JSBSim aircraft, the map learning only
-from where they really went (SPEC "Closing the loop"; the paper's Fig. 1 made real).
+"""The closed loop: the planner's cells flown by JSBSim aircraft, the map fed by the flights.
+
+The map learns only from where the aircraft really went (SPEC "Closing the loop"; the paper's
+Fig. 1 made real).
 
 Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
 
@@ -12,9 +14,10 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
 4. **sense**: the flown positions at the scan instant ``(t+1) dt`` give the scans
    (:mod:`bridge.sensing`); lost aircraft scan nothing;
 5. **update**: the map takes those scans only, and the team's state at ``t+1`` becomes each
-   aircraft's *flown* cell and heading (the course of its flown chord over the step, snapped
-   to the nearest of 8); an aircraft off plan is re-planned from there (the planner keeps it
-   viable or picks a viable recovery near the edge).
+   aircraft's *flown* cell and heading (see :func:`flown_state`: on plan the scheduled move's
+   heading, off plan the flown ground course snapped to the nearest of 8); an aircraft off
+   plan is re-planned from there (the planner keeps it viable or picks a viable recovery near
+   the edge, and its queued moves become the allowed move nearest to straight on).
 
 Time: one planner step is ``dt_step`` seconds (default ``cell / airspeed``); see
 :mod:`bridge.flight_spec` for how diagonal steps are kept on schedule. Aircraft that crash,
@@ -35,16 +38,16 @@ from numpy.typing import NDArray
 
 from bridge.fleet import Fault, Fleet, StepOrder, StepResult, VehicleSetup, Wind
 from bridge.flight_outputs import FlightRecord, LossRecord, TrackBuffer
+from bridge.flight_spec import ACCEL_MPS2
 from bridge.frames import GridFrame, heading_to_radians, radians_to_heading, track_heading
 from bridge.scenario import Scenario, ScenarioError
 from bridge.sensing import scan_counts
 from flight.envelope import Envelope
 from flight.reference import TimedWaypoints
-from planner.headings import heading_from_delta
 from planner.strategies import Strategy
 from planner.team import TeamState, make_team, queued_state
 from planner.uncertainty import initial_map, scan, total_uncertainty
-
+from planner.viability import Area
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,23 @@ class StepEvent:
     o: NDArray[np.int64]
     alive: NDArray[np.bool_]
 
+
+TRAJECTORY_SETTINGS: dict[str, Any] = {
+    "time_budget_s": 2.0,
+    "accel_max_mps2": ACCEL_MPS2,
+    "max_iter": 400,
+    "max_box_miss_m": 25.0,
+}
+"""Trajectory-generator settings of flown runs (:class:`flight.trajectory.TrajectorySettings`).
+
+A generous time budget: a mission is simulated, not flown in real time, and a wall-clock
+fallback would make runs depend on machine load (a run must be a function of its seed).
+``accel_max_mps2`` 1 m/s^2 (about 0.1 g, a light aircraft's excess thrust at cruise) lets the
+speed schedule follow straight/diagonal steps; ``max_box_miss_m`` accepts a solution up to 25 m
+outside its box, which with the default box (``tolerance_share`` 0.6 of half a cell: 90 m of
+150 m in a 300 m cell) still leaves 35 m of tracking error before the aircraft would be in
+another cell; missing by more falls back to the generator's safe pursuit reference.
+"""
 
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
@@ -132,12 +152,12 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
         workers=int(workers if workers is not None else spec.workers),
         faults=faults,
         losses=dict(scenario.loss_schedule),
-        trajectory={"time_budget_s": 0.25, "accel_max_mps2": 1.0},
+        trajectory=dict(TRAJECTORY_SETTINGS),
     )
 
 
 def build_strategy(scenario: Scenario) -> Strategy:
-    """The scenario's ``[strategy]`` as a planner strategy (one instance per run)."""
+    """Build the scenario's ``[strategy]`` as a planner strategy (one instance per run)."""
     from planner.estimators import AloneEstimator, UniformCompetitorEstimator
     from planner.strategies import (
         CooperativeStrategy,
@@ -158,7 +178,7 @@ def build_strategy(scenario: Scenario) -> Strategy:
 
 
 def start_team(scenario: Scenario) -> TeamState:
-    """The team at ``t = 0``: start states, first moves, plan-ahead ``q``."""
+    """Build the team at ``t = 0``: start states, first moves, plan-ahead ``q``."""
     x0, y0, o0 = scenario.start_states
     return make_team(scenario.grid, x0, y0, o0, first_moves=scenario.first_moves,
                      plan_ahead=scenario.strategy.plan_ahead)
@@ -206,7 +226,9 @@ def cell_waypoints(
 ) -> list[TimedWaypoints]:
     """Each vehicle's scheduled cells ``t1 .. t1+q`` as timed waypoints (centres, m; s).
 
-    ``state`` is the team at ``t1`` (its cells) with its queue of ``q`` decided moves.
+    ``state`` is the team at ``t1`` (its cells) with its queue of ``q`` decided moves. Every
+    box is ``tolerance_m``: a looser box for later cells lets the plan aim at a corner the next
+    replan, where that cell's box binds, can no longer leave in time.
     """
     q = state.plan_ahead
     xs, ys = [state.x], [state.y]
@@ -223,28 +245,45 @@ def cell_waypoints(
 
 
 def flown_state(
-    frame: GridFrame, result: StepResult, prev_cell: tuple[int, int], fallback_heading: int
+    frame: GridFrame, result: StepResult, scheduled: tuple[int, int, int]
 ) -> tuple[int, int, int, float, float, float]:
     """Cell, heading and position (m) of a vehicle at the end of its flown step.
 
     The cell is the one under the last flown sample (the scan instant). The heading is the
-    cellular one, the direction of the last move: the step from ``prev_cell`` (the cell flown
-    at the step's start) to this cell when that is one of the 8 neighbour steps; otherwise
-    (the aircraft stayed in its cell or skipped one) the course of its flown chord over the
-    step snapped to the nearest of 8, or ``fallback_heading`` if it barely moved.
+    cellular one, the direction of the last move. On plan (the flown cell is the scheduled
+    ``(x, y, o)``'s cell) the flown cell step is the scheduled move, so it is the scheduled
+    heading. Off plan it is the aircraft's ground course at the scan instant (over its last
+    second of flight) snapped to the nearest of 8, so the re-planned moves start the way the
+    aircraft is really going.
     """
     f = result.flown
     e1, n1, u1 = float(f["east"][-1]), float(f["north"][-1]), float(f["up"][-1])
     cx, cy = (int(c) for c in frame.cell_of(e1, n1))
-    dx, dy = cx - prev_cell[0], cy - prev_cell[1]
-    de, dn = e1 - float(f["east"][0]), n1 - float(f["north"][0])
-    if max(abs(dx), abs(dy)) == 1:
-        o = heading_from_delta(dx, dy)
-    elif math.hypot(de, dn) >= 0.1 * frame.cell_size_m:
-        o = int(radians_to_heading(track_heading(de, dn)))
-    else:
-        o = fallback_heading
+    if (cx, cy) == scheduled[:2]:
+        return cx, cy, scheduled[2], e1, n1, u1
+    back = np.flatnonzero(f["t"] <= f["t"][-1] - 1.0)
+    k = int(back[-1]) if back.size else 0
+    de, dn = e1 - float(f["east"][k]), n1 - float(f["north"][k])
+    o = int(radians_to_heading(track_heading(de, dn))) if math.hypot(de, dn) > 1.0 else int(
+        radians_to_heading(f["heading"][-1]))
     return cx, cy, o, e1, n1, u1
+
+
+def straight_first_queue(state: TeamState, area: Area, which: NDArray[np.bool_]) -> TeamState:
+    """Re-queue the moves of vehicles ``which`` as the allowed move nearest to straight.
+
+    Used for aircraft re-planned off plan: their queued moves were decided for the cell they
+    missed; from where they really are, straight on (their snapped course) is the move they
+    can fly best, and the planner decides freely again from the next step.
+    """
+    out = state.copy()
+    order = np.array([1, 0, 2])
+    for j in range(out.plan_ahead):
+        xj, yj, oj = queued_state(out, j)
+        allowed = area.allowed_moves(xj, yj, oj)
+        best = order[np.argmax(allowed[:, order], axis=1)]
+        out.planned[:, j] = np.where(which, best, out.planned[:, j])
+    return out
 
 
 def _left_area(frame: GridFrame, f: dict[str, NDArray[np.float64]]) -> float | None:
@@ -287,6 +326,7 @@ def fly_search(
     up = frame.layer_altitude(np.arange(n))
     reports: list[dict[str, float]] = []
     fallbacks = 0
+    fb_steps = np.zeros((n_steps, n), dtype=bool)
     fallback_reasons: dict[str, int] = {}
     solve_s = fly_s = 0.0
 
@@ -333,8 +373,9 @@ def fly_search(
                 flown_buf.add(frame, vid, *_skip_first(r.flown, t))
                 planned_buf.add(frame, vid, *_ref_columns(r.reference))
                 if r.fallback:
+                    fb_steps[t, i] = True
                     fallbacks += 1
-                    key = r.fallback_reason.split(":")[0] or "fallback"
+                    key = r.fallback_reason.split(" by ")[0] or "fallback"
                     fallback_reasons[key] = fallback_reasons.get(key, 0) + 1
                 solve_s += r.solve_time_s
                 fly_s += r.fly_time_s
@@ -342,7 +383,7 @@ def fly_search(
                     reports.append(r.report)
                 if reason is None:
                     cx, cy, co, e1, n1, _ = flown_state(
-                        frame, r, (int(state.x[i]), int(state.y[i])), int(scheduled.o[i])
+                        frame, r, (int(scheduled.x[i]), int(scheduled.y[i]), int(scheduled.o[i]))
                     )
                     fx[i], fy[i], fo[i], ex[i], nx[i] = cx, cy, co, e1, n1
                 else:
@@ -359,7 +400,10 @@ def fly_search(
             visit = alive & (fx == scheduled.x) & (fy == scheduled.y)
             off_plan = alive & ((fx != scheduled.x) | (fy != scheduled.y) | (fo != scheduled.o))
             scheduled.alive = alive
-            state = replace_states(scheduled, fx, fy, fo, area) if off_plan.any() else scheduled
+            state = scheduled
+            if off_plan.any():
+                state = replace_states(scheduled, fx, fy, fo, area)
+                state = straight_first_queue(state, area, off_plan)
             state.alive = alive
             rec.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan)
             if progress is not None:
@@ -384,6 +428,7 @@ def fly_search(
         fallbacks=_fallback_summary(fallbacks, fallback_reasons, stats),
         envelope=_envelope_summary(reports, setup),
         cross_track_m=_cross_track_summary(reports),
+        fallback_steps=fb_steps[: rec.steps],
         timing={
             "wall_s": time.perf_counter() - wall_start,
             "flying_wall_s": flying_s,
@@ -396,7 +441,7 @@ def fly_search(
 
 
 def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tuple[Fault, ...]:
-    """Faults switched on for vehicle ``vid`` at time ``step * dt`` (the step ``step -> step+1``)."""
+    """Faults switched on for vehicle ``vid`` at ``step * dt`` (the step ``step -> step+1``)."""
     f = faults.get(vid)
     return (f[1],) if f is not None and f[0] == step else ()
 

@@ -100,10 +100,9 @@ class VehicleStack:
     """Aircraft + autopilot + trajectory generator of one vehicle."""
 
     def __init__(self, setup: VehicleSetup) -> None:
-        from flight.guidance import Autopilot
-
         from flight.aircraft import Aircraft
         from flight.frame import LocalFrame
+        from flight.guidance import Autopilot
         from flight.trajectory import TrajectoryGenerator, TrajectorySettings
 
         self.setup = setup
@@ -171,7 +170,7 @@ class VehicleStack:
         )
 
     def solver_stats(self) -> dict[str, float]:
-        """The generator's counters and solve-time figures."""
+        """Return the generator's counters and solve-time figures."""
         return self.generator.stats.summary()
 
 
@@ -196,7 +195,7 @@ def _track_report(track: Any, ref: Reference, envelope: Envelope) -> dict[str, f
 
 
 def _cut(ref: Reference, t0: float, t1: float) -> dict[str, NDArray[np.float64]]:
-    """Reference samples with ``t0 <= t <= t1`` (at least the interpolated end points)."""
+    """Cut a reference to its samples with ``t0 <= t <= t1``."""
     keep = (ref.t >= t0 - 1e-9) & (ref.t <= t1 + 1e-9)
     return {k: np.asarray(getattr(ref, k))[keep]
             for k in ("t", "east", "north", "up", "heading", "bank", "airspeed")}
@@ -205,7 +204,7 @@ def _cut(ref: Reference, t0: float, t1: float) -> dict[str, NDArray[np.float64]]
 def hold_heading(
     t0: float, t1: float, east: float, north: float, up: float, heading: float, airspeed: float
 ) -> Reference:
-    """A straight, level reference along ``heading`` (rad) at ``airspeed`` (m/s) from ``t0`` to ``t1``.
+    """Make a straight, level reference along ``heading`` (rad) at ``airspeed`` (m/s), t0 to t1.
 
     What a vehicle whose guidance has failed flies: it ignores its waypoints.
     """

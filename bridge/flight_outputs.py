@@ -70,7 +70,7 @@ class TrackBuffer:
         bank: NDArray[np.float64],
         airspeed: NDArray[np.float64],
     ) -> None:
-        """Append samples (all ``(k,)``, SI units) of one vehicle; geodetic and cell derived here."""
+        """Append samples (all ``(k,)``, SI units) of one vehicle; adds geodetic and cell."""
         lat, lon, alt = frame.to_geodetic(east, north, up)
         cx, cy = frame.cell_of(east, north)
         cols: dict[str, NDArray[Any]] = {
@@ -82,7 +82,7 @@ class TrackBuffer:
             self.parts[name].append(np.asarray(values))
 
     def table(self) -> dict[str, NDArray[Any]]:
-        """The joined columns, rows ordered by vehicle then time."""
+        """Join the columns, rows ordered by vehicle then time."""
         out: dict[str, NDArray[Any]] = {}
         for name, chunks in self.parts.items():
             dtype = np.int64 if name in ("vehicle_id", "cell_x", "cell_y") else np.float64
@@ -103,7 +103,8 @@ class FlightRecord:
     cell was the cell flown at the scan instant (only meaningful where ``alive[t]``).
     ``in_box``: (T, n) bool, also inside the waypoint tolerance box. ``planned``/``flown``:
     track tables (see :data:`TRACK_COLUMNS`). ``replans``: (T, n) bool, the next decision
-    started from a flown state different from the plan.
+    started from a flown state different from the plan. ``fallback_steps``: (T, n) bool, the
+    step was flown on the generator's safe fallback reference.
     """
 
     frame: GridFrame
@@ -131,6 +132,7 @@ class FlightRecord:
     envelope: dict[str, dict[str, float]]
     cross_track_m: dict[str, float]
     timing: dict[str, float]
+    fallback_steps: NDArray[np.bool_] | None = None
 
     @property
     def steps(self) -> int:
@@ -183,7 +185,7 @@ def read_tracks(path: Path) -> dict[str, NDArray[Any]]:
 def flight_summary(
     record: FlightRecord, grid_only_certainty: NDArray[np.float64] | None = None
 ) -> dict[str, Any]:
-    """The ``flight`` section of ``summary.json`` (JSON-ready).
+    """Build the ``flight`` section of ``summary.json`` (JSON-ready).
 
     ``grid_only_certainty``: the certainty curve of the grid-only run of the same scenario,
     strategy and seed, to compare steps to 98 % flown vs on the grid alone.

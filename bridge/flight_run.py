@@ -89,7 +89,7 @@ def run_flight(
 
 
 def _progress_bar(total: int) -> Any:
-    """A tqdm bar on stderr counting flown steps."""
+    """Make a tqdm bar on stderr counting flown steps."""
     from tqdm import tqdm
 
     return tqdm(total=total, unit="step", desc="flying", leave=True)

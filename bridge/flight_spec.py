@@ -9,9 +9,13 @@ Flight time (decision, SPEC "Time"): one planner step lasts ``dt_step_s`` second
 diagonal step is ``sqrt(2)`` longer and is kept on schedule by the trajectory generator, which
 schedules airspeed up towards ``sqrt(2) V`` and may place the aircraft anywhere inside each
 cell's tolerance box at the scan instant (corners are cut). Hence ``V`` must leave room on both
-sides: ``V >= v_min (1 + stall margin)`` and ``sqrt(2) V <= v_max`` for every aircraft; by
+sides: ``V >= v_min (1 + stall margin)`` and ``sqrt(2) V <= v_max`` for every aircraft. By
 default ``V`` sits symmetrically in the band, ``V = (v_low + v_max) / (1 + sqrt(2))``, so the
-straight speed is as far above the low limit as the diagonal one is below the high limit.
+straight speed is as far above the low limit as the diagonal one is below the high limit, but
+no faster than lets the schedule survive a switch from straight to diagonal steps: speeding up
+from ``V`` to ``sqrt(2) V`` at the generator's acceleration limit ``a`` leaves the aircraft
+``((sqrt(2) - 1) V)**2 / (2 a)`` behind schedule, which must fit in the waypoint box (measured:
+above that, sustained diagonal runs after straight ones are where scheduled visits are missed).
 """
 
 from __future__ import annotations
@@ -37,6 +41,9 @@ from flight.envelope import Envelope
 
 STALL_MARGIN = 0.2
 """Airspeed is kept at or above ``v_min * (1 + STALL_MARGIN)`` (the trajectory generator's)."""
+
+ACCEL_MPS2 = 1.0
+"""Longitudinal acceleration the trajectory generator may schedule, m/s^2 (about 0.1 g)."""
 
 DIAGONAL = math.sqrt(2.0)
 """Length of a diagonal step in cells."""
@@ -121,7 +128,7 @@ class FlightSpec(_Section):
         default=None, gt=0, description="seconds of flight per planner step, default cell/airspeed"
     )
     tolerance_share: Number = Field(
-        default=0.8, gt=0, le=1,
+        default=0.6, gt=0, le=1,
         description="waypoint box half-width as a share of half a cell, in (0, 1]",
     )
     footprint_radius_m: Number | None = Field(
@@ -250,11 +257,20 @@ class FlightSpec(_Section):
 
     @property
     def nominal_airspeed(self) -> float:
-        """Straight-step airspeed ``V`` (m/s): given, or centred in the speed band (module doc)."""
+        """Straight-step airspeed ``V`` (m/s): given, or derived (module doc).
+
+        Derived: the band-centred ``(v_low + v_max) / (1 + sqrt(2))``, capped so that a switch
+        from straight to diagonal steps, accelerating at ``ACCEL_MPS2`` from ``V`` to
+        ``sqrt(2) V``, lags the schedule by at most one box half-width:
+        ``((sqrt(2) - 1) V)**2 / (2 a) <= tolerance``; never below ``v_low``.
+        """
         if self.airspeed_mps is not None:
             return float(self.airspeed_mps)
         lo, hi = self.speed_band
-        return (lo + hi) / (1.0 + DIAGONAL)
+        centred = (lo + hi) / (1.0 + DIAGONAL)
+        box = float(self.tolerance_share) * 0.5 * float(self.cell_size_m)
+        lag_cap = math.sqrt(2.0 * ACCEL_MPS2 * box) / (DIAGONAL - 1.0)
+        return max(lo, min(centred, lag_cap))
 
     @property
     def dt_step(self) -> float:

@@ -121,7 +121,8 @@ def write_recording(record: FlightRecord, path: Path, *, application_id: str = "
                     f"world/lost/{loss.vehicle_id}",
                     rr.Points3D([[loss.east, loss.north, loss.up]], radii=0.25 * s,
                                 colors=[[255, 0, 0]],
-                                labels=[f"{loss.vehicle_id}: {loss.reason} at {loss.time_s:.1f} s"]),
+                                labels=[f"{loss.vehicle_id}: {loss.reason} "
+                                        f"at {loss.time_s:.1f} s"]),
                 )
     rec.flush()
     rec.disconnect()
@@ -137,7 +138,7 @@ def _log_step_tracks(
     done = flown["time"] <= end
     if done.any():
         idx = np.flatnonzero(done)
-        stride = max(1, int(round(idx.size / (TRAIL_POINTS_PER_STEP * t))))
+        stride = max(1, round(idx.size / (TRAIL_POINTS_PER_STEP * t)))
         keep = np.unique(np.concatenate([idx[::stride], idx[-1:]]))
         pts = np.stack([flown["east"][keep], flown["north"][keep], flown["up"][keep]], axis=1)
         rec.log(f"world/vehicles/{vid}/flown",

@@ -1,4 +1,4 @@
-"""Before a flight: can every turn the planner may order be flown at this cell size, speed, bank?
+"""Before a flight: can every turn the planner may order be flown at this cell, speed and bank.
 
 :func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
 ``V`` and the usable bank, a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
@@ -188,7 +188,7 @@ def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
 
 
 def format_checks(checks: list[ModelCheck]) -> str:
-    """A table of the geometric checks, one row per model, and a verdict line."""
+    """Format the geometric checks as a table, one row per model, and a verdict line."""
     lines = [
         f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank':>5} "
         f"{'R m':>6} {'R_diag':>6} {'min cell':>8} {'cell':>6}  verdict",
@@ -206,7 +206,7 @@ def format_checks(checks: list[ModelCheck]) -> str:
 
 
 def format_fly_checks(checks: list[FlyCheck]) -> str:
-    """A table of the flown figures against the limits, one row per model."""
+    """Format the flown figures against the limits as a table, one row per model."""
     lines = [
         f"{'model':<10} {'bank deg':>13} {'load factor':>13} {'turn deg/s':>13} "
         f"{'v margin':>8} {'xtrack p95/max m':>17} {'visits':>7} {'in box':>7} {'fb':>3}  result",
@@ -216,7 +216,8 @@ def format_fly_checks(checks: list[FlyCheck]) -> str:
             f"{c.model:<10} {c.max_bank_deg:5.1f} / {c.bank_limit_deg:5.1f} "
             f"{c.max_load_factor:5.2f} / {c.load_factor_limit:5.2f} "
             f"{c.max_turn_rate_deg_s:5.1f} / {c.turn_rate_limit_deg_s:5.1f} "
-            f"{c.min_airspeed_margin_mps:8.1f} {c.cross_track_p95_m:8.1f}/{c.cross_track_max_m:<8.1f} "
+            f"{c.min_airspeed_margin_mps:8.1f} "
+            f"{c.cross_track_p95_m:8.1f}/{c.cross_track_max_m:<8.1f} "
             f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
             f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
             + (f" (lost: {c.lost})" if c.lost else "")

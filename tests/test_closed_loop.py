@@ -44,14 +44,18 @@ def _scenario(
 
 
 @pytest.fixture(scope="module")
-def flown_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], FlightRecord]:
+def flown_run(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[Path, dict[str, Any], FlightRecord]:
     tmp = tmp_path_factory.mktemp("flown")
     result = run_flight(_scenario(tmp), tmp / "run", progress=False)
     return result.out, result.summary, result.record
 
 
-def test_flies_and_writes_every_output(flown_run: tuple[Path, dict[str, Any], FlightRecord]) -> None:
-    out, summary, rec = flown_run
+def test_flies_and_writes_every_output(
+    flown_run: tuple[Path, dict[str, Any], FlightRecord],
+) -> None:
+    out, _, rec = flown_run
     for name in ("metrics.csv", "paths.csv", "summary.json", "final_map.npy",
                  "scenario.resolved.json", *FLIGHT_FILES.values()):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
@@ -81,7 +85,7 @@ def test_flies_and_writes_every_output(flown_run: tuple[Path, dict[str, Any], Fl
 
 
 def _scanned_where_flown(rec: FlightRecord) -> None:
-    """The map dropped exactly in the searched cells under live aircraft at the scan instants."""
+    """Check the map dropped exactly in the searched cells under live aircraft at scan instants."""
     area = rec.frame.area
     for t in range(1, rec.steps + 1):
         live = rec.alive[t]

@@ -8,7 +8,12 @@ import pytest
 from bridge.closed_loop import fly_search
 from bridge.flight_outputs import FlightRecord
 from bridge.plots3d import plot_tracks_3d
-from bridge.recording import recording_entities, recording_rows, uncertainty_colours, write_recording
+from bridge.recording import (
+    recording_entities,
+    recording_rows,
+    uncertainty_colours,
+    write_recording,
+)
 from bridge.scenario import load_scenario
 
 SCENARIO = """
