@@ -45,8 +45,8 @@ from bridge.sensing import scan_counts
 from flight.envelope import Envelope
 from flight.reference import TimedWaypoints
 from planner.strategies import Strategy
-from planner.team import TeamState, make_team, queued_state
-from planner.uncertainty import initial_map, scan, total_uncertainty
+from planner.team import TeamState, queued_state
+from planner.uncertainty import scan, total_uncertainty
 from planner.viability import Area
 
 
@@ -83,6 +83,9 @@ outside its box, which with the default box (``tolerance_share`` 0.6 of half a c
 150 m in a 300 m cell) still leaves 35 m of tracking error before the aircraft would be in
 another cell; missing by more falls back to the generator's safe pursuit reference.
 """
+
+MARGIN_PULL = 0.15
+"""Share of a cell by which waypoints in margin cells are moved towards the searched area."""
 
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
@@ -156,32 +159,19 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
     )
 
 
-def build_strategy(scenario: Scenario) -> Strategy:
-    """Build the scenario's ``[strategy]`` as a planner strategy (one instance per run)."""
-    from planner.estimators import AloneEstimator, UniformCompetitorEstimator
-    from planner.strategies import (
-        CooperativeStrategy,
-        GreedyStrategy,
-        LawnMowerStrategy,
-        RandomStrategy,
-    )
+def planner_parts(scenario: Scenario) -> tuple[TeamState, Strategy, np.random.Generator]:
+    """Team at ``t = 0``, strategy and generator exactly as the grid-only run builds them.
 
-    st, eta = scenario.strategy, float(scenario.sensor.eta)
-    if st.kind == "greedy":
-        return GreedyStrategy(eta, st.tie_break)
-    if st.kind == "cooperative":
-        est = AloneEstimator() if st.estimator_kind == "alone" else UniformCompetitorEstimator()
-        return CooperativeStrategy(eta, est, st.tie_break)
-    if st.kind == "random":
-        return RandomStrategy()
-    return LawnMowerStrategy(scenario.grid)
-
-
-def start_team(scenario: Scenario) -> TeamState:
-    """Build the team at ``t = 0``: start states, first moves, plan-ahead ``q``."""
-    x0, y0, o0 = scenario.start_states
-    return make_team(scenario.grid, x0, y0, o0, first_moves=scenario.first_moves,
-                     plan_ahead=scenario.strategy.plan_ahead)
+    A learned estimator is refused: flown runs do not train online (train in grid runs).
+    """
+    if scenario.strategy.estimator_kind == "learned":
+        raise ScenarioError(
+            f"{scenario.name}: strategy.estimator = \"learned\": expected \"alone\" or "
+            "\"uniform\" in a flown run (learned estimators are trained in grid runs)"
+        )
+    rng = np.random.default_rng(np.random.SeedSequence(scenario.seed))
+    estimator = scenario.build_estimator(rng)
+    return scenario.build_team(), scenario.build_strategy(rng, estimator), rng
 
 
 def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray[np.float64]:
@@ -190,16 +180,12 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     The planner's own driver (:func:`planner.simulation.run_search`) with the same builders and
     generator seed as :func:`fly_search`: if every scheduled visit is flown, the two agree.
     """
-    from planner.simulation import Loss, SearchParams, run_search
+    from planner.simulation import run_search
 
     n_steps = scenario.steps if steps is None else steps
-    params = SearchParams(scenario.grid, float(scenario.sensor.eta), float(scenario.sensor.C))
-    losses = [Loss(v, s) for v, s in scenario.loss_schedule.items()]
-    rows = run_search(
-        start_team(scenario), initial_map(scenario.grid, params.C, scenario.prior),
-        build_strategy(scenario), params, np.random.default_rng(scenario.seed), n_steps,
-        losses=losses,
-    )
+    team, strategy, rng = planner_parts(scenario)
+    rows = run_search(team, scenario.initial_map(), strategy, scenario.search_params, rng,
+                      n_steps, losses=scenario.planner_losses)
     return np.array([r.certainty for r in rows])
 
 
@@ -228,7 +214,8 @@ def cell_waypoints(
 
     ``state`` is the team at ``t1`` (its cells) with its queue of ``q`` decided moves. Every
     box is ``tolerance_m``: a looser box for later cells lets the plan aim at a corner the next
-    replan, where that cell's box binds, can no longer leave in time.
+    replan, where that cell's box binds, can no longer leave in time. Waypoints in margin
+    cells are pulled :data:`MARGIN_PULL` of a cell towards the area (the box stays in the cell).
     """
     q = state.plan_ahead
     xs, ys = [state.x], [state.y]
@@ -236,7 +223,14 @@ def cell_waypoints(
         xj, yj, _ = queued_state(state, j)
         xs.append(xj)
         ys.append(yj)
-    e, n = frame.cell_centre(np.stack(xs, 1), np.stack(ys, 1))
+    cx, cy = np.stack(xs, 1), np.stack(ys, 1)
+    e, n = frame.cell_centre(cx, cy)
+    # Margin cells (nothing is scanned there; they are room to turn): aim MARGIN_PULL of a cell
+    # towards the area, so the turns flown there keep clear of the flyable region's outer edge.
+    pull = MARGIN_PULL * frame.cell_size_m
+    area = frame.area
+    e = e + pull * ((cx < 0).astype(float) - (cx >= area.lx).astype(float))
+    n = n + pull * ((cy < 0).astype(float) - (cy >= area.ly).astype(float))
     times = (t1 + np.arange(q + 1, dtype=np.float64)) * dt
     tol = np.full(q + 1, tolerance_m)
     return [
@@ -308,17 +302,15 @@ def fly_search(
     setup = flight_setup(scenario, workers=workers)
     frame, area, dt = setup.frame, scenario.grid, setup.dt_step_s
     n_steps = scenario.steps if steps is None else steps
-    rng = np.random.default_rng(scenario.seed)
-    strategy = build_strategy(scenario)
     eta, C = float(scenario.sensor.eta), float(scenario.sensor.C)
-    state = start_team(scenario)
+    state, strategy, rng = planner_parts(scenario)
     n = state.n
     ids = state.ids.copy()
-    z = initial_map(area, C, scenario.prior)
+    z = scenario.initial_map()
     # t = 0: every aircraft starts trimmed over its start cell's centre and scans it.
     e0, n0 = frame.cell_centre(state.x, state.y)
     z = scan(z, scan_counts(frame, e0, n0, state.alive, setup.footprint_radius_m), eta)
-    z0_total = total_uncertainty(initial_map(area, C, scenario.prior))
+    z0_total = total_uncertainty(scenario.initial_map())
 
     rec = _Recorder(n, n_steps, z, z0_total, state)
     flown_buf, planned_buf = TrackBuffer(), TrackBuffer()

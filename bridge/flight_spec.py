@@ -191,13 +191,21 @@ class FlightSpec(_Section):
                     "bank_limit_deg", self.bank_limit_deg,
                     f"at most {math.degrees(most):.1f} deg for {name}",
                 )
-            need = smallest_cell(v, env.usable_bank_rad)
-            if self.cell_size_m < need:
+            turn = smallest_cell(v, env.usable_bank_rad)
+            keep = schedule_cell(v, float(self.tolerance_share))
+            if self.cell_size_m < max(turn, keep) - 1e-6:
+                why = (
+                    f"one 45-degree turn per cell at {v:.1f} m/s (diagonals {DIAGONAL * v:.1f} "
+                    f"m/s) with {math.degrees(env.usable_bank_rad):.0f} deg bank"
+                    if turn >= keep else
+                    f"straight and diagonal steps on schedule at {v:.1f} m/s (speeding up to "
+                    f"{DIAGONAL * v:.1f} m/s at {ACCEL_MPS2} m/s^2 lags "
+                    f"{schedule_lag(v):.0f} m, more than the waypoint box)"
+                )
                 raise _problem(
                     "cell_size_m", self.cell_size_m,
-                    f"at least {math.ceil(need)} m: the smallest cell in which {name} can fly "
-                    f"one 45-degree turn per cell at {v:.1f} m/s (diagonals {DIAGONAL * v:.1f} "
-                    f"m/s) with {math.degrees(env.usable_bank_rad):.0f} deg bank",
+                    f"at least {math.ceil(max(turn, keep) - 1e-6)} m: the smallest cell in which "
+                    f"{name} can fly {why}",
                 )
         return self
 
@@ -289,6 +297,19 @@ def smallest_cell(v_mps: float, bank_rad: float) -> float:
     from flight.envelope import min_cell_size
 
     return max(min_cell_size(v_mps, bank_rad), min_cell_size(DIAGONAL * v_mps, bank_rad, True))
+
+
+def schedule_lag(v_mps: float) -> float:
+    """Distance (m) behind schedule after a switch from straight to diagonal steps.
+
+    Speeding up from ``V`` to ``sqrt(2) V`` at :data:`ACCEL_MPS2`: ``((sqrt(2) - 1) V)**2 / (2 a)``.
+    """
+    return ((DIAGONAL - 1.0) * v_mps) ** 2 / (2.0 * ACCEL_MPS2)
+
+
+def schedule_cell(v_mps: float, tolerance_share: float) -> float:
+    """Smallest cell (m) whose waypoint box (``tolerance_share`` of half a cell) holds that lag."""
+    return 2.0 * schedule_lag(v_mps) / tolerance_share
 
 
 def _base_envelope(model: str, aircraft_dir: str | None) -> Envelope:

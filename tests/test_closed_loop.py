@@ -173,7 +173,7 @@ def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("extra", "field", "accepted"),
     [
-        ("cell_size_m = 100", "flight.cell_size_m", "at least 171 m"),
+        ("cell_size_m = 100", "flight.cell_size_m", "smallest cell in which c172x"),
         ('aircraft = "c999"', "flight.aircraft", "c172x"),
         ('aircraft = ["c172x", "c172x"]', "flight.aircraft", "list of 3 names"),
         ("airspeed_mps = 60.0", "flight.airspeed_mps", "a speed in [25.8, 46.2] m/s"),
@@ -204,5 +204,8 @@ def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> 
     lo, hi = spec.speed_band
     v = spec.nominal_airspeed
     assert lo < v and math.sqrt(2.0) * v < hi
-    assert v - lo == pytest.approx(hi - math.sqrt(2.0) * v)
+    centred = (lo + hi) / (1.0 + math.sqrt(2.0))  # diagonal as far below hi as V above lo
+    assert v <= centred
+    # ... capped so a straight->diagonal switch lags at most one box half-width (0.6 * 150 m)
+    assert v == pytest.approx(min(centred, math.sqrt(2.0 * 1.0 * 90.0) / (math.sqrt(2.0) - 1)))
     assert spec.dt_step == pytest.approx(300.0 / v)
