@@ -56,6 +56,10 @@ def add_run(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--workers", type=int, default=None,
+        help="flown runs: processes stepping the aircraft (default: the scenario's flight.workers)",
+    )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -64,6 +68,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
     out = args.out if args.out is not None else default_run_dir(scenario)
+    if scenario.flight is not None:  # a [flight] section: fly it (bridge.flight_cli)
+        from bridge.flight_cli import run_flown
+
+        return run_flown(args, scenario, out)
     try:
         result = run_grid(scenario, out, progress=not args.quiet, plots=not args.no_plots)
     except KeyboardInterrupt:
@@ -133,6 +141,37 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return run_it(args)
 
 
+# ----- validate, view (flight; bridge.flight_cli) ---------------------------------------------
+
+
+def add_validate(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch validate``."""
+    from bridge.flight_cli import add_validate as add
+
+    add(parser)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Run ``uavsearch validate`` (bridge.flight_cli)."""
+    from bridge.flight_cli import cmd_validate as run_it
+
+    return run_it(args)
+
+
+def add_view(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch view``."""
+    from bridge.flight_cli import add_view as add
+
+    add(parser)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Run ``uavsearch view`` (bridge.flight_cli)."""
+    from bridge.flight_cli import cmd_view as run_it
+
+    return run_it(args)
+
+
 # ----- registry -------------------------------------------------------------------------------
 
 COMMANDS: list[Command] = [
@@ -188,6 +227,38 @@ COMMANDS: list[Command] = [
             "uavsearch experiment scenarios/experiments/smoke.toml --out /tmp/smoke --workers 1",
             "uavsearch experiment scenarios/experiments/paper.toml --executor ray",
         ),
+    ),
+    Command(
+        name="validate",
+        help="check before flight that every turn the planner may order is flyable",
+        description=(
+            "For a scenario with a [flight] section: at the nominal airspeed and bank limit, "
+            "the turn radius R = V**2 / (g tan(bank)), whether one 45-degree turn per cell "
+            "fits the cell size (straight steps at V, diagonal steps at sqrt(2) V) and the "
+            "smallest cell size that would fly. With --fly, one aircraft of each model flies "
+            "a route of the worst turns (a full circle, reversals, diagonal runs) and the "
+            "realised maximum bank, load factor, turn rate, minimum airspeed margin over "
+            "stall and cross-track error are printed against the limits. Exit status 1 when "
+            "not flyable."
+        ),
+        add_arguments=add_validate,
+        run=cmd_validate,
+        examples=(
+            "uavsearch validate scenarios/quickstart.toml",
+            "uavsearch validate scenarios/flight-mixed.toml --fly",
+        ),
+    ),
+    Command(
+        name="view",
+        help="open a flown run's rerun recording (or print how to)",
+        description=(
+            "Open RUN_DIR/run.rrd (3D tracks over the grid, the uncertainty map over time, "
+            "planned waypoints, lost-aircraft markers) in the rerun viewer when a display is "
+            "available; otherwise print the command that opens it: rerun RUN_DIR/run.rrd."
+        ),
+        add_arguments=add_view,
+        run=cmd_view,
+        examples=("uavsearch view runs/quickstart-7",),
     ),
 ]
 """Every sub-command, in the order ``--help`` lists them. Add new commands here."""

@@ -1,0 +1,135 @@
+"""The flight side of the ``uavsearch`` command line: flown ``run``, ``validate`` and ``view``.
+
+:mod:`bridge.cli` registers these; heavy modules (JSBSim, CasADi, rerun) are imported inside
+the command functions, so ``uavsearch --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from bridge.scenario import Scenario, ScenarioError, load_scenario
+
+VIEW_HINT = "rerun {path}"
+"""How to open a recording by hand (the rerun viewer ships with rerun-sdk)."""
+
+
+def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
+    """Fly a scenario that has ``[flight]`` and write its run folder; print what it wrote."""
+    from bridge.flight_outputs import FLIGHT_FILES
+    from bridge.flight_run import run_flight
+
+    try:
+        result = run_flight(
+            scenario, out, progress=not args.quiet, plots=not args.no_plots,
+            workers=getattr(args, "workers", None),
+        )
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
+        return 130
+    s = result.summary
+    f = s["flight"]
+    reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
+    print(f"wrote {out}")
+    print(
+        f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps "
+        f"({f['flight_time_s']:.0f} s of flight); steps to certainty {reached}"
+    )
+    lost = "; ".join(f"{x['vehicle_id']}: {x['reason']} at {x['time_s']:.0f} s" for x in f["lost"])
+    print(
+        f"scheduled cell visits flown {100 * f['visit_share_flown']:.2f} % "
+        f"({f['scheduled_visits']} visits); fallbacks {f['fallbacks']['fallbacks']} of "
+        f"{f['fallbacks']['solves']} solves; steps to 98 % flown {f['steps_to_98_flown']} vs "
+        f"grid-only {f['steps_to_98_grid_only']}; lost: {lost or 'none'}"
+    )
+    print(f"3D tracks: {out / FLIGHT_FILES['tracks_png']}; recording: uavsearch view {out}")
+    return 0
+
+
+def add_validate(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch validate``."""
+    parser.add_argument("scenario", type=Path, help="scenario file with a [flight] section")
+    parser.add_argument(
+        "--fly", action="store_true",
+        help="also fly a route of the worst turns and report the realised figures",
+    )
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
+    from bridge.validate import check_scenario, fly_check, format_checks, format_fly_checks
+
+    scenario = load_scenario(args.scenario)
+    checks = check_scenario(scenario)
+    spec = scenario.flight
+    if spec is None:  # check_scenario raised already
+        raise ScenarioError(f"{args.scenario}: no [flight] section")
+    print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {spec.dt_step:.2f} s, "
+          f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
+    print(format_checks(checks))
+    ok = all(c.flyable for c in checks)
+    if args.fly:
+        flown = fly_check(scenario)
+        print()
+        print("flown: the worst turns the planner may order (circle, reversals, diagonal runs)")
+        print(format_fly_checks(flown))
+        ok = ok and all(c.within_limits for c in flown)
+    print("verdict:", "flyable" if ok else "NOT flyable as configured")
+    return 0 if ok else 1
+
+
+def add_view(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch view``."""
+    parser.add_argument("run_dir", type=Path, help="a flown run's folder (holding run.rrd)")
+    parser.add_argument(
+        "--no-spawn", action="store_true", help="only print how to open the recording"
+    )
+
+
+def has_display() -> bool:
+    """Whether a graphical display looks available (X11/Wayland, or macOS/Windows)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Open a run's recording in the rerun viewer, or say exactly how to."""
+    from bridge.flight_outputs import FLIGHT_FILES
+
+    path = Path(args.run_dir)
+    rrd = path if path.suffix == ".rrd" else path / FLIGHT_FILES["recording"]
+    if not rrd.is_file():
+        raise ScenarioError(
+            f"{args.run_dir}: no recording {rrd.name} here; expected the folder of a flown run "
+            "(uavsearch run SCENARIO with a [flight] section)"
+        )
+    viewer = _viewer_command()
+    if args.no_spawn or not has_display() or viewer is None:
+        why = "no display found" if not has_display() else "not spawning the viewer"
+        print(f"{why}; open the recording with:\n  {VIEW_HINT.format(path=rrd)}")
+        print("(or drag the file into the viewer at https://app.rerun.io)")
+        return 0
+    subprocess.Popen([*viewer, str(rrd)], start_new_session=True)  # noqa: S603 - our own file
+    print(f"opened {rrd} in the rerun viewer")
+    return 0
+
+
+def _viewer_command() -> list[str] | None:
+    """The rerun viewer executable: ``rerun`` on PATH, else ``python -m rerun``."""
+    exe = shutil.which("rerun")
+    if exe is not None:
+        return [exe]
+    try:
+        import importlib.util
+
+        if importlib.util.find_spec("rerun") is not None:
+            return [sys.executable, "-m", "rerun"]
+    except (ImportError, ValueError):
+        return None
+    return None
+
