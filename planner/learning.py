@@ -141,19 +141,33 @@ class LearnedEstimator:
             self._copy(np.asarray(obs.x), np.asarray(obs.y), live, rng)
 
     def _train(self, active_sets: NDArray[np.bool_]) -> None:
-        """One LM update (``lm.iterations`` iterations) of the sets marked active, batched."""
+        """One LM update (``lm.iterations`` iterations) of the sets marked active.
+
+        Batched: one ``lm_train`` call on all ``3 S`` sub-networks. Otherwise one call per
+        active set on its three sub-networks (the twin the tests and benchmark compare).
+        """
         inputs, targets, mask = self.window.per_network()
         active = torch.as_tensor(np.repeat(active_sets, N_CANDIDATES))
-        self.nets.params, self.mu = lm_train(
-            self.nets.params,
-            self.mu,
-            inputs,
-            targets,
-            mask,
-            active,
-            self.settings.hidden,
-            self.settings.lm,
-        )
+        hidden, lm = self.settings.hidden, self.settings.lm
+        if self.batched:
+            self.nets.params, self.mu = lm_train(
+                self.nets.params, self.mu, inputs, targets, mask, active, hidden, lm
+            )
+            return
+        params, mu = self.nets.params.clone(), self.mu.clone()
+        for j in np.flatnonzero(active_sets):
+            rows = slice(N_CANDIDATES * int(j), N_CANDIDATES * (int(j) + 1))
+            params[rows], mu[rows] = lm_train(
+                params[rows],
+                mu[rows],
+                inputs[rows],
+                targets[rows],
+                mask[rows],
+                active[rows],
+                hidden,
+                lm,
+            )
+        self.nets.params, self.mu = params, mu
 
     def _copy(
         self,
