@@ -12,6 +12,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+
 from bridge.scenario import Scenario, ScenarioError, load_scenario
 
 VIEW_HINT = "rerun {path}"
@@ -114,13 +115,13 @@ def cmd_view(args: argparse.Namespace) -> int:
         print(f"{why}; open the recording with:\n  {VIEW_HINT.format(path=rrd)}")
         print("(or drag the file into the viewer at https://app.rerun.io)")
         return 0
-    subprocess.Popen([*viewer, str(rrd)], start_new_session=True)  # noqa: S603 - our own file
+    subprocess.Popen([*viewer, str(rrd)], start_new_session=True)
     print(f"opened {rrd} in the rerun viewer")
     return 0
 
 
 def _viewer_command() -> list[str] | None:
-    """The rerun viewer executable: ``rerun`` on PATH, else ``python -m rerun``."""
+    """Find the rerun viewer: ``rerun`` on PATH, else ``python -m rerun``."""
     exe = shutil.which("rerun")
     if exe is not None:
         return [exe]

@@ -275,10 +275,28 @@ class FlightSpec(_Section):
         if self.airspeed_mps is not None:
             return float(self.airspeed_mps)
         lo, hi = self.speed_band
-        centred = (lo + hi) / (1.0 + DIAGONAL)
-        box = float(self.tolerance_share) * 0.5 * float(self.cell_size_m)
-        lag_cap = math.sqrt(2.0 * ACCEL_MPS2 * box) / (DIAGONAL - 1.0)
-        return max(lo, min(centred, lag_cap))
+        return derived_airspeed(lo, hi, float(self.tolerance_share), float(self.cell_size_m))
+
+    def smallest_cell_for(self, model: str) -> float:
+        """Smallest cell size (m) at which ``model`` flies this section's turns and schedule.
+
+        With a derived airspeed the speed itself depends on the cell, so this is found by
+        bisection on ``cell >= max(turn geometry, schedule lag)`` at ``V(cell)``.
+        """
+        bank = self.envelope(model).usable_bank_rad
+        lo, hi = self.speed_band
+        share = float(self.tolerance_share)
+
+        def fits(cell: float) -> bool:
+            v = (float(self.airspeed_mps) if self.airspeed_mps is not None
+                 else derived_airspeed(lo, hi, share, cell))
+            return cell >= max(smallest_cell(v, bank), schedule_cell(v, share)) * (1 - 1e-9)
+
+        a, b = 1.0, 1.0e5
+        for _ in range(60):
+            mid = 0.5 * (a + b)
+            a, b = (a, mid) if fits(mid) else (mid, b)
+        return b
 
     @property
     def dt_step(self) -> float:
@@ -297,6 +315,18 @@ def smallest_cell(v_mps: float, bank_rad: float) -> float:
     from flight.envelope import min_cell_size
 
     return max(min_cell_size(v_mps, bank_rad), min_cell_size(DIAGONAL * v_mps, bank_rad, True))
+
+
+def derived_airspeed(lo: float, hi: float, tolerance_share: float, cell_m: float) -> float:
+    """Default nominal airspeed (m/s) in the band ``[lo, hi]`` for a cell of ``cell_m`` m.
+
+    The band-centred ``(lo + hi) / (1 + sqrt(2))``, capped where :func:`schedule_lag` equals
+    the box half-width ``tolerance_share * cell_m / 2``, and never below ``lo``.
+    """
+    centred = (lo + hi) / (1.0 + DIAGONAL)
+    box = tolerance_share * 0.5 * cell_m
+    lag_cap = math.sqrt(2.0 * ACCEL_MPS2 * box) / (DIAGONAL - 1.0)
+    return max(lo, min(centred, lag_cap))
 
 
 def schedule_lag(v_mps: float) -> float:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.flight_spec import DIAGONAL, smallest_cell
+from bridge.flight_spec import DIAGONAL, schedule_lag, smallest_cell
 from bridge.scenario import Scenario, ScenarioError
 from flight.envelope import G0, turn_radius
 
@@ -50,6 +50,9 @@ class ModelCheck:
     bank_deg: float
     turn_radius_m: float
     turn_radius_diagonal_m: float
+    turn_cell_m: float
+    schedule_lag_m: float
+    box_m: float
     min_cell_m: float
     cell_m: float
 
@@ -57,7 +60,8 @@ class ModelCheck:
     def flyable(self) -> bool:
         """Whether the cell holds the turns and both step speeds lie in the envelope."""
         return (
-            self.cell_m >= self.min_cell_m
+            self.cell_m >= max(self.turn_cell_m, 2.0 * self.schedule_lag_m * self.cell_m
+                               / (2.0 * self.box_m)) - 1e-6
             and self.airspeed_mps >= self.v_low_mps - 1e-9
             and self.diagonal_airspeed_mps <= self.v_max_mps + 1e-9
         )
@@ -80,7 +84,9 @@ def check_scenario(scenario: Scenario) -> list[ModelCheck]:
             v_low_mps=env.v_min_mps * (1.0 + STALL_MARGIN), v_max_mps=env.v_max_mps,
             bank_deg=math.degrees(bank), turn_radius_m=turn_radius(v, bank),
             turn_radius_diagonal_m=turn_radius(DIAGONAL * v, bank),
-            min_cell_m=smallest_cell(v, bank), cell_m=float(spec.cell_size_m),
+            turn_cell_m=smallest_cell(v, bank), schedule_lag_m=schedule_lag(v),
+            box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
+            min_cell_m=spec.smallest_cell_for(model), cell_m=float(spec.cell_size_m),
         ))
     return out
 
@@ -191,17 +197,22 @@ def format_checks(checks: list[ModelCheck]) -> str:
     """Format the geometric checks as a table, one row per model, and a verdict line."""
     lines = [
         f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank':>5} "
-        f"{'R m':>6} {'R_diag':>6} {'min cell':>8} {'cell':>6}  verdict",
+        f"{'R m':>5} {'R_diag':>6} {'turn cell':>9} {'lag/box m':>10} {'min cell':>8} "
+        f"{'cell':>6}  verdict",
     ]
     for c in checks:
         lines.append(
             f"{c.model:<10} {c.airspeed_mps:6.1f} {c.diagonal_airspeed_mps:6.1f} "
-            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:5.1f} {c.turn_radius_m:6.0f} "
-            f"{c.turn_radius_diagonal_m:6.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
+            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:5.1f} {c.turn_radius_m:5.0f} "
+            f"{c.turn_radius_diagonal_m:6.0f} {c.turn_cell_m:9.0f} "
+            f"{c.schedule_lag_m:4.0f}/{c.box_m:<5.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
             f"{'flyable' if c.flyable else 'NOT flyable'}"
         )
     worst = max(c.min_cell_m for c in checks)
-    lines.append(f"smallest flyable cell size for this team: {math.ceil(worst)} m")
+    lines.append(
+        f"smallest flyable cell size for this team: {math.ceil(worst - 1e-6)} m (a 45-degree "
+        "turn per cell, and the straight-to-diagonal speed-up lag inside the waypoint box)"
+    )
     return "\n".join(lines)
 
 

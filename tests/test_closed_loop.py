@@ -209,3 +209,23 @@ def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> 
     # ... capped so a straight->diagonal switch lags at most one box half-width (0.6 * 150 m)
     assert v == pytest.approx(min(centred, math.sqrt(2.0 * 1.0 * 90.0) / (math.sqrt(2.0) - 1)))
     assert spec.dt_step == pytest.approx(300.0 / v)
+
+
+def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from bridge.cli import main
+
+    good = tmp_path / "good.toml"
+    good.write_text(BASE.format(steps=3, count=2, extra="", lx=4, ly=4), encoding="utf-8")
+    assert main(["validate", str(good)]) == 0
+    text = capsys.readouterr().out
+    assert "c172x" in text and "smallest flyable cell size for this team: 191 m" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(good.read_text().replace("cell_size_m = 300", "cell_size_m = 150"))
+    assert main(["validate", str(bad)]) == 2
+    assert "flight.cell_size_m = 150: expected at least 191 m" in capsys.readouterr().err
+    run = tmp_path / "run"
+    assert main(["run", str(good), "--out", str(run), "--quiet", "--no-plots"]) == 0
+    assert (run / "run.rrd").is_file() and (run / "flown_tracks.parquet").is_file()
+    assert main(["view", str(run), "--no-spawn"]) == 0
+    assert f"rerun {run / 'run.rrd'}" in capsys.readouterr().out
+    assert main(["view", str(tmp_path)]) == 2
