@@ -56,7 +56,7 @@ class VehicleSetup:
     airspeed_mps: float
     wind: Wind | None = None
     trajectory: dict[str, Any] = field(default_factory=dict)
-    rate_hz: float = 60.0
+    rate_hz: float = 120.0
 
 
 Fault = Literal["engine", "guidance"]

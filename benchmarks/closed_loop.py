@@ -1,0 +1,132 @@
+"""The flown closed loop on the paper scenario: speed, overhead over bare JSBSim, coupling fidelity.
+
+Measured side by side in one run (``scenarios/paper-flight.toml``: 15 c172x, 20 x 20 cells):
+
+* **speed**: wall time of the flown run, real-time factor (mission seconds per wall second)
+  and aircraft-seconds per wall second, for each worker count asked (``--workers 1 2``);
+* **closed-loop overhead** = wall time / bare JSBSim stepping of the same aircraft-seconds
+  (the same model at the same integration rate, trimmed, controls fixed, no guidance, no
+  trajectory generation, one process), target <= 1.5; the bare rate is measured over
+  ``--bare-seconds`` aircraft-seconds and scaled;
+* **coupling fidelity**: share of scheduled cell visits really flown (target >= 99.5 %) and
+  steps to 98 % certainty flown vs the grid-only run of the same strategy and seed (target
+  within 5 %).
+
+Usage: ``python benchmarks/closed_loop.py [--steps N] [--workers 1 2] [--scenario PATH]``.
+``--steps`` reduces the run (the printout says what was run). The machine's other load shows
+in the figures: run it on an idle machine for numbers to quote.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bridge.closed_loop import fly_search, grid_only_certainty
+from bridge.flight_outputs import steps_to
+from bridge.scenario import load_scenario
+from flight.frame import LocalFrame
+from flight.models import make_fdm, trim_level
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def bare_jsbsim_rate(model: str, rate_hz: float, seconds: float, airspeed: float) -> float:
+    """Aircraft-seconds of bare JSBSim stepping per wall second (trimmed, fixed controls)."""
+    fdm = make_fdm(model, None, rate_hz)
+    frame = LocalFrame(47.3977, 8.5456, 0.0)
+    lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
+    trim_level(fdm, lat, lon, alt, 0.0, 0.0, airspeed)
+    n = int(seconds * rate_hz)
+    run = fdm.run
+    t0 = time.perf_counter()
+    for _ in range(n):
+        run()
+    return seconds / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", type=Path, default=ROOT / "scenarios/paper-flight.toml")
+    parser.add_argument("--steps", type=int, default=None, help="fewer steps than the scenario")
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--bare-seconds", type=float, default=600.0)
+    args = parser.parse_args()
+
+    sc = load_scenario(args.scenario, steps=args.steps)
+    spec = sc.flight
+    if spec is None:
+        raise SystemExit(f"{args.scenario} has no [flight] section")
+    n = sc.team.n_vehicles
+    print(f"scenario {sc.name}: {n} x {spec.model_names}, {sc.area.lx} x {sc.area.ly} cells of "
+          f"{spec.cell_size_m:g} m, {sc.steps} steps of {spec.dt_step:.2f} s "
+          f"({sc.steps * spec.dt_step:.0f} s of mission), strategy {sc.strategy.kind}, "
+          f"seed {sc.seed}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+
+    t0 = time.perf_counter()
+    grid = grid_only_certainty(sc)
+    grid_s = time.perf_counter() - t0
+
+    rows = []
+    records = []
+    for w in args.workers:
+        t0 = time.perf_counter()
+        rec = fly_search(sc, workers=w)
+        wall = time.perf_counter() - t0
+        records.append(rec)
+        rows.append((w, wall, rec))
+
+    rate_hz = 120.0
+    bare = {m: bare_jsbsim_rate(m, rate_hz, args.bare_seconds, spec.nominal_airspeed)
+            for m in spec.model_names}
+    bare_rate = float(np.mean(list(bare.values())))
+
+    print()
+    print(f"bare JSBSim ({', '.join(bare)} at {rate_hz:g} Hz, {args.bare_seconds:g} aircraft-s): "
+          f"{bare_rate:.0f} aircraft-s per wall s")
+    print(f"grid-only run of the same plan: {grid_s:.2f} s wall")
+    print()
+    print(f"{'workers':>7} {'wall s':>8} {'mission s':>9} {'RT factor':>9} {'ac-s/s':>8} "
+          f"{'bare s':>7} {'overhead':>8} {'solve s':>8} {'fly s':>7}")
+    for w, wall, rec in rows:
+        ac_s = rec.timing["aircraft_seconds"]
+        mission = rec.steps * rec.dt_step_s
+        bare_s = ac_s / bare_rate
+        print(f"{w:7d} {wall:8.1f} {mission:9.0f} {mission / wall:9.1f} {ac_s / wall:8.0f} "
+              f"{bare_s:7.1f} {wall / bare_s:8.2f} {rec.timing['solve_s']:8.1f} "
+              f"{rec.timing['fly_s']:7.1f}")
+    if len(rows) > 1:
+        base = rows[0][1]
+        for w, wall, _ in rows[1:]:
+            print(f"speed-up of {w} workers over {rows[0][0]}: {base / wall:.2f}x")
+        same = all(np.array_equal(records[0].z, r.z) for r in records[1:])
+        print(f"flown runs identical across worker counts: {same}")
+
+    rec = records[0]
+    flown98 = steps_to(rec.certainty, 0.98)
+    grid98 = steps_to(grid, 0.98)
+    print()
+    print(f"{'coupling fidelity':<40} {'measured':>12} {'target':>10}")
+    print(f"{'scheduled cell visits flown':<40} {100 * rec.visit_share:11.2f}% {'>= 99.5%':>10}")
+    print(f"{'  inside the waypoint box':<40} {100 * rec.box_share:11.2f}%")
+    ratio = (flown98 / grid98) if flown98 is not None and grid98 else float("nan")
+    print(f"{'steps to 98 % flown / grid-only':<40} "
+          f"{str(flown98) + ' / ' + str(grid98):>12} {'<= 1.05':>10}  (ratio {ratio:.3f})")
+    print(f"{'generator fallbacks':<40} {rec.fallbacks['fallbacks']:>5} of "
+          f"{rec.fallbacks['solves']} solves")
+    print(f"{'aircraft lost':<40} {len(rec.losses):>12}")
+    env = rec.envelope["realised"]
+    print(f"{'max bank / load factor':<40} {env['max_bank_deg']:7.1f} deg / "
+          f"{env['max_load_factor']:.2f} g (limits {rec.envelope['limits']['bank_deg']:.0f} deg"
+          f" / {rec.envelope['limits']['load_factor']:.1f} g)")
+    print(f"{'cross-track p95 (median / worst step)':<40} "
+          f"{rec.cross_track_m.get('median_of_p95', float('nan')):7.2f} / "
+          f"{rec.cross_track_m.get('worst_p95', float('nan')):.2f} m")
+
+
+if __name__ == "__main__":
+    main()
