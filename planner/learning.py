@@ -4,7 +4,9 @@ Each implements ``planner.estimators.OccupancyEstimator``: ``predict(ctx)`` give
 predicted ``nu_k(t+2)`` (``(n, 3)``, >= 1, incl. the vehicle) from the state features of
 Sec. 5.2, and ``learn(obs, rng)`` trains on the true ``nu_k(t+2)`` observed at ``t + 2``.
 
-- **CL**: one network set; every live vehicle's sample goes to its window; one LM update.
+- **CL**: one network set; every live vehicle's sample goes to its window, which holds
+  ``lm.window`` samples per vehicle (``n_vehicles * lm.window``), the same number of steps
+  as a DL window; one LM update.
 - **DL**: one set per vehicle (stable id = row), trained on its own samples only; all sets'
   LM updates run in one batched call.
 - **OCL**: DL plus opportunistic copying. Each vehicle keeps the running reward average
@@ -21,6 +23,20 @@ Sec. 5.2, and ``learn(obs, rng)`` trains on the true ``nu_k(t+2)`` observed at `
   not depend on vehicle order. One uniform number per vehicle with a better neighbour is
   drawn from the ``rng`` passed to ``learn``; with ``pi = 0`` nothing is drawn, so OCL with
   ``pi = 0`` is DL exactly, draw for draw.
+
+**Why CL predicts worse** (measured at the paper's setting, 15 UAVs, 6 seeds, n_train 100):
+its error sits on vehicles that share their ``t + 1`` cell and heading with another. Such
+vehicles have identical states ``s_i(t)``, so one shared network gives them identical
+predictions and the same map gives them identical rewards: they take the same move and stay
+together, and the true occupancy of the cell they pick is the pack size, not the predicted
+~1-2 (a prediction of the crowd would just send the whole pack elsewhere together; no
+function of ``s_i`` alone is right there). With random tie-breaks 33 % of CL's evaluation
+predictions come from such packs (DL: 2 %, its vehicles' networks differ), with MAE 0.86
+there against 0.08 elsewhere; with tie-break ``first`` 74 % (MAE 2.1). This is the paper's
+own drawback (2) of CL, "all UAVs are forced to follow the same prediction model", and not
+an optimisation failure: neither a larger window, a weight-decay term nor a lower damping
+floor removes it (``planner.levenberg_marquardt``). ``planner.protocol`` reports the error
+inside and outside packs separately.
 
 Learning is switched off (``learning = False``) for the evaluation phase of Sec. 8; then
 ``learn`` does nothing. Network weights are initialised from a torch generator seeded from
@@ -99,7 +115,8 @@ class LearnedEstimator:
         n_sets = 1 if self.shared else n_vehicles
         generator = torch.Generator().manual_seed(int(rng.integers(0, 2**63 - 1)))
         self.nets = OccupancyNetworks(n_sets, settings.hidden, generator)
-        self.window = SampleWindow(n_sets, settings.lm.window)
+        feeders = n_vehicles if self.shared else 1
+        self.window = SampleWindow(n_sets, settings.lm.window * feeders)
         self.mu = torch.full((N_CANDIDATES * n_sets,), settings.lm.mu_init, dtype=DTYPE)
         self.rho_bar = np.zeros(n_vehicles)
         self.copies = 0

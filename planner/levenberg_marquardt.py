@@ -5,9 +5,14 @@ settings; ours, with their defaults (``LMSettings``):
 
 - **Loss**: per sub-network, the sum of squared errors ``sum (nu_true - nu_hat)**2`` over the
   samples in its window.
-- **Window** (``window = 64``): each network set keeps its most recent ``window`` samples
-  (state ``s_i(t)`` and the three true ``nu_k(t+2)``) in a ring buffer. A shared (CL) set gets
-  one sample per live vehicle per step, so its window spans fewer steps than a per-vehicle one.
+- **Window** (``window = 64``): each network set keeps its most recent samples (state
+  ``s_i(t)`` and the three true ``nu_k(t+2)``) in a ring buffer of ``window`` samples *per
+  vehicle feeding it* (``planner.learning``: a per-vehicle DL/OCL set holds 64, the shared CL
+  set of a 15-UAV team 64 x 15 = 960), so every set remembers the same 64 steps of
+  experience. Sized in samples alone, CL's window spanned about 4 steps: at the paper's
+  setting it then held ~6 distinct states (``J^T J`` of rank <= 4 of 49), and CL forgot what
+  it had seen a few steps before (evaluation MAE on vehicles not sharing their state with
+  another 0.081 -> 0.060 with the per-vehicle size, 6 seeds).
 - **Step**: solve ``(J^T J + mu I) dw = J^T e`` per sub-network (``torch.linalg.solve`` on the
   stacked ``(G, P, P)`` systems), ``e = nu_true - nu_hat``; a step is accepted only if it lowers
   that network's loss.
@@ -17,6 +22,9 @@ settings; ours, with their defaults (``LMSettings``):
   The floor matters: the windows hold many identical states, so ``J^T J`` is rank-deficient,
   and with ``mu_min = 1e-8`` the weights drifted along its null space to |w| ~ 1e3 over 100
   online updates (predictions up to ~900 for rarely seen states); ``1e-3`` keeps them ~10-40.
+  A weight-decay term (``+ lambda |w|^2``, regularised LM) was tried instead and rejected:
+  with ``lambda = 1e-2`` CL's evaluation MAE rose from 0.33 to 0.52 (6 seeds) -- the
+  large errors are not weight blow-up (see ``planner.learning``, "Why CL predicts worse").
 - **Iterations** (``iterations = 3``): a fixed number of LM iterations per online update.
 
 Every operation is batched over the leading network axis ``G``; running the same function on
@@ -60,7 +68,7 @@ class LMSettings:
 
 
 class SampleWindow:
-    """Ring buffers of the most recent samples, one per network set.
+    """Ring buffers of the most recent ``window`` samples, one per network set.
 
     ``inputs`` ``(S, W, 6)``, ``targets`` ``(S, W, 3)``, ``filled`` ``(S, W)`` bool, ``next``
     ``(S,)`` the slot the next sample goes to.

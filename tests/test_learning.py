@@ -9,7 +9,7 @@ import torch
 from planner.decision import DecisionContext, build_context
 from planner.estimators import Observation, OccupancyEstimator
 from planner.learning import LearnedEstimator, LearningSettings
-from planner.levenberg_marquardt import LMSettings
+from planner.levenberg_marquardt import LMSettings, SampleWindow
 from planner.team import make_team
 from planner.viability import Area
 
@@ -277,3 +277,57 @@ def test_protocol_deterministic_with_one_seed(mode: str) -> None:
         )
     assert results[0][:2] == results[1][:2]
     assert torch.equal(results[0][2], results[1][2])
+
+
+def _block_team(n: int) -> DecisionContext:
+    """Vehicles on a 20 x 20 grid far apart (all features 0), heading north."""
+    area = Area(20, 20, margin=1)
+    x, y = (np.arange(n) % 5) * 4 + 1, (np.arange(n) // 5) * 6 + 2
+    state = make_team(area, x, y, np.zeros(n, dtype=np.int64))
+    return build_context(state, np.ones((20, 20)), area)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cl_window_spans_steps_not_samples(seed: int) -> None:
+    """CL keeps ``window`` steps of all vehicles' samples, so it does not forget a recent state.
+
+    Toy of the failure at the paper's setting: 15 vehicles see a crowded state (3 competitors
+    per candidate, true nu 2) for 6 steps, then a lone one (nu 1) for 6 steps. A window of 8
+    steps still holds 2 crowded steps and predicts ~2 there; a window of 8 *samples* (the old
+    sizing, about half a step of a 15-UAV team) holds only lone samples and predicts ~1.
+    """
+    n = 15
+    lone = _block_team(n)
+    crowded = dataclasses.replace(lone, competitors=np.full((n, 3), 3, dtype=np.int64))
+    preds = []
+    for sized_in_steps in (True, False):
+        settings = LearningSettings(mode="cl", hidden=4, lm=LMSettings(window=8))
+        est = LearnedEstimator(n, settings, np.random.default_rng(seed))
+        assert est.window.window == 8 * n
+        if not sized_in_steps:
+            est.window = SampleWindow(1, 8)
+        rng = np.random.default_rng(0)
+        for ctx, nu in [(crowded, 2)] * 6 + [(lone, 1)] * 6:
+            est.learn(_obs(ctx, np.full((n, 3), nu), np.zeros(n)), rng)
+        preds.append(est.predict(crowded)[0])
+    np.testing.assert_allclose(preds[0], 2.0, atol=0.1)
+    np.testing.assert_allclose(preds[1], 1.0, atol=0.1)
+
+
+def test_dl_window_is_per_vehicle() -> None:
+    est = _est("dl")
+    assert est.window.window == SMALL_LM.window and est.window.inputs.shape[:2] == (5, 8)
+
+
+def test_packed_marks_shared_cell_and_heading_only() -> None:
+    """Two vehicles in one cell with one heading are a pack; another heading or cell is not."""
+    from planner.protocol import packed
+
+    area = Area(10, 10, margin=1)
+    x = np.array([4, 4, 4, 6, 6])
+    y = np.array([4, 4, 4, 4, 4])
+    o = np.array([0, 0, 2, 0, 0])  # 0, 1 share cell and heading; 2 same cell, heading E
+    state = make_team(area, x, y, o, first_moves=1)
+    state.alive[4] = False  # 3 and 4 would share, but 4 is lost
+    ctx = build_context(state, np.ones((10, 10)), area)
+    assert packed(ctx).tolist() == [True, True, False, False, False]
