@@ -24,10 +24,12 @@ Output folder (default ``runs/experiments/<name>``, or ``--out``):
 
 - ``runs/<run_id>/``: ``summary.json`` (the run's parameters and results), ``eval.csv``
   (evaluation phase, one row per step: ``step, certainty, total_uncertainty, scans,
-  repeat_scans, abs_error_sum, n_predictions``), ``paths.csv`` (evaluation phase:
-  ``step, vehicle_id, x, y, heading, alive``) and ``train.csv`` (training phase: ``step,
-  certainty, resets, copies``). A run's folder is written to a temporary name and renamed
-  when complete, so an interrupted experiment keeps exactly the runs that finished, and a
+  repeat_scans, abs_error_sum, n_predictions, packed_error_sum, n_packed``; the last two
+  are the part of the prediction error made by vehicles sharing cell and heading with
+  another, ``planner.protocol.packed``), ``paths.csv`` (evaluation phase: ``step,
+  vehicle_id, x, y, heading, alive``) and ``train.csv`` (training phase: ``step,
+  certainty, copies``). A run's folder is written to a temporary name and renamed when
+  complete, so an interrupted experiment keeps exactly the runs that finished, and a
   rerun skips every run whose folder exists.
 - ``runs.csv`` (one row per run) and ``certainty.csv`` (``run_id, step, certainty``), rebuilt
   from the run folders at the end (also after an interruption).
@@ -81,6 +83,8 @@ EVAL_COLUMNS = (
     "repeat_scans",
     "abs_error_sum",
     "n_predictions",
+    "packed_error_sum",
+    "n_packed",
 )
 RUN_COLUMNS_FIXED = (
     "run_id",
@@ -90,11 +94,15 @@ RUN_COLUMNS_FIXED = (
     "n_vehicles",
     "mode",
     "pi",
+    "tie_break",
     "n_train",
     "n_eval",
     *(f"steps_to_{p}" for p in CERTAINTY_LEVELS),
     "final_certainty",
     "prediction_mae",
+    "packed_share",
+    "mae_packed",
+    "mae_unpacked",
     "overlap_50",
     "copies",
     "wall_s",
@@ -328,11 +336,15 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
         "ly": area.ly,
         "mode": mode,
         "pi": pi,
+        "tie_break": tie,
         "n_train": protocol.n_train,
         "n_eval": protocol.n_eval,
         "steps_to_certainty": {str(p): result.steps_to(p / 100.0) for p in CERTAINTY_LEVELS},
         "final_certainty": result.eval[-1].certainty,
         "prediction_mae": result.prediction_mae,
+        "packed_share": result.packed_share,
+        "mae_packed": result.mae_split()[0],
+        "mae_unpacked": result.mae_split()[1],
         "overlap_50": result.overlap_until(0.5),
         "copies": int(getattr(estimator, "copies", 0)),
     }
@@ -354,6 +366,8 @@ def write_run_tables(result: ProtocolResult, folder: Path) -> None:
                     r.repeat_scans,
                     f"{r.abs_error_sum:.6f}",
                     r.n_predictions,
+                    f"{r.packed_error_sum:.6f}",
+                    r.n_packed,
                 )
             )
     with (folder / "paths.csv").open("w", newline="", encoding="utf-8") as f:

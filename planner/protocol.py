@@ -43,17 +43,36 @@ class ProtocolSettings:
             raise ValueError(f"reset_after_visits must be >= 1, got {self.reset_after_visits}")
 
 
+def packed(ctx: DecisionContext) -> NDArray[np.bool_]:
+    """Live vehicles ``(n,)`` that share their ``t + 1`` cell and heading with another live one.
+
+    Such vehicles have identical states ``s_i(t)``; with one shared predictor (CL) they get
+    identical rewards and move together (see ``planner.learning``). The forward candidate
+    ``(cand_x, cand_y, cand_o)[:, 1]`` determines the ``t + 1`` cell and heading.
+    """
+    key = np.stack([ctx.cand_x[:, 1], ctx.cand_y[:, 1], ctx.cand_o[:, 1]], axis=1)
+    alive = np.asarray(ctx.alive, dtype=bool)
+    out = np.zeros(len(key), dtype=bool)
+    if alive.any():
+        _, inv, count = np.unique(key[alive], axis=0, return_inverse=True, return_counts=True)
+        out[alive] = count[inv.reshape(-1)] > 1
+    return out
+
+
 class ErrorMeter:
     """Estimator wrapper that scores ``|nu_hat - nu_true|`` on every delivered observation.
 
     Counts live vehicles' allowed candidates only (the ones a decision can pick). Errors are
-    kept per delivery; ``learn`` is passed on to the wrapped estimator.
+    kept per delivery, in total and for the vehicles in packs (:func:`packed`); ``learn`` is
+    passed on to the wrapped estimator.
     """
 
     def __init__(self, inner: OccupancyEstimator) -> None:
         self.inner = inner
         self.abs_error_sum: list[float] = []
         self.n_predictions: list[int] = []
+        self.packed_error_sum: list[float] = []
+        self.n_packed: list[int] = []
 
     def predict(self, ctx: DecisionContext) -> NDArray[np.float64]:
         """Predictions of the wrapped estimator."""
@@ -65,6 +84,9 @@ class ErrorMeter:
         err = np.abs(self.inner.predict(obs.ctx) - obs.nu2_true)
         self.abs_error_sum.append(float(err[mask].sum()))
         self.n_predictions.append(int(mask.sum()))
+        in_pack = mask & packed(obs.ctx)[:, None]
+        self.packed_error_sum.append(float(err[in_pack].sum()))
+        self.n_packed.append(int(in_pack.sum()))
         self.inner.learn(obs, rng)
 
 
@@ -75,7 +97,8 @@ class EvalStep:
     ``scans`` = vehicle scans of searched cells at this step; ``repeat_scans`` = those on a
     cell scanned at an earlier step, plus all but one of several scans of one fresh cell.
     ``abs_error_sum`` / ``n_predictions``: prediction errors of the observations delivered
-    at this step. ``x, y, o, alive`` (n,) the team at this step.
+    at this step; ``packed_error_sum`` / ``n_packed`` the part of them made by vehicles in
+    packs (:func:`packed`). ``x, y, o, alive`` (n,) the team at this step.
     """
 
     step: int
@@ -85,6 +108,8 @@ class EvalStep:
     repeat_scans: int
     abs_error_sum: float
     n_predictions: int
+    packed_error_sum: float
+    n_packed: int
     x: NDArray[np.int64]
     y: NDArray[np.int64]
     o: NDArray[np.int64]
@@ -119,6 +144,22 @@ class ProtocolResult:
         """Mean ``|nu_hat - nu_true|`` over the evaluation phase (None without predictions)."""
         n = sum(r.n_predictions for r in self.eval)
         return sum(r.abs_error_sum for r in self.eval) / n if n else None
+
+    @property
+    def packed_share(self) -> float | None:
+        """Share of the evaluation predictions made by vehicles in packs (None without any)."""
+        n = sum(r.n_predictions for r in self.eval)
+        return sum(r.n_packed for r in self.eval) / n if n else None
+
+    def mae_split(self) -> tuple[float | None, float | None]:
+        """Prediction MAE of vehicles in packs and of the others (None where there are none)."""
+        n = sum(r.n_predictions for r in self.eval)
+        n_in = sum(r.n_packed for r in self.eval)
+        e = sum(r.abs_error_sum for r in self.eval)
+        e_in = sum(r.packed_error_sum for r in self.eval)
+        inside = e_in / n_in if n_in else None
+        outside = (e - e_in) / (n - n_in) if n > n_in else None
+        return inside, outside
 
     def overlap_until(self, level: float) -> float | None:
         """Share of repeat scans among all scans up to the first step at ``level`` certainty."""
@@ -195,6 +236,8 @@ def run_protocol(
         scans, repeats = _scans(rec, lx, ly, seen)
         errs = meter.abs_error_sum[delivered:]
         preds = meter.n_predictions[delivered:]
+        packed_errs = meter.packed_error_sum[delivered:]
+        packed_preds = meter.n_packed[delivered:]
         delivered = len(meter.abs_error_sum)
         st = rec.state
         result.eval.append(
@@ -206,6 +249,8 @@ def run_protocol(
                 repeat_scans=repeats,
                 abs_error_sum=float(sum(errs)),
                 n_predictions=int(sum(preds)),
+                packed_error_sum=float(sum(packed_errs)),
+                n_packed=int(sum(packed_preds)),
                 x=st.x.copy(),
                 y=st.y.copy(),
                 o=st.o.copy(),
