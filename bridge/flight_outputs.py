@@ -213,5 +213,8 @@ def flight_summary(
         "steps_to_98_flown": flown98,
         "steps_to_98_grid_only": grid98,
         "steps_to_98_ratio": ratio,
+        "steps_to_certainty_grid_only": None if grid_only_certainty is None else {
+            str(p): steps_to(grid_only_certainty, p / 100.0) for p in (50, 75, 90, 98)
+        },
         "timing": record.timing,
     }
