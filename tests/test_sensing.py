@@ -66,3 +66,16 @@ def test_counts_bounded_and_margin_never_scanned(
         assert c.sum() == int(AREA.inside(x, y).sum())
     else:
         assert c.sum() >= int(AREA.inside(x, y).sum())
+
+
+@settings(max_examples=40, deadline=None)
+@given(cells=st.lists(st.tuples(st.integers(-1, 6), st.integers(-1, 4), st.booleans()),
+                      min_size=1, max_size=10))
+def test_default_sensor_is_the_planners_visit_count(cells: list[tuple[int, int, bool]]) -> None:
+    from planner.uncertainty import visit_counts
+
+    x = np.array([c[0] for c in cells])
+    y = np.array([c[1] for c in cells])
+    alive = np.array([c[2] for c in cells])
+    e, n = FRAME.cell_centre(x, y)
+    np.testing.assert_array_equal(scan_counts(FRAME, e, n, alive), visit_counts(AREA, x, y, alive))
