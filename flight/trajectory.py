@@ -52,8 +52,13 @@ class TrajectorySettings:
     ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
     tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
     ``tol``: ipopt's convergence tolerance. ``warm_mu_init``: initial barrier parameter of a
-    warm-started solve. ``bank_share``: share of the envelope's usable bank the reference may
-    use (default 0.85); the rest is left to the tracking guidance, whose bank command
+    warm-started solve (adaptive barrier thereafter). ``pad_weight``: weight (relative to a
+    real waypoint's 1) of the boxes that pad a horizon when fewer than ``horizon_waypoints``
+    waypoints are known: each continues the last known leg straight, one more leg at the same
+    pace, with the last known tolerance, so the last known box is reached heading on and
+    turn-ready instead of in whatever state ends the horizon cheapest (the flown loop at q = 1
+    knows only two cells ahead). ``bank_share``: share of the envelope's usable bank the
+    reference may use (default 0.85); the rest is left to the tracking guidance, whose bank command
     saturates at ``AutopilotGains.bank_share`` (0.95) of the usable bank, so that the flown
     bank stays within the envelope. Size cells for the planned bank:
     ``min_cell_size(v, FlightLimits.from_envelope(env, settings).bank_max_rad)``.
@@ -69,9 +74,10 @@ class TrajectorySettings:
     max_iter: int = 100
     max_box_miss_m: float = 50.0
     tol: float = 1e-4
-    warm_mu_init: float = 1e-4
+    warm_mu_init: float = 1e-3
     weights: OcpWeights = field(default_factory=OcpWeights)
     bank_share: float = 0.85
+    pad_weight: float = 0.1
 
     def __post_init__(self) -> None:
         if self.horizon_waypoints < 1:
@@ -95,6 +101,8 @@ class TrajectorySettings:
             raise ValueError(f"max_box_miss_m must be >= 0, got {self.max_box_miss_m}")
         if not 0.0 < self.tol < 1.0:
             raise ValueError(f"tol must be in (0, 1), got {self.tol}")
+        if self.pad_weight < 0.0:
+            raise ValueError(f"pad_weight must be >= 0, got {self.pad_weight}")
         if not 0.0 < self.bank_share <= 1.0:
             raise ValueError(f"bank_share must be in (0, 1], got {self.bank_share}")
 
@@ -372,7 +380,8 @@ class TrajectoryGenerator:
         wgt = np.ones(k)
         n_real = sel.size
         if n_real < k:
-            # Pad with weightless segments continuing the last leg (or the current heading).
+            # Pad with low-weight boxes continuing the last leg straight (or the current heading):
+            # a terminal guide, so the last known box is reached heading on, not at any state.
             last_t = times[-1]
             step = float(times[-1] - (times[-2] if n_real > 1 else t0))
             if n_real > 1:
@@ -382,8 +391,8 @@ class TrajectoryGenerator:
             extra = np.arange(1, k - n_real + 1)
             times = np.concatenate([times, last_t + step * extra])
             pos = np.concatenate([pos, pos[-1] + vec[None, :] * extra[:, None]])
-            tol = np.concatenate([tol, np.full(k - n_real, 1e4)])
-            wgt[n_real:] = 0.0
+            tol = np.concatenate([tol, np.full(k - n_real, tol[-1])])
+            wgt[n_real:] = self.settings.pad_weight
         dur = np.diff(np.concatenate([[t0], times]))
         h = np.repeat(dur / m, m)
         node_t = t0 + np.concatenate([[0.0], np.cumsum(h)])
@@ -515,10 +524,11 @@ def _solver_options(s: TrajectorySettings, *, warm: bool) -> dict[str, Any]:
         "linear_solver": "mumps",
     }
     if warm:
-        # Start near the shifted optimum: small barrier, duals taken from the last solve.
+        # Start near the shifted optimum: small barrier, duals taken from the last solve. The
+        # barrier stays adaptive: with a monotone 1e-4 barrier the solves whose horizon gained
+        # a new waypoint (most of them) took 40-50 iterations at the 99th percentile.
         ipopt |= {
             "warm_start_init_point": "yes",
-            "mu_strategy": "monotone",
             "mu_init": s.warm_mu_init,
             "warm_start_bound_push": 1e-6,
             "warm_start_bound_frac": 1e-6,

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from flight.envelope import G0, Envelope
 from flight.reference import Reference, TimedWaypoints
-from flight.routes import turn_route
+from flight.routes import random_turns, turn_route
 from flight.trajectory import FlightLimits, TrajectoryGenerator, TrajectorySettings
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
@@ -254,3 +254,29 @@ def test_golden_short_solve() -> None:
         f"largest difference {diff[worst]:.3g} at waypoint {worst[0]}, field {worst[1]}; "
         f"got\n{np.array2string(got, precision=6, separator=', ')}"
     )
+
+
+def test_two_known_waypoints_are_padded_and_flown_without_fallback() -> None:
+    # The flown loop at q = 1 knows only the next two cells; the generator pads its 3-waypoint
+    # horizon with a low-weight straight continuation. Cells of 300 m at 35 m/s: at least the
+    # smallest cell at the planning bank with diagonals flown at sqrt(2) speed (307 m, less a
+    # little the boxes absorb), acceleration 1 m/s^2 as the bridge sets it.
+    turns = random_turns(32, np.random.default_rng(2))
+    turns[0] = 0
+    route = turn_route(turns, 300.0, 300.0 / 35.0)
+    gen = TrajectoryGenerator(ENV, TrajectorySettings(time_budget_s=2.0, accel_max_mps2=1.0))
+    state = np.array([0.0, 0.0, 0.0, 0.0, 35.0])
+    t0 = 0.0
+    for i in range(30):
+        known = TimedWaypoints(route.position[i : i + 2], route.time[i : i + 2],
+                               route.tolerance[i : i + 2])  # fmt: skip
+        ref = gen.plan(t0, *state, known)
+        assert not ref.fallback, gen.last.reason if gen.last else ""
+        assert_within_envelope(ref, gen.limits)
+        assert_in_boxes(ref, known)
+        # the padded leg is planned too: the reference runs past the last known waypoint
+        assert ref.t[-1] > known.time[-1] + 1.0
+        t0 = float(route.time[i])
+        s = ref.sample(t0)
+        state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
+    assert gen.stats.fallbacks == 0 and gen.stats.box_misses == 0
