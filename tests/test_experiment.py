@@ -36,18 +36,24 @@ def local_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_small_experiment_runs_locally(local_run: Path) -> None:
     runs = expand(load_experiment(SMOKE), SMOKE.parent)
-    assert len(runs) == 6  # 3 variants x 2 seeds; greedy's superseded grid key dropped
+    assert len(runs) == 10  # 5 variants x 2 seeds; greedy's superseded grid key dropped
     with (local_run / "runs.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert sorted(r["run_id"] for r in rows) == sorted(r.run_id for r in runs)
-    modes = {r["variant"]: r["mode"] for r in rows}
-    assert modes == {"greedy": "greedy", "cl": "cl", "ocl-0.5": "ocl"}
+    modes = {r["variant"]: (r["mode"], r["tie_break"]) for r in rows}
+    assert modes == {
+        "greedy": ("greedy", "random"),
+        "cl": ("cl", "random"),
+        "ocl-0.5": ("ocl", "random"),
+        "greedy-first": ("greedy", "first"),
+        "cl-first": ("cl", "first"),
+    }
     for r in rows:
         assert int(r["n_eval"]) == 40
         assert int(r["n_train"]) == (0 if r["mode"] == "greedy" else 5)
         assert 0.0 < float(r["final_certainty"]) <= 1.0
     with (local_run / "certainty.csv").open() as f:
-        assert sum(1 for _ in f) == 1 + 6 * 41  # header + steps 0..40 of every run
+        assert sum(1 for _ in f) == 1 + 10 * 41  # header + steps 0..40 of every run
 
 
 def test_rerun_skips_finished_and_reproduces(local_run: Path, tmp_path: Path) -> None:
@@ -80,6 +86,18 @@ def test_report_from_smoke(local_run: Path, tmp_path: Path) -> None:
     path = write_report(out)
     text = path.read_text()
     assert "## Verdicts" in text and "Greedy performs much worse" in text
+    claim2 = text[text.index("2. *Greedy") : text.index("3. *OCL")]
+    assert "random: **" in claim2 and "first: **" in claim2  # a verdict per tie-break rule
+    assert "   - tie-break first: greedy" in claim2
+    with (out / "prediction_mae.csv").open() as f:
+        rules = {(r["tie_break"], r["variant"]) for r in csv.DictReader(f)}
+    assert rules == {
+        ("random", "greedy"),
+        ("random", "CL"),
+        ("random", "OCL π=0.5"),
+        ("first", "greedy"),
+        ("first", "CL"),
+    }
     assert (out / "fig5_certainty.png").is_file() and (out / "steps_to.csv").is_file()
 
 
