@@ -5,7 +5,8 @@ estimator (pi 0.5) for ``--steps`` steps, once with all vehicles' networks train
 batched Levenberg-Marquardt call and once with one call per vehicle (``batched=False``), and
 prints the time per team step (decision + learning) and per ``learn`` call, and the ratio.
 Both use one torch thread (``--threads``). The two give the same weights (tests hold them
-equal); only the time differs.
+equal, and the largest difference is printed); only the time differs. For scale it also
+times CL (one shared set, window 64 steps x 15 UAVs = 960 samples).
 
     .venv/bin/python benchmarks/learning_speed.py [--steps 100] [--vehicles 15] [--threads 1]
 """
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 
 from planner.decision import DecisionContext
 from planner.estimators import Observation
-from planner.learning import LearnedEstimator, LearningSettings
+from planner.learning import LearnedEstimator, LearningMode, LearningSettings
 from planner.simulation import SearchParams, run_search
 from planner.strategies import CooperativeStrategy
 from planner.team import make_team
@@ -50,12 +51,16 @@ class Timed:
         self.calls += 1
 
 
-def measure(batched: bool, steps: int, n: int, seed: int) -> tuple[float, float, LearnedEstimator]:
+def measure(
+    batched: bool, steps: int, n: int, seed: int, mode: LearningMode = "ocl"
+) -> tuple[float, float, LearnedEstimator]:
+    """Run ``steps`` training steps; returns seconds per team step, per learn call, estimator."""
     area = Area(20, 20, margin=1)
     x = np.floor((np.arange(n) + 0.5) * 20 / n).astype(np.int64)
     state = make_team(area, x, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
     rng = np.random.default_rng(seed)
-    est = LearnedEstimator(n, LearningSettings(mode="ocl", pi=0.5), rng, batched=batched)
+    settings = LearningSettings(mode=mode, pi=0.5)
+    est = LearnedEstimator(n, settings, rng, batched=batched)
     timed = Timed(est)
     strategy = CooperativeStrategy(0.5, est)
     params = replace(SearchParams(area=area, eta=0.5, C=0.02), reset_after_visits=3)
@@ -78,6 +83,7 @@ def main() -> None:
     measure(True, 5, args.vehicles, args.seed)  # warm-up
     step_b, learn_b, est_b = measure(True, args.steps, args.vehicles, args.seed)
     step_p, learn_p, est_p = measure(False, args.steps, args.vehicles, args.seed)
+    step_c, learn_c, _ = measure(True, args.steps, args.vehicles, args.seed, mode="cl")
     diff = (est_b.nets.params - est_p.nets.params).abs().max().item()
     print(
         f"{args.vehicles} UAVs, OCL pi=0.5, {args.steps} training steps, "
@@ -88,6 +94,7 @@ def main() -> None:
     print(f"{'batched (one call)':24s}{1e3 * step_b:20.2f}{1e3 * learn_b:22.2f}")
     print(f"{'per vehicle (loop)':24s}{1e3 * step_p:20.2f}{1e3 * learn_p:22.2f}")
     print(f"{'ratio per-vehicle/batched':24s}{step_p / step_b:20.2f}{learn_p / learn_b:22.2f}")
+    print(f"{'CL (one set, batched)':24s}{1e3 * step_c:20.2f}{1e3 * learn_c:22.2f}")
     print(f"largest weight difference batched vs per-vehicle: {diff:.2e}")
 
 
