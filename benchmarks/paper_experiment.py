@@ -3,7 +3,7 @@
 Runs the experiment twice into fresh temporary folders, once on ``--workers`` local processes
 (default 2, the machine's cores) and once in this one process, each run with one torch
 thread, and prints both wall times, the time per run and the ratio. ``--seeds`` shrinks the
-experiment to seeds ``0..seeds-1`` (default 2: 46 of the 230 runs), so it finishes in a few
+experiment to seeds ``0..seeds-1`` (default 2: 62 of the 310 runs), so it finishes in a few
 minutes on a two-core machine; ``--seeds 10`` is the full experiment. The size run is printed.
 
     .venv/bin/python benchmarks/paper_experiment.py [--seeds 2] [--workers 2]
