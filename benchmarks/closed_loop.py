@@ -6,8 +6,9 @@ Measured side by side in one run (``scenarios/paper-flight.toml``: 15 c172x, 20 
   and aircraft-seconds per wall second, for each worker count asked (``--workers 1 2``);
 * **closed-loop overhead** = wall time / bare JSBSim stepping of the same aircraft-seconds
   (the same model at the same integration rate, trimmed, controls fixed, no guidance, no
-  trajectory generation, one process), target <= 1.5; the bare rate is measured over
-  ``--bare-seconds`` aircraft-seconds and scaled;
+  trajectory generation, one process), target <= 1.5; the bare rate is measured in CPU time
+  over ``--bare-seconds`` aircraft-seconds and scaled; the CPU-time overhead (all processes'
+  CPU seconds / bare CPU seconds) is printed beside it, as it does not depend on other load;
 * **coupling fidelity**: share of scheduled cell visits really flown (target >= 99.5 %) and
   steps to 98 % certainty flown vs the grid-only run of the same strategy and seed (target
   within 5 %).
@@ -36,17 +37,26 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def bare_jsbsim_rate(model: str, rate_hz: float, seconds: float, airspeed: float) -> float:
-    """Aircraft-seconds of bare JSBSim stepping per wall second (trimmed, fixed controls)."""
+    """Aircraft-seconds of bare JSBSim stepping per CPU second (trimmed, fixed controls).
+
+    CPU time, not wall time, so other load on the machine does not enter the rate.
+    """
     fdm = make_fdm(model, None, rate_hz)
     frame = LocalFrame(47.3977, 8.5456, 0.0)
     lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
     trim_level(fdm, lat, lon, alt, 0.0, 0.0, airspeed)
     n = int(seconds * rate_hz)
     run = fdm.run
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(n):
         run()
-    return seconds / (time.perf_counter() - t0)
+    return seconds / (time.process_time() - t0)
+
+
+def cpu_seconds() -> float:
+    """CPU seconds used so far by this process and its finished children (user + system)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def main() -> None:
@@ -74,11 +84,11 @@ def main() -> None:
     rows = []
     records = []
     for w in args.workers:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         rec = fly_search(sc, workers=w)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
         records.append(rec)
-        rows.append((w, wall, rec))
+        rows.append((w, wall, cpu, rec))
 
     rate_hz = 120.0
     bare = {m: bare_jsbsim_rate(m, rate_hz, args.bare_seconds, spec.nominal_airspeed)
@@ -87,21 +97,24 @@ def main() -> None:
 
     print()
     print(f"bare JSBSim ({', '.join(bare)} at {rate_hz:g} Hz, {args.bare_seconds:g} aircraft-s): "
-          f"{bare_rate:.0f} aircraft-s per wall s")
+          f"{bare_rate:.0f} aircraft-s per CPU s")
     print(f"grid-only run of the same plan: {grid_s:.2f} s wall")
     print()
-    print(f"{'workers':>7} {'wall s':>8} {'mission s':>9} {'RT factor':>9} {'ac-s/s':>8} "
-          f"{'bare s':>7} {'overhead':>8} {'solve s':>8} {'fly s':>7}")
-    for w, wall, rec in rows:
+    print("overhead = wall (or CPU) time of the flown run / bare JSBSim CPU time of the same "
+          "aircraft-seconds")
+    print(f"{'workers':>7} {'wall s':>8} {'CPU s':>7} {'mission s':>9} {'RT factor':>9} "
+          f"{'ac-s/s':>7} {'bare s':>7} {'ovh wall':>8} {'ovh CPU':>8} {'solve s':>8} "
+          f"{'fly s':>7}")
+    for w, wall, cpu, rec in rows:
         ac_s = rec.timing["aircraft_seconds"]
         mission = rec.steps * rec.dt_step_s
         bare_s = ac_s / bare_rate
-        print(f"{w:7d} {wall:8.1f} {mission:9.0f} {mission / wall:9.1f} {ac_s / wall:8.0f} "
-              f"{bare_s:7.1f} {wall / bare_s:8.2f} {rec.timing['solve_s']:8.1f} "
-              f"{rec.timing['fly_s']:7.1f}")
+        print(f"{w:7d} {wall:8.1f} {cpu:7.1f} {mission:9.0f} {mission / wall:9.1f} "
+              f"{ac_s / wall:7.0f} {bare_s:7.1f} {wall / bare_s:8.2f} {cpu / bare_s:8.2f} "
+              f"{rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
     if len(rows) > 1:
         base = rows[0][1]
-        for w, wall, _ in rows[1:]:
+        for w, wall, _, _ in rows[1:]:
             print(f"speed-up of {w} workers over {rows[0][0]}: {base / wall:.2f}x")
         same = all(np.array_equal(records[0].z, r.z) for r in records[1:])
         print(f"flown runs identical across worker counts: {same}")
