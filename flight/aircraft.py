@@ -49,6 +49,24 @@ _SAMPLE_PROPS = (
 )
 
 
+# Order of the values read by Aircraft.guidance_sample() (the guidance loop's one read per tick).
+_GUIDANCE_PROPS = (
+    "simulation/sim-time-sec",
+    "position/lat-geod-deg",
+    "position/long-gc-deg",
+    "position/geod-alt-ft",
+    "velocities/v-east-fps",
+    "velocities/v-north-fps",
+    "flight-path/gamma-rad",
+    "attitude/phi-rad",
+    "velocities/phidot-rad_sec",
+    "attitude/psi-rad",
+    "velocities/vtrue-fps",
+    "aero/beta-rad",
+    "accelerations/Nz",
+)
+
+
 def _node(pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
     """Look up a JSBSim property node once, so reads skip the name lookup."""
     node = pm.get_node(name, False)
@@ -153,6 +171,7 @@ class Aircraft:
         self.stall_hold_s = stall_hold_s
         pm = self.fdm.get_property_manager()
         self._nodes = [_node(pm, name) for name in _SAMPLE_PROPS]
+        self._guidance_reads = [_node(pm, name).get_double_value for name in _GUIDANCE_PROPS]
         self._aileron = _node(pm, "fcs/aileron-cmd-norm")
         self._elevator = _node(pm, "fcs/elevator-cmd-norm")
         self._rudder = _node(pm, "fcs/rudder-cmd-norm")
@@ -259,6 +278,43 @@ class Aircraft:
             v[15],
             v[16],
             v[17] * FT,
+            lat,
+            lon,
+            alt,
+        )
+
+    def guidance_sample(self) -> tuple[float, ...]:
+        """Read what the guidance loop needs, fewer properties than ``sample`` (floats, SI).
+
+        ``(t, east, north, up, v_east, v_north, gamma, roll, roll_rate, heading, airspeed,
+        beta, load_factor, lat, lon, alt)``: ``gamma`` flight-path angle rad, ``roll_rate``
+        the Euler bank rate (d roll / dt) rad/s; ENU as in ``sample``.
+        """
+        t, lat, lon, alt_ft, ve, vn, gam, phi, phid, psi, vt, beta, nz = [
+            f() for f in self._guidance_reads
+        ]
+        alt = alt_ft * FT
+        a = self._anchor
+        dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
+        if abs(dlat) > 0.01 or abs(dlon) > 0.01:
+            self._set_anchor(lat, lon, alt)
+            a = self._anchor
+            dlat, dlon, dalt = 0.0, 0.0, 0.0
+        j = self._jac
+        return (
+            t,
+            a[3] + j[0] * dlat + j[1] * dlon + j[2] * dalt,
+            a[4] + j[3] * dlat + j[4] * dlon + j[5] * dalt,
+            a[5] + j[6] * dlat + j[7] * dlon + j[8] * dalt,
+            ve * FT,
+            vn * FT,
+            gam,
+            phi,
+            phid,
+            psi,
+            vt * FT,
+            beta,
+            nz,
             lat,
             lon,
             alt,

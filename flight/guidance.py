@@ -24,8 +24,12 @@ reference's speed corrected by the schedule error (ahead of schedule: slow down)
 
 Gains come from the envelope (turn rate at usable bank and cruise speed sets the path
 bandwidth ``w``) and from the control authorities measured on the model at cruise
-(``measure_authority``: roll rate per unit aileron, load factor per unit elevator). Guidance
-runs at ``guidance_hz`` (default 20 Hz), JSBSim at the aircraft's rate (default 120 Hz).
+(``measure_authority``: roll rate per unit aileron, load factor per unit elevator, roll time
+constant). Guidance runs at ``guidance_hz`` (default 10 Hz: on the tracking benchmark it
+tracks as well as 20 Hz, p95 cross-track within 0.1 % of a cell, at half the Python cost),
+JSBSim at the aircraft's rate (default 120 Hz). The loop body does scalar arithmetic on plain
+lists and reads the aircraft once per tick (``Aircraft.guidance_sample``); loss is checked
+once per tick, after the tick's integration steps.
 """
 
 from __future__ import annotations
@@ -172,7 +176,7 @@ class Autopilot:
         aircraft: Aircraft,
         envelope: Envelope | None = None,
         *,
-        guidance_hz: float = 20.0,
+        guidance_hz: float = 10.0,
         gains: AutopilotGains | None = None,
     ) -> None:
         self.aircraft = aircraft
@@ -211,6 +215,7 @@ class Autopilot:
         ac = self.aircraft
         c0 = self._trim
         bank_lim = g.bank_share * env.usable_bank_rad
+        tan_lim = math.tan(bank_lim)
         rate_lim = 0.9 * env.bank_rate_max_rad_s
         n_max = env.load_factor_max
         v_lo = 1.2 * env.v_min_mps
@@ -221,55 +226,53 @@ class Autopilot:
         damp = 2.0 * g.path_zeta * g.path_omega
         y_sat = 0.7071 * damp / w2  # times ground speed: caps the intercept angle at 45 deg
 
-        t_ref: list[float] = np.asarray(reference.t, dtype=np.float64).tolist()
-        e_ref: list[float] = np.asarray(reference.east, dtype=np.float64).tolist()
-        n_ref: list[float] = np.asarray(reference.north, dtype=np.float64).tolist()
-        u_ref: list[float] = np.asarray(reference.up, dtype=np.float64).tolist()
-        psi_ref: list[float] = np.unwrap(reference.heading).astype(np.float64).tolist()
-        phi_ref = _centred_rate_limit(t_ref, reference.bank.tolist(), rate_lim)
-        v_ref: list[float] = np.asarray(reference.airspeed, dtype=np.float64).tolist()
-        extra = max(until_s - t_ref[-1], 0.0) + 60.0
-        t_ref.append(t_ref[-1] + extra)
-        e_ref.append(e_ref[-1] + v_ref[-1] * extra * math.sin(psi_ref[-1]))
-        n_ref.append(n_ref[-1] + v_ref[-1] * extra * math.cos(psi_ref[-1]))
-        u_ref.append(u_ref[-1])
-        psi_ref.append(psi_ref[-1])
-        phi_ref.append(0.0)
-        v_ref.append(v_ref[-1])
+        # The reference as per-sample and per-segment lists (the loop does scalar arithmetic
+        # only: no numpy, no attribute look-ups). Bank feed-forward is kept as tan(bank).
+        ref = _Segments(reference, until_s, rate_lim)
+        t_ref, e_ref, n_ref, u_ref, psi_ref, tb_ref, v_ref = (
+            ref.t, ref.e, ref.n, ref.u, ref.psi, ref.tb, ref.v
+        )  # fmt: skip
+        d_e, d_n, inv_seg2, d_psi, d_t, inv_dt, d_tb, d_u, d_v = (
+            ref.de, ref.dn, ref.inv_seg2, ref.dpsi, ref.dt, ref.inv_dt, ref.dtb, ref.du, ref.dv
+        )  # fmt: skip
         last = len(t_ref) - 2
         window = 20.0  # s: the path projection stays within this much of the schedule
 
         rec: list[tuple[float, ...]] = []
+        record = rec.append
+        read = ac.guidance_sample
+        command = ac.set_controls
+        step = ac.step
+        lost = ac.lost
         j = 0  # path segment cursor
         k = 0  # schedule cursor
-        sin, cos, tan, atan, asin = math.sin, math.cos, math.tan, math.atan, math.asin
+        m = 0  # feed-forward (lead) cursor
+        sin, cos, atan, sqrt = math.sin, math.cos, math.atan, math.sqrt
         k_lead_s = g.lead_s
         k_roll_to_rate = g.roll_to_rate
         k_rate_ff = g.rate_ff
         k_rate_p = g.rate_p
-        k_roll_i = g.roll_i
+        k_roll_i_dt = g.roll_i * dt
         k_roll_lead = g.roll_lead_s
         k_beta_to_rudder = g.beta_to_rudder
         k_alt_time_s = g.alt_time_s
-        k_gamma_max_rad = g.gamma_max_rad
-        k_gamma_to_n = g.gamma_to_n
+        gm = g.gamma_max_rad
+        k_gamma_to_n_g = g.gamma_to_n / G0
         k_elev_ff = g.elev_ff
         k_n_p = g.n_p
-        k_n_i = g.n_i
+        k_n_i_dt = g.n_i * dt
         k_speed_p = g.speed_p
-        k_speed_i = g.speed_i
+        k_speed_i_dt = g.speed_i * dt
         k_schedule_gain = g.schedule_gain
+        ail0, elev0, rud0, thr0 = c0.aileron, c0.elevator, c0.rudder, c0.throttle
+        i_roll, i_n, i_speed = self._i_roll, self._i_n, self._i_speed
         while True:
-            s = ac.sample()
+            s = read()
+            record(s)
             t = s[0]
-            rec.append(s)
-            if t >= until_s - 1e-9 or ac.lost is not None:
+            if lost is not None or t >= until_s - 1e-9:
                 break
-            e, n, u = s[1], s[2], s[3]
-            ve, vn, vu = s[4], s[5], s[6]
-            phi, theta = s[7], s[8]
-            p, q, r = s[10], s[11], s[12]
-            vt = s[13]
+            e, n, u, ve, vn, gamma, phi, phi_dot, _, vt, beta, nz = s[1:13]
             # schedule point: reference at the current time
             while k < last and t_ref[k + 1] <= t:
                 k += 1
@@ -279,55 +282,47 @@ class Autopilot:
             if j > 0 and t_ref[j] > t + window:
                 j = k
             while True:
-                de, dn = e_ref[j + 1] - e_ref[j], n_ref[j + 1] - n_ref[j]
-                seg2 = de * de + dn * dn
-                f = ((e - e_ref[j]) * de + (n - n_ref[j]) * dn) / seg2 if seg2 > 0.0 else 1.0
+                f = ((e - e_ref[j]) * d_e[j] + (n - n_ref[j]) * d_n[j]) * inv_seg2[j]
                 if f > 1.0 and j < last and t_ref[j + 1] < t + window:
                     j += 1
                     continue
                 if f < 0.0 and j > 0 and t_ref[j] > t - window:
-                    j -= 1
-                    de2, dn2 = e_ref[j + 1] - e_ref[j], n_ref[j + 1] - n_ref[j]
-                    seg2b = de2 * de2 + dn2 * dn2
-                    fb = ((e - e_ref[j]) * de2 + (n - n_ref[j]) * dn2) / seg2b if seg2b > 0 else 0.0
+                    b = j - 1
+                    fb = ((e - e_ref[b]) * d_e[b] + (n - n_ref[b]) * d_n[b]) * inv_seg2[b]
                     if fb <= 1.0:
+                        j = b
                         continue
-                    j += 1
                 break
             f = 0.0 if f < 0.0 else (1.0 if f > 1.0 else f)
-            pe = e_ref[j] + f * (e_ref[j + 1] - e_ref[j])
-            pn = n_ref[j] + f * (n_ref[j + 1] - n_ref[j])
-            psi_p = psi_ref[j] + f * (psi_ref[j + 1] - psi_ref[j])
-            t_p = t_ref[j] + f * (t_ref[j + 1] - t_ref[j])
-            # lateral guidance
+            pe = e_ref[j] + f * d_e[j]
+            pn = n_ref[j] + f * d_n[j]
+            psi_p = psi_ref[j] + f * d_psi[j]
+            t_p = t_ref[j] + f * d_t[j]
+            # lateral guidance; sin(chi_e) = (ve cos psi_p - vn sin psi_p) / vg
             sp, cp = sin(psi_p), cos(psi_p)
             y = (e - pe) * cp - (n - pn) * sp
-            vg = math.hypot(ve, vn)
-            chi_e = math.atan2(ve, vn) - psi_p
-            chi_e = (chi_e + math.pi) % (2.0 * math.pi) - math.pi
-            ys = y_sat * vg
+            ys = y_sat * sqrt(ve * ve + vn * vn)
             y = ys if y > ys else (-ys if y < -ys else y)
-            a_lat = -w2 * y - damp * vg * sin(chi_e)
+            a_lat = -w2 * y - damp * (ve * cp - vn * sp)
             t_lead = t_p + k_lead_s
-            m = j
+            if m < j or t_ref[m] > t_lead:
+                m = j
             while m < last and t_ref[m + 1] < t_lead:
                 m += 1
-            fl = (t_lead - t_ref[m]) / (t_ref[m + 1] - t_ref[m])
+            fl = (t_lead - t_ref[m]) * inv_dt[m]
             fl = 0.0 if fl < 0.0 else (1.0 if fl > 1.0 else fl)
-            d_phi = phi_ref[m + 1] - phi_ref[m]
-            phi_ff = phi_ref[m] + fl * d_phi
-            phi_cmd = atan(tan(phi_ff) + a_lat / G0)
-            # feed-forward roll rate: the reference's bank rate mapped through the atan above
-            cc, cf = cos(phi_cmd), cos(phi_ff)
-            p_ff = d_phi / (t_ref[m + 1] - t_ref[m]) * (cc * cc) / (cf * cf)
-            if phi_cmd > bank_lim:
+            tb_cmd = tb_ref[m] + fl * d_tb[m] + a_lat / G0
+            # feed-forward roll rate: d atan(tb_cmd)/dt from the reference's tan(bank) slope
+            p_ff = d_tb[m] * inv_dt[m] / (1.0 + tb_cmd * tb_cmd)
+            if tb_cmd > tan_lim:
                 phi_cmd = bank_lim
                 p_ff = 0.0 if p_ff > 0.0 else p_ff
-            elif phi_cmd < -bank_lim:
+            elif tb_cmd < -tan_lim:
                 phi_cmd = -bank_lim
                 p_ff = 0.0 if p_ff < 0.0 else p_ff
+            else:
+                phi_cmd = atan(tb_cmd)
             # roll loop: rate command with a bank lead of one roll time constant
-            phi_dot = p + tan(theta) * (q * sin(phi) + r * cos(phi))
             phi_pred = phi + k_roll_lead * phi_dot
             p_cmd = p_ff + k_roll_to_rate * (phi_cmd - phi_pred + k_roll_lead * p_ff)
             # brake toward the bank limit on the predicted bank, so it is not overshot
@@ -335,34 +330,80 @@ class Autopilot:
             p_lo = -k_roll_to_rate * (bank_lim + phi_pred)
             p_cmd = p_hi if p_cmd > p_hi else (p_lo if p_cmd < p_lo else p_cmd)
             p_cmd = rate_lim if p_cmd > rate_lim else (-rate_lim if p_cmd < -rate_lim else p_cmd)
-            self._i_roll = min(0.3, max(-0.3, self._i_roll + k_roll_i * (p_cmd - phi_dot) * dt))
-            aileron = c0.aileron + k_rate_ff * p_cmd + k_rate_p * (p_cmd - phi_dot) + self._i_roll
-            rudder = c0.rudder - k_beta_to_rudder * s[15]
+            i_roll += k_roll_i_dt * (p_cmd - phi_dot)
+            i_roll = 0.3 if i_roll > 0.3 else (-0.3 if i_roll < -0.3 else i_roll)
+            aileron = ail0 + k_rate_ff * p_cmd + k_rate_p * (p_cmd - phi_dot) + i_roll
+            rudder = rud0 - k_beta_to_rudder * beta
             # vertical: flight-path command from altitude error
-            fs = (t - t_ref[k]) / (t_ref[k + 1] - t_ref[k])
+            fs = (t - t_ref[k]) * inv_dt[k]
             fs = 0.0 if fs < 0.0 else (1.0 if fs > 1.0 else fs)
-            h_cmd = u_ref[k] + fs * (u_ref[k + 1] - u_ref[k])
-            v_sched = v_ref[k] + fs * (v_ref[k + 1] - v_ref[k])
+            h_cmd = u_ref[k] + fs * d_u[k]
+            v_sched = v_ref[k] + fs * d_v[k]
             vt_safe = vt if vt > 1.0 else 1.0
-            sg = vu / vt_safe
-            gamma = asin(-1.0 if sg < -1.0 else (1.0 if sg > 1.0 else sg))
             gamma_cmd = (h_cmd - u) / (k_alt_time_s * vt_safe)
-            gm = k_gamma_max_rad
             gamma_cmd = gm if gamma_cmd > gm else (-gm if gamma_cmd < -gm else gamma_cmd)
-            n_cmd = cos(gamma) / max(cos(phi), 0.2) + vt / G0 * k_gamma_to_n * (gamma_cmd - gamma)
+            cphi = cos(phi)
+            n_cmd = cos(gamma) / (cphi if cphi > 0.2 else 0.2) + vt * k_gamma_to_n_g * (
+                gamma_cmd - gamma
+            )
             n_cmd = 0.0 if n_cmd < 0.0 else (n_max if n_cmd > n_max else n_cmd)
-            n_err = n_cmd - s[16]
-            self._i_n = min(0.5, max(-0.5, self._i_n + k_n_i * n_err * dt))
-            elevator = c0.elevator - k_elev_ff * (n_cmd - 1.0) - k_n_p * n_err - self._i_n
+            n_err = n_cmd - nz
+            i_n += k_n_i_dt * n_err
+            i_n = 0.5 if i_n > 0.5 else (-0.5 if i_n < -0.5 else i_n)
+            elevator = elev0 - k_elev_ff * (n_cmd - 1.0) - k_n_p * n_err - i_n
             # speed: schedule error (t_p - t > 0: ahead of schedule) slows the aircraft
             v_cmd = v_sched * (1.0 - k_schedule_gain * (t_p - t))
-            v_cmd = min(v_hi, max(v_lo, min(1.1 * v_sched, max(0.9 * v_sched, v_cmd))))
+            hi, lo = 1.1 * v_sched, 0.9 * v_sched
+            v_cmd = hi if v_cmd > hi else (lo if v_cmd < lo else v_cmd)
+            v_cmd = v_hi if v_cmd > v_hi else (v_lo if v_cmd < v_lo else v_cmd)
             v_err = v_cmd - vt
-            self._i_speed = min(0.6, max(-0.6, self._i_speed + k_speed_i * v_err * dt))
-            throttle = c0.throttle + k_speed_p * v_err + self._i_speed
-            ac.set_controls(aileron, elevator, rudder, throttle)
-            ac.step(steps)
+            i_speed += k_speed_i_dt * v_err
+            i_speed = 0.6 if i_speed > 0.6 else (-0.6 if i_speed < -0.6 else i_speed)
+            throttle = thr0 + k_speed_p * v_err + i_speed
+            command(aileron, elevator, rudder, throttle)
+            lost = step(steps)
+        self._i_roll, self._i_n, self._i_speed = i_roll, i_n, i_speed
         return _track(rec, ac.lost, ac.frame)
+
+
+class _Segments:
+    """A reference as plain lists for the guidance loop: samples plus per-segment differences.
+
+    One extra sample is appended past the end (and past ``until_s``), continuing straight at
+    the last heading, airspeed and altitude, wings level. ``tb`` is tan of the bank
+    feed-forward (the reference bank rate-limited by ``_centred_rate_limit``).
+    """
+
+    def __init__(self, reference: Reference, until_s: float, rate_lim: float) -> None:
+        t = np.asarray(reference.t, dtype=np.float64)
+        psi = np.unwrap(np.asarray(reference.heading, dtype=np.float64))
+        v = np.asarray(reference.airspeed, dtype=np.float64)
+        phi = _centred_rate_limit(t.tolist(), np.asarray(reference.bank, np.float64).tolist(),
+                                  rate_lim)  # fmt: skip
+        extra = max(until_s - float(t[-1]), 0.0) + 60.0
+        go = v[-1] * extra
+        e = np.append(reference.east, reference.east[-1] + go * math.sin(psi[-1]))
+        n = np.append(reference.north, reference.north[-1] + go * math.cos(psi[-1]))
+        u = np.append(reference.up, reference.up[-1])
+        t = np.append(t, t[-1] + extra)
+        psi = np.append(psi, psi[-1])
+        v = np.append(v, v[-1])
+        tb = np.tan(np.append(phi, 0.0))
+        de, dn, dt = np.diff(e), np.diff(n), np.diff(t)
+        seg2 = de * de + dn * dn
+        with np.errstate(divide="ignore"):
+            inv_dt = np.where(dt > 0.0, 1.0 / dt, 0.0)
+            inv_seg2 = np.where(seg2 > 0.0, 1.0 / seg2, 0.0)
+        self.t, self.e, self.n, self.u = t.tolist(), e.tolist(), n.tolist(), u.tolist()
+        self.psi, self.v, self.tb = psi.tolist(), v.tolist(), tb.tolist()
+        self.de, self.dn, self.dt, self.dpsi = (
+            de.tolist(),
+            dn.tolist(),
+            dt.tolist(),
+            np.diff(psi).tolist(),
+        )
+        self.dtb, self.du, self.dv = np.diff(tb).tolist(), np.diff(u).tolist(), np.diff(v).tolist()
+        self.inv_dt, self.inv_seg2 = inv_dt.tolist(), inv_seg2.tolist()
 
 
 def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[float]:
@@ -394,11 +435,11 @@ def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[
 
 
 def _track(rec: list[tuple[float, ...]], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
-    """Build a FlownTrack from ``Aircraft.sample`` tuples, ENU converted exactly (pymap3d)."""
-    a = np.asarray(rec, dtype=np.float64).reshape(-1, 21)
-    east, north, up = frame.to_enu(a[:, 18], a[:, 19], a[:, 20])
+    """Build a FlownTrack from ``Aircraft.guidance_sample`` tuples, ENU exact (pymap3d)."""
+    a = np.asarray(rec, dtype=np.float64).reshape(-1, 16)
+    east, north, up = frame.to_enu(a[:, 13], a[:, 14], a[:, 15])
     return FlownTrack(
         t=a[:, 0], east=east, north=north, up=up,
-        heading=np.mod(a[:, 9], 2.0 * np.pi), bank=a[:, 7], airspeed=a[:, 13],
-        load_factor=a[:, 16], lat=a[:, 18], lon=a[:, 19], alt=a[:, 20], lost=lost,
+        heading=np.mod(a[:, 9], 2.0 * np.pi), bank=a[:, 7], airspeed=a[:, 10],
+        load_factor=a[:, 12], lat=a[:, 13], lon=a[:, 14], alt=a[:, 15], lost=lost,
     )  # fmt: skip

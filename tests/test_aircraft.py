@@ -85,3 +85,23 @@ def test_leaving_the_altitude_band_is_a_loss() -> None:
 def test_bad_altitude_band_is_rejected() -> None:
     with pytest.raises(ValueError, match="altitude_band_m"):
         Aircraft("c172x", FRAME, altitude_band_m=(300.0, 100.0))
+
+
+def test_guidance_read_agrees_with_the_full_sample() -> None:
+    aircraft = Aircraft("c172x", FRAME)
+    aircraft.trim(0.0, 0.0, 300.0, 0.3, 50.0)
+    c = aircraft.trim_controls
+    aircraft.set_controls(c.aileron + 0.1, c.elevator - 0.05, c.rudder, c.throttle)
+    aircraft.step(round(1.5 / aircraft.dt))  # rolling and pitching: rates are not zero
+    full = aircraft.sample()
+    fast = aircraft.guidance_sample()
+    # t, east, north, up, v_east, v_north | roll, heading, airspeed, beta, load factor | geodetic
+    pairs = [(0, 0), (1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (7, 7), (9, 9), (10, 13), (11, 15),
+             (12, 16), (13, 18), (14, 19), (15, 20)]  # fmt: skip
+    for i_fast, i_full in pairs:
+        assert fast[i_fast] == pytest.approx(full[i_full], rel=1e-12, abs=1e-12), (i_fast, i_full)
+    phi, theta, p, q, r = full[7], full[8], full[10], full[11], full[12]
+    euler_rate = p + math.tan(theta) * (q * math.sin(phi) + r * math.cos(phi))
+    assert abs(euler_rate) > 0.01
+    assert fast[8] == pytest.approx(euler_rate, rel=1e-9)
+    assert fast[6] == pytest.approx(math.asin(full[6] / full[13]), abs=1e-9)

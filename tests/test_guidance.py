@@ -67,9 +67,9 @@ def test_every_supported_aircraft_flies_a_turn(model: str) -> None:
 
 # Golden values: a c172x, trimmed at (0, 0, 300) m heading north at 50 m/s, follows a
 # reference that turns 45 degrees right at the planning bank (0.85 * 45 deg, cell sized for
-# it); position after 20 s. Deterministic (JSBSim and the
+# it), guidance at its default 10 Hz; position after 20 s. Deterministic (JSBSim and the
 # autopilot have no randomness); the tolerance absorbs JSBSim version-level numerical drift.
-GOLDEN_20S = (527.67, 795.31, 300.90)
+GOLDEN_20S = (528.42, 796.12, 298.48)
 GOLDEN_TOL_M = 2.0
 
 
