@@ -337,7 +337,7 @@ class Report:
                 name = "fig5_certainty_zoom.png" if zoom else "fig5_certainty.png"
                 names.append(_save(fig, self.out / name))
 
-            fig, ax = plt.subplots(figsize=(7, 4.5))
+            fig, ax = plt.subplots(figsize=(9, 4.5))
             styles = {"random": ("-", "o"), "first": ("--", "s")}
             for rule in rules:
                 ls, marker = styles.get(rule, (":", "^"))
@@ -372,7 +372,7 @@ class Report:
             ax.set_xlabel("training steps n_train")
             ax.set_ylabel("steps to 98 % certainty")
             ax.set_title("Fig. 7 style: steps to 98 % vs training length (mean ± sd)")
-            ax.legend(fontsize=7, ncol=2)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
             names.append(_save(fig, self.out / "fig7_steps98_vs_training.png"))
 
             panels = [(rule, n) for rule in rules for n in self.lengths[rule]]
@@ -622,6 +622,16 @@ def _claim_overlap(rep: Report, rule: str) -> Claim:
                 f"{gk} {100 * gv.mean():.1f} ± {100 * gv.std(ddof=1):.1f} % vs {other} "
                 f"{100 * ov.mean():.1f} ± {100 * ov.std(ddof=1):.1f} % (t = {_fmt_t(t)})"
             )
+    packs = defaultdict(list)
+    for r in rep.paths:
+        if r.tie_break == rule and r.packed_share is not None:
+            packs[_path_kind(r)].append(r.packed_share)
+    if packs:
+        lines.append(
+            "over the whole evaluation, predictions made in packs (UAVs sharing cell and heading, "
+            "i.e. following one another): "
+            + ", ".join(f"{k} {_pct(_mean(v))}" for k, v in sorted(packs.items()))
+        )
     return ok, "; ".join(lines)
 
 
@@ -678,19 +688,36 @@ def verdicts(rep: Report) -> list[str]:
         out.append(f"{i}. *{title}* — {head} (rule: {rule_text}).\n" + "\n".join(body))
     for rule in rules:
         longest = rep.lengths[rule][-1]
-        overlap = {
-            lb: stat(r.overlap_50 for r in rep.group(lb, longest, rule)) for lb in rep.labels
-        }
+        groups = {lb: rep.group(lb, longest, rule) for lb in rep.labels}
+        groups = {lb: g for lb, g in groups.items() if g}
+        overlap = {lb: stat(r.overlap_50 for r in g) for lb, g in groups.items()}
+        packs = {lb: stat(r.packed_share for r in g) for lb, g in groups.items()}
         out.append(
             f"Overlap in the {rep.team}-UAV runs, tie-break {rule}, n_train {longest} (share of "
             "repeat scans until 50 % certainty): "
             + "; ".join(
-                f"{lb} {100 * s.mean:.1f} ± {100 * s.std:.1f} %"
-                for lb, s in overlap.items()
-                if s.total
+                f"{lb} {100 * s.mean:.1f} ± {100 * s.std:.1f} %" for lb, s in overlap.items()
             )
+            + ". Share of predictions made by UAVs in packs (sharing cell and heading with "
+            "another, i.e. following it): "
+            + "; ".join(f"{lb} {_pct(s.mean)}" for lb, s in packs.items())
             + "."
         )
+    return out
+
+
+def identical_over_seeds(rep: Report) -> list[str]:
+    """Name the groups whose runs are identical over seeds (nothing random in them)."""
+    groups: dict[str, list[Run]] = {}
+    for rule, label, n_train in rep.cells():
+        groups[f"{label} ({rule}, n_train {n_train})"] = rep.group(label, n_train, rule)
+    for r in rep.paths:
+        groups.setdefault(f"paths {_path_kind(r)} ({r.tie_break})", []).append(r)
+    out = []
+    for name, runs in groups.items():
+        keys = {(tuple(r.steps_to.items()), r.overlap_50, r.mae) for r in runs}
+        if len(runs) > 1 and len(keys) == 1:
+            out.append(name)
     return out
 
 
@@ -729,6 +756,17 @@ def write_report(out_dir: str | Path) -> Path:
         "is the standard deviation over seeds; censored runs (98 % not reached) count as "
         "n_eval + 1 steps in the comparisons.",
         "",
+    ]
+    same = identical_over_seeds(rep)
+    if same:
+        lines += [
+            "Identical over seeds (nothing random in them: fixed starts, no learning and a "
+            "fixed tie-break order, so their seeds are one run and their spread is 0): "
+            + ", ".join(same)
+            + ".",
+            "",
+        ]
+    lines += [
         "## Verdicts",
         "",
         *[f"{v}\n" for v in verdicts(rep)],
