@@ -229,3 +229,28 @@ def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["view", str(run), "--no-spawn"]) == 0
     assert f"rerun {run / 'run.rrd'}" in capsys.readouterr().out
     assert main(["view", str(tmp_path)]) == 2
+
+
+def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
+    sc = _scenario(tmp_path, steps=3, count=2)
+    a, b = fly_search(sc, workers=1), fly_search(sc, workers=2)
+    assert b.timing["workers"] == 2.0
+    np.testing.assert_array_equal(a.z, b.z)
+    np.testing.assert_array_equal(a.flown["east"], b.flown["east"])
+
+
+def test_footprint_sensor_scans_every_covered_cell(tmp_path: Path) -> None:
+    sc = _scenario(tmp_path, steps=3, count=2, extra="footprint_radius_m = 320.0")
+    rec = fly_search(sc)
+    fr = rec.frame
+    gx, gy = np.meshgrid(np.arange(5), np.arange(4), indexing="ij")
+    ce, cn = fr.cell_centre(gx, gy)
+    for t in range(1, rec.steps + 1):
+        flown = rec.flown
+        near = np.zeros((5, 4), dtype=bool)
+        for v in (0, 1):  # each aircraft's position at the scan instant t * dt
+            sel = np.flatnonzero(flown["vehicle_id"] == v)
+            k = sel[np.argmin(np.abs(flown["time"][sel] - t * rec.dt_step_s))]
+            near |= np.hypot(ce - flown["east"][k], cn - flown["north"][k]) <= 320.0
+        np.testing.assert_array_equal(rec.z[t] < rec.z[t - 1], near, err_msg=f"step {t}")
+        assert near.sum() > 2  # more than the cells under the two aircraft
