@@ -2,10 +2,10 @@
 
 (a) Overhead: wall time of a guided flight (``Autopilot.fly``, guidance at its default 10 Hz,
 and at 20 Hz for comparison; JSBSim at 120 Hz) divided by the wall time of bare
-``FGFDMExec.run()`` stepping of the same model for the same aircraft-seconds (best of
-``--repeats`` runs each, bare and guided interleaved within each repeat so machine load hits
-both alike). Target <= 1.3. The same ratio in process CPU time is printed beside it (less
-disturbed when other jobs share the machine).
+``FGFDMExec.run()`` stepping of the same model for the same aircraft-seconds. Bare and guided
+run back to back in each of ``--repeats`` repeats; the headline is the median over repeats of
+each repeat's ratio (robust when other jobs share the machine), beside it the same in process
+CPU time and the ratio of the best times. Target <= 1.3.
 
 (b) Quality per supported aircraft on a route of 45-degree turns at the smallest flyable cell
 size ``min_cell_size(v_cruise, planning bank)`` (random turns, seeded), where the planning bank
@@ -23,7 +23,7 @@ Printed: p95 cross-track error as a share of the cell (target < 15 %), p95 timin
 bank vs the usable bank limit, max load factor vs its limit, min airspeed margin over stall,
 and for "casadi" the generator's fallbacks.
 
-    .venv/bin/python benchmarks/tracking.py [--turns 24] [--seed 3] [--seconds 60] [--repeats 5]
+    .venv/bin/python benchmarks/tracking.py [--turns 24] [--seed 3] [--seconds 20] [--repeats 15]
 """
 
 from __future__ import annotations
@@ -57,8 +57,11 @@ _FIELDS = ("t", "east", "north", "up", "heading", "bank", "airspeed", "load_fact
            "lon", "alt")  # fmt: skip
 
 
-def overhead(model: str, seconds: float, repeats: int) -> dict[str, tuple[float, float]]:
-    """Best (wall, CPU) times (s) of bare stepping and of guided flight at 10 and 20 Hz."""
+def overhead(model: str, seconds: float, repeats: int) -> dict[str, list[tuple[float, float]]]:
+    """(wall, CPU) times (s) per repeat of bare stepping and of guided flight at 10 and 20 Hz.
+
+    Each repeat runs the three back to back, so one repeat's ratios see the same machine load.
+    """
     env = envelope_for(model)
     v = env.v_cruise_mps
     bank = planning_bank(model)
@@ -66,11 +69,7 @@ def overhead(model: str, seconds: float, repeats: int) -> dict[str, tuple[float,
     cells = math.ceil(seconds * v / cell) + 2
     turns = np.tile([0, 1, 0, -1], cells // 4 + 1)[:cells]
     ref = arc_reference(turns, cell, v, bank, up_m=UP)
-    best = {key: (math.inf, math.inf) for key in ("bare", "10 Hz", "20 Hz")}
-
-    def keep(key: str, wall: float, cpu: float) -> None:
-        best[key] = (min(best[key][0], wall), min(best[key][1], cpu))
-
+    runs: dict[str, list[tuple[float, float]]] = {"bare": [], "10 Hz": [], "20 Hz": []}
     for _ in range(repeats):
         ac = Aircraft(model, FRAME)
         ac.trim(0.0, 0.0, UP, 0.0, v)
@@ -78,15 +77,15 @@ def overhead(model: str, seconds: float, repeats: int) -> dict[str, tuple[float,
         w0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n):
             fdm.run()
-        keep("bare", time.perf_counter() - w0, time.process_time() - c0)
+        runs["bare"].append((time.perf_counter() - w0, time.process_time() - c0))
         for hz in (10.0, 20.0):
             ac = Aircraft(model, FRAME)
             ac.trim(0.0, 0.0, UP, 0.0, v)
             pilot = Autopilot(ac, guidance_hz=hz)
             w0, c0 = time.perf_counter(), time.process_time()
             pilot.fly(ref, seconds)
-            keep(f"{hz:.0f} Hz", time.perf_counter() - w0, time.process_time() - c0)
-    return best
+            runs[f"{hz:.0f} Hz"].append((time.perf_counter() - w0, time.process_time() - c0))
+    return runs
 
 
 def fly_arcs(
@@ -143,22 +142,27 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--turns", type=int, default=24, help="cells on the route")
     parser.add_argument("--seed", type=int, default=3)
-    parser.add_argument("--seconds", type=float, default=60.0, help="flight time for (a)")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=20.0, help="flight time for (a)")
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--no-casadi", action="store_true", help="skip the CasADi route")
     args = parser.parse_args()
 
     print("(a) tracking overhead: guided flight / bare FGFDMExec.run(), "
-          f"{args.seconds:.0f} s of flight, best of {args.repeats}; target <= 1.3")  # fmt: skip
-    print(f"{'model':>10} {'bare s':>8} {'10 Hz s':>8} {'ratio':>6} {'cpu':>5} "
-          f"{'20 Hz s':>8} {'ratio':>6} {'cpu':>5}")  # fmt: skip
+          f"{args.seconds:.0f} s of flight, {args.repeats} back-to-back repeats; ratios: median "
+          "over repeats of each repeat's ratio (wall; CPU), and best guided / best bare; "
+          "target <= 1.3")  # fmt: skip
+    print(f"{'model':>10} {'bare s':>7} | {'10 Hz':>6} {'cpu':>5} {'best':>5} | "
+          f"{'20 Hz':>6} {'cpu':>5} {'best':>5}")  # fmt: skip
     for model in SUPPORTED_MODELS:
-        b = overhead(model, args.seconds, args.repeats)
-        cols = " ".join(
-            f"{b[k][0]:8.3f} {b[k][0] / b['bare'][0]:6.2f} {b[k][1] / b['bare'][1]:5.2f}"
-            for k in ("10 Hz", "20 Hz")
-        )
-        print(f"{model:>10} {b['bare'][0]:8.3f} {cols}")
+        runs = overhead(model, args.seconds, args.repeats)
+        bare = np.asarray(runs["bare"])
+        cols = []
+        for key in ("10 Hz", "20 Hz"):
+            guided = np.asarray(runs[key])
+            ratio = np.median(guided / bare, axis=0)
+            best = guided[:, 0].min() / bare[:, 0].min()
+            cols.append(f"{ratio[0]:6.2f} {ratio[1]:5.2f} {best:5.2f}")
+        print(f"{model:>10} {bare[:, 0].min():7.3f} | {cols[0]} | {cols[1]}")
 
     rng = np.random.default_rng(args.seed)
     turns = random_turns(args.turns, rng)
