@@ -284,7 +284,8 @@ class LMSpec(_Model):
         default=3, description="an integer >= 1 (LM iterations per update)"
     )
     window: PositiveInt = Field(
-        default=64, description="an integer >= 1 (steps of experience kept: samples per vehicle feeding a network set)"
+        default=64,
+        description="an integer >= 1 (steps of experience kept per vehicle feeding a network set)",
     )
     mu_init: StrictFloat = Field(default=1e-2, gt=0, description="a damping > 0")
     mu_min: StrictFloat = Field(default=1e-3, gt=0, description="a damping > 0, <= mu_init")
