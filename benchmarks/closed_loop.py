@@ -81,23 +81,33 @@ def main() -> None:
     grid = grid_only_certainty(sc)
     grid_s = time.perf_counter() - t0
 
+    rate_hz = 120.0
+
+    def bare() -> float:
+        """Mean over the team's models of the best of three short bare measurements."""
+        return float(np.mean([
+            max(bare_jsbsim_rate(m, rate_hz, args.bare_seconds / 3, spec.nominal_airspeed)
+                for _ in range(3))
+            for m in spec.model_names
+        ]))
+
+    # bare stepping is measured just before and just after each flown run (the machine's
+    # other load drifts), and each run is compared with the mean of its two neighbours
     rows = []
     records = []
+    rates = [bare()]
     for w in args.workers:
         t0, c0 = time.perf_counter(), cpu_seconds()
         rec = fly_search(sc, workers=w)
         wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+        rates.append(bare())
         records.append(rec)
-        rows.append((w, wall, cpu, rec))
-
-    rate_hz = 120.0
-    bare = {m: bare_jsbsim_rate(m, rate_hz, args.bare_seconds, spec.nominal_airspeed)
-            for m in spec.model_names}
-    bare_rate = float(np.mean(list(bare.values())))
+        rows.append((w, wall, cpu, rec, 0.5 * (rates[-2] + rates[-1])))
 
     print()
-    print(f"bare JSBSim ({', '.join(bare)} at {rate_hz:g} Hz, {args.bare_seconds:g} aircraft-s): "
-          f"{bare_rate:.0f} aircraft-s per CPU s")
+    print(f"bare JSBSim ({', '.join(spec.model_names)} at {rate_hz:g} Hz, best of 3 x "
+          f"{args.bare_seconds / 3:g} aircraft-s, before/after each run): "
+          + ", ".join(f"{r:.0f}" for r in rates) + " aircraft-s per CPU s")
     print(f"grid-only run of the same plan: {grid_s:.2f} s wall")
     print()
     print("overhead = wall (or CPU) time of the flown run / bare JSBSim CPU time of the same "
@@ -105,7 +115,7 @@ def main() -> None:
     print(f"{'workers':>7} {'wall s':>8} {'CPU s':>7} {'mission s':>9} {'RT factor':>9} "
           f"{'ac-s/s':>7} {'bare s':>7} {'ovh wall':>8} {'ovh CPU':>8} {'solve s':>8} "
           f"{'fly s':>7}")
-    for w, wall, cpu, rec in rows:
+    for w, wall, cpu, rec, bare_rate in rows:
         ac_s = rec.timing["aircraft_seconds"]
         mission = rec.steps * rec.dt_step_s
         bare_s = ac_s / bare_rate
@@ -114,7 +124,7 @@ def main() -> None:
               f"{rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
     if len(rows) > 1:
         base = rows[0][1]
-        for w, wall, _, _ in rows[1:]:
+        for w, wall, _, _, _ in rows[1:]:
             print(f"speed-up of {w} workers over {rows[0][0]}: {base / wall:.2f}x")
         same = all(np.array_equal(records[0].z, r.z) for r in records[1:])
         print(f"flown runs identical across worker counts: {same}")
