@@ -63,7 +63,7 @@ def add_run(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Run a grid-only search and write its run folder; print where it wrote."""
+    """Run a scenario (flown when it has ``[flight]``), write its run folder, say where."""
     from bridge.grid_run import default_run_dir, run_grid
 
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
@@ -177,15 +177,19 @@ def cmd_view(args: argparse.Namespace) -> int:
 COMMANDS: list[Command] = [
     Command(
         name="run",
-        help="run a grid-only search and write a run folder",
+        help="run a scenario (grid-only, or flown when it has [flight]) into a run folder",
         description=(
-            "Run a scenario on the cellular grid (no flight) with a progress bar and write a "
-            "run folder: scenario.resolved.json, metrics.csv (step, total_uncertainty, "
+            "Run a scenario with a progress bar: on the cellular grid, or, when the scenario "
+            "has a [flight] section, flown by JSBSim aircraft along CasADi trajectories (the "
+            "map learns only from the cells really flown over). Writes a run folder: "
+            "scenario.resolved.json, metrics.csv (step, total_uncertainty, "
             "certainty, fully_searched_cells, live_vehicles), paths.csv (step, vehicle_id, "
             "x, y, heading, alive), final_map.npy, summary.json (steps_to_certainty for 50/75/"
             "90/98 %, final_certainty, status) and the plots certainty.png and paths.png. "
             "Rows are flushed as steps finish: an interrupted run (Ctrl-C) keeps its finished "
-            'steps and a summary with status "interrupted".'
+            'steps and a summary with status "interrupted". Flown runs add '
+            "flown_tracks.parquet, planned_tracks.parquet, tracks3d.png, run.rrd (rerun) and "
+            "a flight section in summary.json."
         ),
         add_arguments=add_run,
         run=cmd_run,
@@ -193,6 +197,7 @@ COMMANDS: list[Command] = [
             "uavsearch run scenarios/paper-greedy.toml",
             "uavsearch run scenarios/paper-cooperative.toml --seed 3 --out runs/coop-3",
             "uavsearch run scenarios/losses.toml --steps 100 --no-plots",
+            "uavsearch run scenarios/quickstart.toml          # flown: three c172x",
         ),
     ),
     Command(
