@@ -21,6 +21,7 @@ above that, sustained diagonal runs after straight ones are where scheduled visi
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
@@ -191,12 +192,14 @@ class FlightSpec(_Section):
                     "bank_limit_deg", self.bank_limit_deg,
                     f"at most {math.degrees(most):.1f} deg for {name}",
                 )
-            turn = smallest_cell(v, env.usable_bank_rad)
+            bank = planning_bank_rad(env)
+            turn = smallest_cell(v, bank)
             keep = schedule_cell(v, float(self.tolerance_share))
             if self.cell_size_m < max(turn, keep) - 1e-6:
                 why = (
                     f"one 45-degree turn per cell at {v:.1f} m/s (diagonals {DIAGONAL * v:.1f} "
-                    f"m/s) with {math.degrees(env.usable_bank_rad):.0f} deg bank"
+                    f"m/s) with the {math.degrees(bank):.1f} deg bank references are planned to "
+                    f"({math.degrees(env.usable_bank_rad):.1f} deg usable)"
                     if turn >= keep else
                     f"straight and diagonal steps on schedule at {v:.1f} m/s (speeding up to "
                     f"{DIAGONAL * v:.1f} m/s at {ACCEL_MPS2} m/s^2 lags "
@@ -280,10 +283,11 @@ class FlightSpec(_Section):
     def smallest_cell_for(self, model: str) -> float:
         """Smallest cell size (m) at which ``model`` flies this section's turns and schedule.
 
+        Turns are sized for the bank the references are planned to (:func:`planning_bank_rad`).
         With a derived airspeed the speed itself depends on the cell, so this is found by
         bisection on ``cell >= max(turn geometry, schedule lag)`` at ``V(cell)``.
         """
-        bank = self.envelope(model).usable_bank_rad
+        bank = planning_bank_rad(self.envelope(model))
         lo, hi = self.speed_band
         share = float(self.tolerance_share)
 
@@ -304,6 +308,28 @@ class FlightSpec(_Section):
         if self.dt_step_s is not None:
             return float(self.dt_step_s)
         return float(self.cell_size_m) / self.nominal_airspeed
+
+
+def planning_bank_rad(
+    envelope: Envelope, trajectory_settings: Mapping[str, Any] | None = None
+) -> float:
+    """Bank (rad) the trajectory generator plans references to for ``envelope``.
+
+    ``TrajectorySettings.bank_share`` of the usable bank (the rest is the autopilot's room to
+    correct), i.e. :meth:`flight.trajectory.FlightLimits.from_envelope`'s ``bank_max_rad``
+    under ``trajectory_settings`` (keyword arguments of
+    :class:`flight.trajectory.TrajectorySettings`; default: the flown loop's
+    :data:`bridge.closed_loop.TRAJECTORY_SETTINGS`). Cells are sized for this bank; realised
+    banks are still checked against the envelope's usable bank.
+    """
+    from flight.trajectory import FlightLimits, TrajectorySettings
+
+    if trajectory_settings is None:  # imported late: closed_loop imports this module
+        from bridge.closed_loop import TRAJECTORY_SETTINGS
+
+        trajectory_settings = TRAJECTORY_SETTINGS
+    settings = TrajectorySettings(**dict(trajectory_settings))
+    return FlightLimits.from_envelope(envelope, settings).bank_max_rad
 
 
 def smallest_cell(v_mps: float, bank_rad: float) -> float:

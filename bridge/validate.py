@@ -1,7 +1,9 @@
 """Before a flight: can every turn the planner may order be flown at this cell, speed and bank.
 
 :func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
-``V`` and the usable bank, a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
+``V`` and the bank the trajectory generator plans references to
+(:func:`bridge.flight_spec.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
+left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
 45-degree turn per cell is flyable when each cell edge holds the two tangent lengths
 ``R tan(22.5 deg)`` (straight edges flown at ``V``, diagonal edges at ``sqrt(2) V``), and the
 smallest such cell is reported (:func:`bridge.flight_spec.smallest_cell`).
@@ -11,7 +13,7 @@ planner can order (a full circle of 45-degree turns, left-right reversals every 
 diagonal run, the switch between straight and diagonal steps) through the same generator and
 autopilot as a mission, and reports the realised maximum bank, load factor, turn rate,
 minimum airspeed margin over stall, cross-track error against the reference, and the share of
-cell visits flown, against the limits.
+cell visits flown, against the limits (the realised bank against the full usable bank).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.flight_spec import DIAGONAL, schedule_lag, smallest_cell
+from bridge.flight_spec import DIAGONAL, planning_bank_rad, schedule_lag, smallest_cell
 from bridge.scenario import Scenario, ScenarioError
 from flight.envelope import G0, turn_radius
 
@@ -40,7 +42,11 @@ WORST_TURNS = np.array(
 
 @dataclass(frozen=True)
 class ModelCheck:
-    """Geometric flyability of one model (SI units; degrees where named)."""
+    """Geometric flyability of one model (SI units; degrees where named).
+
+    ``bank_deg``: the planning bank the turn radii and cells are sized for;
+    ``usable_bank_deg``: the envelope's usable bank (the realised-bank limit).
+    """
 
     model: str
     airspeed_mps: float
@@ -48,6 +54,7 @@ class ModelCheck:
     v_low_mps: float
     v_max_mps: float
     bank_deg: float
+    usable_bank_deg: float
     turn_radius_m: float
     turn_radius_diagonal_m: float
     turn_cell_m: float
@@ -78,11 +85,12 @@ def check_scenario(scenario: Scenario) -> list[ModelCheck]:
     out = []
     for model in spec.model_names:
         env = spec.envelope(model)
-        bank = env.usable_bank_rad
+        bank = planning_bank_rad(env)
         out.append(ModelCheck(
             model=model, airspeed_mps=v, diagonal_airspeed_mps=DIAGONAL * v,
             v_low_mps=env.v_min_mps * (1.0 + STALL_MARGIN), v_max_mps=env.v_max_mps,
-            bank_deg=math.degrees(bank), turn_radius_m=turn_radius(v, bank),
+            bank_deg=math.degrees(bank), usable_bank_deg=math.degrees(env.usable_bank_rad),
+            turn_radius_m=turn_radius(v, bank),
             turn_radius_diagonal_m=turn_radius(DIAGONAL * v, bank),
             turn_cell_m=smallest_cell(v, bank), schedule_lag_m=schedule_lag(v),
             box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
@@ -196,14 +204,15 @@ def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
 def format_checks(checks: list[ModelCheck]) -> str:
     """Format the geometric checks as a table, one row per model, and a verdict line."""
     lines = [
-        f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank':>5} "
+        f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank plan/max':>13} "
         f"{'R m':>5} {'R_diag':>6} {'turn cell':>9} {'lag/box m':>10} {'min cell':>8} "
         f"{'cell':>6}  verdict",
     ]
     for c in checks:
         lines.append(
             f"{c.model:<10} {c.airspeed_mps:6.1f} {c.diagonal_airspeed_mps:6.1f} "
-            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:5.1f} {c.turn_radius_m:5.0f} "
+            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:6.1f}/{c.usable_bank_deg:<6.1f} "
+            f"{c.turn_radius_m:5.0f} "
             f"{c.turn_radius_diagonal_m:6.0f} {c.turn_cell_m:9.0f} "
             f"{c.schedule_lag_m:4.0f}/{c.box_m:<5.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
             f"{'flyable' if c.flyable else 'NOT flyable'}"
@@ -211,7 +220,8 @@ def format_checks(checks: list[ModelCheck]) -> str:
     worst = max(c.min_cell_m for c in checks)
     lines.append(
         f"smallest flyable cell size for this team: {math.ceil(worst - 1e-6)} m (a 45-degree "
-        "turn per cell, and the straight-to-diagonal speed-up lag inside the waypoint box)"
+        "turn per cell at the planning bank, and the straight-to-diagonal speed-up lag inside "
+        "the waypoint box)"
     )
     return "\n".join(lines)
 
