@@ -10,6 +10,8 @@ at ``/dev/null``.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import io
 import math
 import os
 import sys
@@ -22,6 +24,9 @@ FT = 0.3048
 """Metres per foot."""
 
 jsbsim.FGJSBBase().debug_lvl = 0
+
+_LIBC = ctypes.CDLL(None) if sys.platform != "win32" else None
+"""The C library of this process, to flush its stdio buffers (see :func:`silenced`)."""
 
 
 class UnknownModelError(ValueError):
@@ -47,20 +52,37 @@ def available_models(aircraft_dir: str | os.PathLike[str] | None = None) -> list
 
 @contextlib.contextmanager
 def silenced() -> Iterator[None]:
-    """Point file descriptors 1 and 2 at /dev/null for the block (JSBSim's C++ output)."""
+    """Discard JSBSim's console output for the block.
+
+    The ``jsbsim`` module writes some C++ stream output through Python's ``sys.stdout`` and
+    ``sys.stderr`` (seen where they are not file descriptors 1 and 2: notebooks, pytest's
+    capture) and some straight to the descriptors, so both are redirected: the Python streams
+    to a discarding stream and descriptors 1 and 2 to /dev/null. C's stdio buffers are flushed
+    before the descriptors are restored, else buffered text would surface on the real ones.
+    """
     sys.stdout.flush()
     sys.stderr.flush()
+    _flush_c_streams()
     saved = [os.dup(1), os.dup(2)]
     devnull = os.open(os.devnull, os.O_WRONLY)
+    sink = io.StringIO()
     try:
         os.dup2(devnull, 1)
         os.dup2(devnull, 2)
-        yield
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            yield
     finally:
+        _flush_c_streams()
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
         for fd in (*saved, devnull):
             os.close(fd)
+
+
+def _flush_c_streams() -> None:
+    """Flush every C stdio output stream (``fflush(NULL)``); a no-op where libc is not found."""
+    if _LIBC is not None:
+        _LIBC.fflush(None)
 
 
 def make_fdm(
@@ -84,12 +106,13 @@ def make_fdm(
         if aircraft_dir is not None:
             fdm.set_aircraft_path(str(Path(aircraft_dir).resolve()))
         ok = fdm.load_model(model)
+        if ok:  # models that declare <output> files: point them at /dev/null, switch them off
+            for i in range(64):  # (JSBSim may report on stderr that it cannot open the name)
+                if not fdm.set_output_filename(i, os.devnull):
+                    break
+            fdm.disable_output()
     if not ok:
         raise UnknownModelError(f"JSBSim failed to load model {model!r} from {where}")
-    for i in range(64):  # models that declare <output> files: point them at /dev/null
-        if not fdm.set_output_filename(i, os.devnull):
-            break
-    fdm.disable_output()
     fdm.set_dt(1.0 / rate_hz)
     return fdm
 
