@@ -221,19 +221,9 @@ class FlightSpec(_Section):
                 "flight.aircraft", list(self.aircraft),
                 f"one model name, or a list of {n} names (one per vehicle)",
             )
-        seen: set[int] = set()
-        for i, f in enumerate(self.failures):
-            if f.vehicle >= n:
-                raise _problem(
-                    f"flight.failures[{i}].vehicle", f.vehicle, f"a vehicle id 0..{n - 1}"
-                )
-            if f.vehicle in seen:
-                raise _problem(
-                    f"flight.failures[{i}].vehicle", f.vehicle, "one failure per vehicle"
-                )
-            if f.step > steps:
-                raise _problem(f"flight.failures[{i}].step", f.step, f"a step 1..{steps} (steps)")
-            seen.add(f.vehicle)
+        from bridge.scenario import check_vehicle_events
+
+        check_vehicle_events(self.failures, "flight.failures", n, steps, "one failure per vehicle")
 
     def models_for(self, n: int) -> tuple[str, ...]:
         """Return the model of each of ``n`` vehicles (the list was checked against the team)."""

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import json
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from functools import cached_property
 from pathlib import Path
 from types import UnionType
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Protocol, Union, get_args, get_origin
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,6 +84,41 @@ class _FieldProblem(ValueError):
         self.path = path
         self.value = value
         self.accepted = accepted
+
+
+class VehicleEvent(Protocol):
+    """A scheduled event of one vehicle (a ``[[losses]]`` or ``[[flight.failures]]`` entry)."""
+
+    @property
+    def vehicle(self) -> int:
+        """The vehicle's id."""
+        ...
+
+    @property
+    def step(self) -> int:
+        """The step (>= 1) at which it happens."""
+        ...
+
+
+def check_vehicle_events(
+    events: Sequence[VehicleEvent], where: str, n: int, steps: int, once: str
+) -> None:
+    """Check scheduled events against the team and run: ids ``0..n-1``, one per vehicle, steps.
+
+    ``where`` names the list in messages (``losses``, ``flight.failures``); ``once`` is what
+    is accepted when a vehicle appears twice. Raises the schema's field error for the first.
+    """
+    seen: set[int] = set()
+    for i, event in enumerate(events):
+        if event.vehicle >= n:
+            raise _FieldProblem(
+                f"{where}[{i}].vehicle", event.vehicle, f"a vehicle id 0..{n - 1}"
+            )
+        if event.vehicle in seen:
+            raise _FieldProblem(f"{where}[{i}].vehicle", event.vehicle, once)
+        if event.step > steps:
+            raise _FieldProblem(f"{where}[{i}].step", event.step, f"a step 1..{steps} (steps)")
+        seen.add(event.vehicle)
 
 
 class _Model(BaseModel):
@@ -442,21 +477,7 @@ class Scenario(_Model):
                 f"that stays viable: {err}",
             ) from None
         n = self.team.n_vehicles
-        seen: set[int] = set()
-        for i, loss in enumerate(self.losses):
-            if loss.vehicle >= n:
-                raise _FieldProblem(
-                    f"losses[{i}].vehicle", loss.vehicle, f"a vehicle id 0..{n - 1}"
-                )
-            if loss.vehicle in seen:
-                raise _FieldProblem(
-                    f"losses[{i}].vehicle", loss.vehicle, "each vehicle lost at most once"
-                )
-            if loss.step > self.steps:
-                raise _FieldProblem(
-                    f"losses[{i}].step", loss.step, f"a step 1..{self.steps} (steps)"
-                )
-            seen.add(loss.vehicle)
+        check_vehicle_events(self.losses, "losses", n, self.steps, "each vehicle lost at most once")
         for i, rect in enumerate(self.area.prior):
             if rect.value is not None and not self.sensor.C <= rect.value <= 1:
                 raise _FieldProblem(
@@ -840,6 +861,8 @@ __all__ = [
     "STRATEGY_KINDS",
     "Scenario",
     "ScenarioError",
+    "VehicleEvent",
+    "check_vehicle_events",
     "load_scenario",
     "read_mask",
     "scenario_from_dict",
