@@ -16,7 +16,7 @@ from pathlib import Path
 from bridge.scenario import Scenario, ScenarioError, load_scenario
 
 VIEW_HINT = "rerun {path}"
-"""How to open a recording by hand (the rerun viewer ships with rerun-sdk)."""
+"""How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
 
 
 def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
@@ -111,8 +111,11 @@ def cmd_view(args: argparse.Namespace) -> int:
         )
     viewer = _viewer_command()
     if args.no_spawn or not has_display() or viewer is None:
-        why = "no display found" if not has_display() else "not spawning the viewer"
-        print(f"{why}; open the recording with:\n  {VIEW_HINT.format(path=rrd)}")
+        why = ("no display found" if not has_display() else
+               "rerun viewer not found" if viewer is None else "not spawning the viewer")
+        hint = (VIEW_HINT.format(path=rrd) if viewer is None or shutil.which("rerun")
+                else " ".join([*viewer, str(rrd)]))
+        print(f"{why}; open the recording with:\n  {hint}")
         print("(or drag the file into the viewer at https://app.rerun.io)")
         return 0
     subprocess.Popen([*viewer, str(rrd)], start_new_session=True)

@@ -105,7 +105,8 @@ class FlightSpec(_Section):
     cell_size_m: Number = Field(gt=0, description="the side of a cell in m (> 0)")
     airspeed_mps: Number | None = Field(
         default=None, gt=0,
-        description="the nominal (straight-step) true airspeed in m/s, default derived",
+        description="a true airspeed in m/s > 0 for straight steps (default: derived from the "
+        "aircraft's speed band)",
     )
     origin_lat: Number = Field(
         default=47.3977, gt=-90, lt=90,
@@ -167,7 +168,7 @@ class FlightSpec(_Section):
         for i, name in enumerate(names):
             if name not in known:
                 where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
-                raise _problem(where, name, "one of the models: " + _model_list(known))
+                raise _problem(where, name, "one of the models: " + _model_list(known, name))
         lo, hi = self.speed_band
         v = self.nominal_airspeed
         if self.airspeed_mps is not None and not (lo <= v and DIAGONAL * v <= hi):
@@ -364,13 +365,19 @@ def _base_envelope(model: str, aircraft_dir: str | None) -> Envelope:
     return envelope_for(model, aircraft_dir)
 
 
-def _model_list(known: list[str]) -> str:
-    """Supported (tested) models first, then how many other loadable models there are."""
+def _model_list(known: list[str], given: str) -> str:
+    """Supported (tested) models, then the closest other loadable names and how many there are."""
+    import difflib
+
     from flight.envelope import SUPPORTED_MODELS
 
     tested = [m for m in SUPPORTED_MODELS if m in known]
     others = [m for m in known if m not in tested]
     text = ", ".join(tested) + " (tested)"
     if others:
-        text += ", or another loadable model: " + ", ".join(others)
+        close = difflib.get_close_matches(given, others, n=4, cutoff=0.5)
+        shown = close or others[:8]
+        rest = "closest: " if close else "e.g. "
+        text += (f", or another of the {len(others)} loadable models ({rest}{', '.join(shown)}"
+                 f"{'' if close or len(others) <= 8 else ', ...'})")
     return text

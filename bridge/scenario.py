@@ -758,11 +758,31 @@ def describe_validation_error(err: ValidationError) -> str:
     """One line for the first problem pydantic found: field path, value given, what is accepted."""
     errors = err.errors(include_url=False)
     first = errors[0]
-    loc = tuple(first["loc"])
+    loc = _field_loc(tuple(first["loc"]), first["type"])
     text = _describe(first, loc)
-    if len(errors) > 1:
-        text += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
+    # a value refused by every member of a union (a number given as text) is one problem
+    more = len({_field_loc(tuple(e["loc"]), e["type"]) for e in errors} - {loc})
+    if more:
+        text += f" (and {more} more problem{'s' if more > 1 else ''})"
     return text
+
+
+def _field_loc(loc: tuple[Any, ...], kind: str) -> tuple[Any, ...]:
+    """Drop pydantic's union-member tags (``float``, ``int``, ``str``, ...) from ``loc``.
+
+    Keeps list indices, the schema's field names and, for an unknown key, the key itself.
+    """
+    out: list[Any] = []
+    model: type[BaseModel] | None = Scenario
+    for k, part in enumerate(loc):
+        if isinstance(part, int):
+            out.append(part)
+        elif model is not None and part in model.model_fields:
+            out.append(part)
+            model = _inner_model(model.model_fields[part].annotation)
+        elif kind == "extra_forbidden" and k == len(loc) - 1:
+            out.append(part)
+    return tuple(out)
 
 
 def _describe(error: Mapping[str, Any], loc: tuple[Any, ...]) -> str:

@@ -80,7 +80,11 @@ def check_scenario(scenario: Scenario) -> list[ModelCheck]:
 
     spec = scenario.flight
     if spec is None:
-        raise ScenarioError(f"{scenario.name}: no [flight] section to validate")
+        raise ScenarioError(
+            f"{scenario.name}: no [flight] section to validate; expected a scenario with one "
+            "(validate checks that the aircraft can fly the planner's turns; grid-only runs "
+            "need no check)"
+        )
     v = spec.nominal_airspeed
     out = []
     for model in spec.model_names:

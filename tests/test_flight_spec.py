@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from bridge.cli import main
 from bridge.closed_loop import TRAJECTORY_SETTINGS
 from bridge.flight_spec import (
     FlightSpec,
@@ -74,3 +75,99 @@ def test_cells_are_sized_for_the_planning_bank_not_the_usable_one() -> None:
                        rf"{math.ceil(need - 1e-6)} m") as err:
         scenario_from_dict(_data(airspeed_mps=v, bank_limit_deg=20.0, cell_size_m=between))
     assert f"{math.degrees(plan):.1f} deg bank references are planned to" in str(err.value)
+
+
+def _toml(tmp_path: Path, flight_lines: str = "", tail: str = "") -> Path:
+    """Write the quickstart scenario with ``flight_lines`` set in ``[flight]`` and ``tail`` after.
+
+    A ``key = value`` line replaces the quickstart's line for that key, others are added.
+    """
+    lines = QUICKSTART.read_text().splitlines()
+    start = lines.index("[flight]") + 1
+    for line in filter(None, flight_lines.splitlines()):
+        key = line.split("=")[0].strip()
+        same = [i for i in range(start, len(lines)) if lines[i].split("=")[0].strip() == key]
+        if same:
+            lines[same[0]] = line
+        else:
+            lines.insert(start, line)
+    path = tmp_path / "bad.toml"
+    path.write_text("\n".join(lines) + "\n" + tail)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("flight_lines", "tail", "expected"),
+    [
+        ('aircraft = "c999"', "", 'flight.aircraft = "c999": expected one of the models: '
+         "c172x, t6texan2, T37 (tested), or another of the"),
+        ('aircraft = "c172q"', "", "(closest: c172"),
+        ("aircraft = 5", "", "flight.aircraft = 5: expected a JSBSim model name for every vehicle"),
+        ("cell_size_m = 100.0", "", "flight.cell_size_m = 100.0: expected at least 191 m: the "
+         "smallest cell in which c172x can fly"),
+        ('cell_size_m = "big"', "", 'flight.cell_size_m = "big": expected the side of a cell in '
+         "m (> 0)"),
+        ("colour = 1", "", "flight.colour = 1: unknown key; accepted keys here: aircraft, "),
+        ("airspeed_mps = -5.0", "", "flight.airspeed_mps = -5.0: expected a true airspeed in m/s "
+         "> 0"),
+        ("airspeed_mps = 60.0", "", "flight.airspeed_mps = 60.0: expected a speed in [25.8, 46.2] "
+         "m/s for c172x"),
+        ("bank_limit_deg = 60.0", "", "flight.bank_limit_deg = 60.0: expected at most 45.0 deg "
+         "for c172x"),
+        ("bank_limit_deg = 95.0", "", "flight.bank_limit_deg = 95.0: expected a bank limit in "
+         "degrees (0, 90)"),
+        ("", "[flight.wind]\nspeed_mps = 5\nturbulence = \"gusty\"\n",
+         'flight.wind.turbulence = "gusty": expected one of: "none", "light"'),
+        ("", "[[flight.failures]]\nvehicle = 3\nstep = 2\n",
+         "flight.failures[0].vehicle = 3: expected a vehicle id 0..2"),
+        ("", "[[flight.failures]]\nvehicle = 1\nstep = 2\n[[flight.failures]]\nvehicle = 1\n"
+         "step = 5\n", "flight.failures[1].vehicle = 1: expected one failure per vehicle"),
+        ("", "[[flight.failures]]\nvehicle = 1\nstep = 999\n",
+         "flight.failures[0].step = 999: expected a step 1..140 (steps)"),
+        ("", "[[losses]]\nvehicle = 2\nstep = 3\n[[losses]]\nvehicle = 2\nstep = 4\n",
+         "losses[1].vehicle = 2: expected each vehicle lost at most once"),
+        ("", "[[losses]]\nvehicle = 0\nstep = 141\n", "losses[0].step = 141: expected a step "
+         "1..140 (steps)"),
+    ],
+)
+def test_bad_flight_sections_print_one_line_naming_field_value_and_accepted(
+    flight_lines: str, tail: str, expected: str, tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    path = _toml(tmp_path, flight_lines, tail)
+    assert main(["validate", str(path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and err.startswith(f"error: {path}: "), err
+    assert expected in err, err
+    assert "more problem" not in err and "Traceback" not in err
+
+
+def test_validate_reports_the_planning_bank_and_smallest_cell(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["validate", str(QUICKSTART)]) == 0
+    out = capsys.readouterr().out
+    plan = math.degrees(planning_bank_rad(envelope_for("c172x")))
+    assert f"{plan:.1f}/45.0" in out
+    assert "smallest flyable cell size for this team: 191 m" in out and "verdict: flyable" in out
+
+
+def test_validate_refuses_a_grid_only_scenario(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(QUICKSTART.parent / "paper-greedy.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no [flight] section to validate; expected" in err
+
+
+def test_view_without_a_display_says_how_to_open_the_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "run.rrd").write_bytes(b"")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("no display found; open the recording with:")
+    assert f"rerun {tmp_path / 'run.rrd'}" in out
+    assert main(["view", str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no recording run.rrd here" in err
