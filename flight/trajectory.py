@@ -78,6 +78,7 @@ class TrajectorySettings:
     weights: OcpWeights = field(default_factory=OcpWeights)
     bank_share: float = 0.85
     pad_weight: float = 0.1
+    solver: str = "auto"
 
     def __post_init__(self) -> None:
         if self.horizon_waypoints < 1:
@@ -103,6 +104,8 @@ class TrajectorySettings:
             raise ValueError(f"tol must be in (0, 1), got {self.tol}")
         if self.pad_weight < 0.0:
             raise ValueError(f"pad_weight must be >= 0, got {self.pad_weight}")
+        if self.solver not in ("auto", "fatrop", "ipopt"):
+            raise ValueError(f"solver must be 'auto', 'fatrop' or 'ipopt', got {self.solver!r}")
         if not 0.0 < self.bank_share <= 1.0:
             raise ValueError(f"bank_share must be in (0, 1], got {self.bank_share}")
 
@@ -217,6 +220,7 @@ class TrajectoryGenerator:
         self.limits = FlightLimits.from_envelope(envelope, s)
         lim = self.limits
         self.v_ref = min(max(envelope.v_cruise_mps, lim.v_lo_mps), lim.v_hi_mps)
+        self.solver_name = resolve_solver(s.solver)
         self.ocp: Ocp = build_ocp(
             n_seg=s.horizon_waypoints,
             per_seg=s.nodes_per_waypoint,
@@ -226,9 +230,11 @@ class TrajectoryGenerator:
             bank_rate_max=lim.bank_rate_max_rad_s,
             accel_max=s.accel_max_mps2,
             weights=s.weights,
-            solver_options=_solver_options(s, warm=False),
-            warm_options=_solver_options(s, warm=True),
+            solver_options=_solver_options(s, self.solver_name, warm=False),
+            warm_options=_solver_options(s, self.solver_name, warm=True),
+            solver=self.solver_name,
         )
+        self._ipopt: Ocp | None = self.ocp if self.solver_name == "ipopt" else None
         self.stats = SolverStats()
         self.last: PlanInfo | None = None
         self._prev: _Solution | None = None
@@ -248,6 +254,19 @@ class TrajectoryGenerator:
             np.tile(np.array([lim.bank_rate_max_rad_s, lim.accel_max_mps2])[:, None], n),
             np.full(s.horizon_waypoints, np.inf),
         )
+
+    def _ipopt_ocp(self) -> Ocp:
+        """Return the problem under ipopt, built on first use (retries failed fatrop solves)."""
+        if self._ipopt is None:
+            s, lim = self.settings, self.limits
+            self._ipopt = build_ocp(
+                n_seg=s.horizon_waypoints, per_seg=s.nodes_per_waypoint, substeps=s.substeps,
+                dense_substeps=s.output_substeps, bank_max=lim.bank_max_rad,
+                bank_rate_max=lim.bank_rate_max_rad_s, accel_max=s.accel_max_mps2,
+                weights=s.weights, solver_options=_solver_options(s, "ipopt", warm=False),
+                warm_options=_solver_options(s, "ipopt", warm=True), solver="ipopt",
+            )  # fmt: skip
+        return self._ipopt
 
     def reset(self) -> None:
         """Forget the warm start (the next solve is cold); statistics are kept."""
@@ -298,22 +317,20 @@ class TrajectoryGenerator:
         ubx = self._ubx.copy()
         lbx[:NX] = x0
         ubx[:NX] = x0
-        args: dict[str, Any] = {
-            "x0": w0,
-            "p": problem.p,
-            "lbx": lbx,
-            "ubx": ubx,
-            "lbg": self.ocp.lbg,
-            "ubg": self.ocp.ubg,
-        }
-        if lam_x0 is not None and lam_g0 is not None:
-            args["lam_x0"] = lam_x0
-            args["lam_g0"] = lam_g0
-        solver = self.ocp.warm_solver if warm else self.ocp.solver
-        sol = solver(**args)
+        w, lam_x, lam_g, st = self.ocp.solve(
+            warm=warm, x0=w0, p=problem.p, lbx=lbx, ubx=ubx, lam_x0=lam_x0, lam_g0=lam_g0
+        )
+        if not bool(st.get("success", False)) and self.solver_name != "ipopt":
+            # fatrop gives up where ipopt still finds the least-miss solution (hard boxes):
+            # retry with ipopt from the same guess before anything falls back.
+            it0 = int(st.get("iter_count", 0))
+            w, lam_x, lam_g, st = self._ipopt_ocp().solve(
+                warm=warm, x0=w0, p=problem.p, lbx=lbx, ubx=ubx, lam_x0=lam_x0, lam_g0=lam_g0
+            )
+            st = dict(st)
+            st["iter_count"] = it0 + int(st.get("iter_count", 0))
         elapsed = time.perf_counter() - t_start
         cpu = time.process_time() - c_start
-        st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         iters = int(st.get("iter_count", -1))
         self.stats.solves += 1
@@ -322,7 +339,6 @@ class TrajectoryGenerator:
         self.stats.iterations.append(iters)
         self.stats.warm.append(warm)
 
-        w = np.asarray(sol["x"], dtype=np.float64).ravel()
         xs, us, _ = self.ocp.split(w)
         miss = self._box_miss(xs, problem)
         reason = ""
@@ -351,8 +367,8 @@ class TrajectoryGenerator:
                 t=problem.node_t,
                 wp_t=problem.wp_t,
                 w=w,
-                lam_x=np.asarray(sol["lam_x"], dtype=np.float64).ravel(),
-                lam_g=np.asarray(sol["lam_g"], dtype=np.float64).ravel(),
+                lam_x=lam_x,
+                lam_g=lam_g,
             )
             ref = self._reference(xs, us, problem, up)
         self.last = PlanInfo(
@@ -511,8 +527,25 @@ class _Solution:
     lam_g: NDArray[np.float64]
 
 
-def _solver_options(s: TrajectorySettings, *, warm: bool) -> dict[str, Any]:
-    """Quiet, bounded ipopt options for a cold or a warm start."""
+def resolve_solver(name: str) -> str:
+    """Return the NLP plugin ``name`` means: ``"auto"`` is fatrop if casadi ships it, else ipopt."""
+    import casadi
+
+    if name == "auto":
+        return "fatrop" if casadi.has_nlpsol("fatrop") else "ipopt"
+    if not casadi.has_nlpsol(name):
+        raise ValueError(f"solver {name!r} is not available in this casadi build")
+    return name
+
+
+def _solver_options(s: TrajectorySettings, solver: str, *, warm: bool) -> dict[str, Any]:
+    """Quiet, bounded options of ``solver`` ("ipopt" or "fatrop") for a cold or a warm start.
+
+    fatrop has no warm-start switches: both of its solvers take the shifted primal guess.
+    """
+    if solver == "fatrop":
+        fatrop = {"print_level": 0, "max_iter": s.max_iter, "tol": s.tol}
+        return {"print_time": False, "error_on_fail": False, "expand": True, "fatrop": fatrop}
     ipopt: dict[str, Any] = {
         "print_level": 0,
         "sb": "yes",
@@ -615,19 +648,25 @@ def pursuit_rollout(
     bank_max, rate_max = limits.bank_max_rad, limits.bank_rate_max_rad_s
     v_lo, v_hi, accel_max = limits.v_lo_mps, limits.v_hi_mps, limits.accel_max_mps2
     t = float(times[0])
-    for i in range(1, times.size):
-        t_next = float(times[i])
+    # scalar loop on plain floats; the waypoint due next only moves forward with time
+    wp_e, wp_n, wp_tl = wp[:, 0].tolist(), wp[:, 1].tolist(), wp_t.tolist()
+    n_wp = len(wp_tl)
+    nxt = 0
+    i = 1
+    for t_next in times[1:].tolist():
         while t < t_next - 1e-12:
             dt = min(dt_max, t_next - t)
-            due = np.flatnonzero(wp_t > t + 1e-9)
-            j = int(due[0]) if due.size else wp_t.size - 1
-            de, dn = float(wp[j, 0] - e), float(wp[j, 1] - n)
+            while nxt < n_wp and wp_tl[nxt] <= t + 1e-9:
+                nxt += 1
+            due = nxt < n_wp
+            j = nxt if due else n_wp - 1
+            de, dn = wp_e[j] - e, wp_n[j] - n
             err = (math.atan2(de, dn) - psi + math.pi) % TWO_PI - math.pi
             phi_cmd = math.atan(v * gain_per_s * err / G0)
             phi_cmd = min(max(phi_cmd, -bank_max), bank_max)
             phi += min(max(phi_cmd - phi, -rate_max * dt), rate_max * dt)
-            left = float(wp_t[j]) - t
-            v_cmd = math.hypot(de, dn) / left if due.size and left > 1e-3 else v
+            left = wp_tl[j] - t
+            v_cmd = math.hypot(de, dn) / left if due and left > 1e-3 else v
             v_cmd = min(max(v_cmd, v_lo), v_hi)
             v += min(max(v_cmd - v, -accel_max * dt), accel_max * dt)
             psi += G0 * math.tan(phi) / v * dt
@@ -635,4 +674,5 @@ def pursuit_rollout(
             n += v * math.cos(psi) * dt
             t += dt
         out[:, i] = (e, n, psi, phi, v)
+        i += 1
     return out

@@ -12,6 +12,13 @@ ones for the output samples). Segment ``j`` ends exactly at
 waypoint ``j``'s scheduled time, so each box constraint sits on a node. Segment durations,
 waypoint positions, tolerances and weights are parameters, so one solver serves every replan.
 
+Solvers: ipopt (general sparse interior point) or fatrop (an interior point for optimal-control
+structure, a Riccati recursion per iteration). For fatrop the same NLP is handed over in stage
+order (``x_k, u_k`` and, at a waypoint node, its box slack as a stage control; gap rows written
+``x_{k+1} - F(x_k, u_k)``); :meth:`Ocp.solve` maps vectors and multipliers between that order
+and the layout below, so callers see one layout whichever solver runs. On the paper scenario's
+replans fatrop takes 2.3 ms median against ipopt's 5.6 ms (``benchmarks/closed_loop.py``).
+
 Because ``phi`` and ``V`` are linear in time inside an interval, node bounds on them (and the
 control bounds) hold along the whole continuous trajectory, not only at nodes. The load-factor
 limit of a level turn, ``1 / cos(phi) <= n_max``, is a bank bound and is folded into it.
@@ -51,7 +58,8 @@ class OcpWeights:
 class Ocp:
     """A built solver and the layout of its decision vector ``w`` and parameter vector ``p``.
 
-    ``w = [X (NX, N+1) column-major, U (NU, N) column-major, S (K,)]``;
+    ``w = [X (NX, N+1) column-major, U (NU, N) column-major, S (K,)]``; constraints
+    ``g = [gap rows F(x_k, u_k) - x_{k+1} (NX N), box rows (4 K)]``;
     ``p = [segment durations (K,), waypoint east/north (2K,), tolerances (K,), weights (K,),
     cruise speed]``. ``dense(X, U, H)`` returns the (NX, N*dense_substeps + 1) states of a finer
     RK4 from each node with that interval's control (the reference's samples).
@@ -66,6 +74,42 @@ class Ocp:
     dense_substeps: int
     lbg: NDArray[np.float64]
     ubg: NDArray[np.float64]
+    perm_w: NDArray[np.int64] | None = None
+    perm_g: NDArray[np.int64] | None = None
+    sign_g: NDArray[np.float64] | None = None
+
+    def solve(
+        self, *, warm: bool, x0: NDArray[np.float64], p: NDArray[np.float64],
+        lbx: NDArray[np.float64], ubx: NDArray[np.float64],
+        lam_x0: NDArray[np.float64] | None = None, lam_g0: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], dict[str, Any]]:
+        """Solve once; returns ``w``, ``lam_x``, ``lam_g`` in this layout and the solver stats.
+
+        ``warm`` picks the warm-start solver; ``lam_x0``/``lam_g0`` are used when both given.
+        """
+        solver = self.warm_solver if warm else self.solver
+        pw, pg, sg = self.perm_w, self.perm_g, self.sign_g
+        if pw is None or pg is None or sg is None:
+            args: dict[str, Any] = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg,
+                                    "ubg": self.ubg}  # fmt: skip
+            if lam_x0 is not None and lam_g0 is not None:
+                args |= {"lam_x0": lam_x0, "lam_g0": lam_g0}
+            sol = solver(**args)
+            return (np.asarray(sol["x"], dtype=np.float64).ravel(),
+                    np.asarray(sol["lam_x"], dtype=np.float64).ravel(),
+                    np.asarray(sol["lam_g"], dtype=np.float64).ravel(), solver.stats())  # fmt: skip
+        args = {"x0": x0[pw], "p": p, "lbx": lbx[pw], "ubx": ubx[pw], "lbg": self.lbg[pg],
+                "ubg": self.ubg[pg]}  # fmt: skip
+        if lam_x0 is not None and lam_g0 is not None:
+            args |= {"lam_x0": lam_x0[pw], "lam_g0": lam_g0[pg] * sg}
+        sol = solver(**args)
+        w = np.empty(pw.size)
+        lam_x = np.empty(pw.size)
+        lam_g = np.empty(pg.size)
+        w[pw] = np.asarray(sol["x"], dtype=np.float64).ravel()
+        lam_x[pw] = np.asarray(sol["lam_x"], dtype=np.float64).ravel()
+        lam_g[pg] = np.asarray(sol["lam_g"], dtype=np.float64).ravel() * sg
+        return w, lam_x, lam_g, solver.stats()
 
     @property
     def n_int(self) -> int:
@@ -134,6 +178,7 @@ def build_ocp(
     weights: OcpWeights,
     solver_options: dict[str, Any],
     warm_options: dict[str, Any],
+    solver: str = "ipopt",
 ) -> Ocp:
     """Build the parametric multiple-shooting NLP and its solver once.
 
@@ -141,7 +186,10 @@ def build_ocp(
     from a shifted previous solution (primal and dual). Bounds (envelope, initial state) are not
     baked in: they go in as ``lbx``/``ubx`` per solve.
     ``bank_max`` (rad), ``bank_rate_max`` (rad/s) and ``accel_max`` (m/s^2) only scale the cost.
+    ``solver``: ``"ipopt"`` or ``"fatrop"`` (the options dicts are that plugin's).
     """
+    if solver not in ("ipopt", "fatrop"):
+        raise ValueError(f"solver must be 'ipopt' or 'fatrop', got {solver!r}")
     n_int = n_seg * per_seg
     xs = ca.SX.sym("x", NX, n_int + 1)
     us = ca.SX.sym("u", NU, n_int)
@@ -188,11 +236,17 @@ def build_ocp(
             + weights.slack_quadratic * sl[j] ** 2
         )
 
-    w = ca.vertcat(ca.vec(xs), ca.vec(us), sl)
     p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref)
-    nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
-    nlp_solver = ca.nlpsol("trajectory", "ipopt", nlp, solver_options)
-    warm_solver = ca.nlpsol("trajectory_warm", "ipopt", nlp, warm_options)
+    perm_w = perm_g = sign_g = None
+    if solver == "ipopt":
+        nlp = {"x": ca.vertcat(ca.vec(xs), ca.vec(us), sl), "p": p, "f": cost,
+               "g": ca.vertcat(*g)}  # fmt: skip
+    else:
+        nlp, perm_w, perm_g, sign_g, dims = _stage_order(xs, us, sl, g, p, cost, per_seg)
+        solver_options = solver_options | dims
+        warm_options = warm_options | dims
+    nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
+    warm_solver = ca.nlpsol("trajectory_warm", solver, nlp, warm_options)
 
     xd = ca.SX.sym("X", NX, n_int + 1)
     ud = ca.SX.sym("U", NU, n_int)
@@ -211,4 +265,59 @@ def build_ocp(
         dense_substeps=dense_substeps,
         lbg=np.asarray(lbg),
         ubg=np.asarray(ubg),
+        perm_w=perm_w,
+        perm_g=perm_g,
+        sign_g=sign_g,
     )
+
+
+def _stage_order(
+    xs: ca.SX, us: ca.SX, sl: ca.SX, g: list[ca.SX], p: ca.SX, cost: ca.SX, per_seg: int
+) -> tuple[dict[str, ca.SX], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
+           dict[str, Any]]:  # fmt: skip
+    """Reorder the NLP into fatrop's stage order; return it, the index maps and stage sizes.
+
+    Returns ``(nlp, perm_w, perm_g, sign_g, dims)``: stage vector ``= w[perm_w]``, stage
+    constraints ``= sign_g * g[perm_g]`` (gap rows negated into ``x_{k+1} - F``), and the
+    ``nx``/``nu``/``ng``/``N`` options of fatrop's manual structure.
+    """
+    n_int = us.shape[1]
+    n_x_all, n_u_all = NX * (n_int + 1), NU * n_int
+    wv: list[ca.SX] = []
+    gv: list[ca.SX] = []
+    pw: list[int] = []
+    pg: list[int] = []
+    sg: list[float] = []
+    nx: list[int] = []
+    nu: list[int] = []
+    ng: list[int] = []
+    for k in range(n_int + 1):
+        wv.append(xs[:, k])
+        pw += range(NX * k, NX * (k + 1))
+        n_u = n_g = 0
+        if k < n_int:
+            wv.append(us[:, k])
+            pw += range(n_x_all + NU * k, n_x_all + NU * (k + 1))
+            n_u += NU
+        if k > 0 and k % per_seg == 0:
+            j = k // per_seg - 1
+            wv.append(sl[j])
+            pw.append(n_x_all + n_u_all + j)
+            n_u += 1
+        if k < n_int:
+            gv.append(-g[k])
+            pg += range(NX * k, NX * (k + 1))
+            sg += [-1.0] * NX
+        if k > 0 and k % per_seg == 0:
+            j = k // per_seg - 1
+            gv.append(g[n_int + j])
+            pg += range(NX * n_int + 4 * j, NX * n_int + 4 * (j + 1))
+            sg += [1.0] * 4
+            n_g = 4
+        nx.append(NX)
+        nu.append(n_u)
+        ng.append(n_g)
+    nlp = {"x": ca.vertcat(*wv), "p": p, "f": cost, "g": ca.vertcat(*gv)}
+    dims = {"structure_detection": "manual", "nx": nx, "nu": nu, "ng": ng, "N": n_int}
+    return (nlp, np.asarray(pw, dtype=np.int64), np.asarray(pg, dtype=np.int64),
+            np.asarray(sg), dims)  # fmt: skip

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -135,11 +136,16 @@ def test_closed_loop_route_has_no_fallback_and_passes_every_box() -> None:
     assert gen.stats.solves == len(turns) - 1
 
 
-def test_warm_start_reduces_iterations() -> None:
+SOLVERS = ["ipopt", "fatrop"]
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_warm_start_reduces_iterations(solver: str) -> None:
     route = route_c172x([0, 1, 0, -1, -1, 0, 0, 1, 1, 0, -1, 0, 0, 1, 0])
     iters = {}
+    conf = dataclasses.replace(SETTINGS, solver=solver)
     for mode in ("warm", "cold"):
-        gen = TrajectoryGenerator(ENV, SETTINGS)
+        gen = TrajectoryGenerator(ENV, conf)
         state = np.array([0.0, 0.0, 0.0, 0.0, 35.0])
         t0 = 0.0
         for i in range(len(route.time) - 1):
@@ -153,12 +159,14 @@ def test_warm_start_reduces_iterations() -> None:
         iters[mode] = np.asarray(gen.stats.iterations)
     assert not gen.stats.warm[0] and gen.stats.warm.count(True) == 0
     assert iters["warm"].sum() < iters["cold"].sum(), iters
-    # Re-solving an unchanged problem from its own solution converges at once.
-    gen = TrajectoryGenerator(ENV, SETTINGS)
+    # Re-solving an unchanged problem from its own solution converges at once (ipopt, primal
+    # and dual warm start) or at least faster than cold (fatrop restarts its barrier).
+    gen = TrajectoryGenerator(ENV, conf)
     gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
     cold = gen.stats.iterations[-1]
     gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
-    assert gen.stats.warm[-1] and gen.stats.iterations[-1] <= 2 < cold
+    assert gen.stats.warm[-1] and gen.stats.iterations[-1] <= (2 if solver == "ipopt" else
+                                                               cold - 1) < cold  # fmt: skip
 
 
 def test_unreachable_waypoints_give_counted_fallback(gen: TrajectoryGenerator) -> None:
@@ -237,8 +245,11 @@ GOLDEN = np.array(
 GOLDEN_TOL = np.array([0.5, 0.5, 2e-3, 2e-3, 0.02])  # solver tolerance 1e-4, across platforms
 
 
-def test_golden_short_solve() -> None:
-    gen = TrajectoryGenerator(ENV, SETTINGS)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_golden_short_solve(solver: str) -> None:
+    # One golden for both solvers: the twins must agree on the optimum to the solver tolerance.
+    gen = TrajectoryGenerator(ENV, dataclasses.replace(SETTINGS, solver=solver))
+    assert gen.solver_name == solver
     route = route_c172x([0, 1, -1])
     ref = gen.plan(0.0, 0.0, 0.0, 0.0, 0.0, 35.0, route)
     assert not ref.fallback
