@@ -1,52 +1,98 @@
-"""A static 3D picture of a flown run: the final map on the ground and the flown tracks above it.
+"""A static 3D picture of a flown run: the final map on the ground and the tracks above it.
 
-Fed from the :class:`FlightRecord` only; matplotlib (Agg backend) is imported lazily.
+Fed from the :class:`FlightRecord` only; matplotlib (Agg backend) is imported lazily. The
+ground shows the final uncertainty of each searched cell on the log colour scale of the paths
+map (:func:`bridge.plots.plot_paths`: ``C**2`` to 1, the full-search threshold ``C`` marked on
+the colour bar); flown tracks are solid, planned (reference) tracks dotted, each vehicle in
+its colour; lost aircraft are red crosses, with a drop line to the ground and their reason.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from bridge.flight_outputs import FlightRecord
-from bridge.recording import PALETTE, uncertainty_colours
+from bridge.recording import PALETTE
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+
+LOST_COLOUR = "red"
+"""Colour of the lost-aircraft markers."""
 
 
-def plot_tracks_3d(record: FlightRecord, path: Path, *, title: str | None = None) -> Path:
-    """Write a PNG of the flown (solid) and planned (dotted) tracks over the final map."""
+def tracks_3d_figure(record: FlightRecord, *, title: str | None = None) -> Figure:
+    """Build the 3D figure of ``record`` (flown and planned tracks over the final map)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import LogNorm
+    from matplotlib.lines import Line2D
 
     frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
-    fig = plt.figure(figsize=(9, 7), dpi=110)
-    ax = fig.add_subplot(projection="3d")
+    fig = plt.figure(figsize=(10, 7), dpi=110)
+    ax = cast("Axes3D", fig.add_axes((0.0, 0.02, 0.86, 0.92), projection="3d"))
+    ax.computed_zorder = False  # draw order: ground, tracks, then the lost-aircraft markers
+    c = float(record.C)
+    norm = LogNorm(vmin=c * c, vmax=1.0)  # two decades around C stay readable (as plots.py)
+    cmap = plt.get_cmap("viridis")
     ex = np.arange(area.lx + 1) * s
     ny = np.arange(area.ly + 1) * s
     ge, gn = np.meshgrid(ex, ny, indexing="ij")
-    face = uncertainty_colours(record.z[-1], record.C).astype(np.float64) / 255.0
+    face = cmap(norm(np.clip(record.z[-1], c * c, 1.0)))
     ax.plot_surface(ge, gn, np.zeros_like(ge), facecolors=face, shade=False,
-                    rstride=1, cstride=1, linewidth=0.2, edgecolor=(1, 1, 1, 0.4))
+                    rstride=1, cstride=1, linewidth=0.2, edgecolor=(1, 1, 1, 0.4), zorder=0)
+    bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.6, pad=0.1,
+                       label="final uncertainty z per cell (log scale; searched at z <= C)")
+    bar.ax.axhline(c, color="white", lw=1.5)
+    bar.ax.yaxis.set_ticks([c], labels=[f"C = {c:g}"], minor=True)
     e0, e1, n0, n1 = frame.flyable_bounds()
     ax.plot([e0, e1, e1, e0, e0], [n0, n0, n1, n1, n0], [0, 0, 0, 0, 0], color="0.6", lw=0.8,
-            ls="--", label="area + margin")
+            ls="--")
+    lost = {x.vehicle_id: x for x in record.losses}
+    handles: list[Line2D] = []
     for k, vid in enumerate(int(i) for i in record.ids):
         colour = PALETTE[k % len(PALETTE)] / 255.0
         sel = record.flown["vehicle_id"] == vid
         ax.plot(record.flown["east"][sel], record.flown["north"][sel], record.flown["up"][sel],
-                color=colour, lw=1.2, label=f"{vid} ({record.models[k]})")
+                color=colour, lw=1.2)
         psel = record.planned["vehicle_id"] == vid
         ax.plot(record.planned["east"][psel], record.planned["north"][psel],
-                record.planned["up"][psel], color=colour, lw=0.6, ls=":")
+                record.planned["up"][psel], color=colour, lw=0.9, ls=":", alpha=0.9)
         if sel.any():
             ax.scatter(record.flown["east"][sel][:1], record.flown["north"][sel][:1],
                        record.flown["up"][sel][:1], color=colour, marker="o", s=18)
+        label = f"{vid} ({record.models[k]})"
+        if vid in lost:
+            label += f", lost at {lost[vid].time_s:.0f} s"
+        handles.append(Line2D([], [], color=colour, lw=2.0, label=label))
     for loss in record.losses:
-        ax.scatter([loss.east], [loss.north], [loss.up], color="red", marker="x", s=80)
-        ax.text(loss.east, loss.north, loss.up, f" {loss.vehicle_id}: {loss.reason}",
-                color="red", fontsize=7)
+        ax.plot([loss.east, loss.east], [loss.north, loss.north], [0.0, loss.up],
+                color=LOST_COLOUR, lw=0.8, ls="--", zorder=4)
+        ax.scatter([loss.east], [loss.north], [loss.up], color=LOST_COLOUR, marker="x", s=90,
+                   linewidths=2.0, depthshade=False, zorder=5)
+        ax.text(loss.east, loss.north, loss.up, f"   {loss.vehicle_id}: {loss.reason}",
+                color=LOST_COLOUR, fontsize=7, zorder=5)
+    key = [
+        Line2D([], [], color="0.2", lw=1.2, label="flown track"),
+        Line2D([], [], color="0.2", lw=0.9, ls=":", label="planned (reference)"),
+        Line2D([], [], color="0.2", marker="o", ls="", markersize=4, label="start"),
+        Line2D([], [], color="0.6", lw=0.8, ls="--", label="area + margin"),
+    ]
+    if record.losses:
+        key.append(Line2D([], [], color=LOST_COLOUR, marker="x", ls="", markersize=8,
+                          markeredgewidth=2.0, label=f"aircraft lost ({len(record.losses)})"))
+    first = ax.legend(handles=key, loc="upper left", fontsize=7, title="tracks",
+                      title_fontsize=7)
+    ax.add_artist(first)
+    ax.legend(handles=handles, loc="upper right", fontsize=7, title="vehicles",
+              title_fontsize=7, ncol=1 if len(handles) <= 8 else 2)
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     ax.set_zlabel("up (m)")
@@ -56,8 +102,14 @@ def plot_tracks_3d(record: FlightRecord, path: Path, *, title: str | None = None
         f"flown tracks, {record.steps} steps of {record.dt_step_s:.1f} s, "
         f"certainty {100 * record.certainty[-1]:.1f} %"
     ), fontsize=10)
-    ax.legend(loc="upper left", fontsize=7, ncol=2)
-    fig.tight_layout()
+    return fig
+
+
+def plot_tracks_3d(record: FlightRecord, path: Path, *, title: str | None = None) -> Path:
+    """Write :func:`tracks_3d_figure` of ``record`` as a PNG to ``path``; returns the path."""
+    import matplotlib.pyplot as plt
+
+    fig = tracks_3d_figure(record, title=title)
     fig.savefig(path)
     plt.close(fig)
     return path

@@ -171,3 +171,60 @@ def test_view_without_a_display_says_how_to_open_the_recording(
     assert main(["view", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no recording run.rrd here" in err
+
+
+LOSS_RUN = """
+name = "lost"
+seed = 5
+steps = 8
+[area]
+lx = 4
+ly = 4
+[sensor]
+eta = 0.5
+C = 0.02
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+[flight]
+cell_size_m = 300
+[[flight.failures]]
+vehicle = 1
+step = 1
+kind = "guidance"
+"""
+
+
+def test_3d_png_explains_its_colours_and_marks_lost_aircraft(tmp_path: Path) -> None:
+    # (bridge/plots3d.py; here because this helper's test files are test_flight_spec.py and
+    # test_models_quiet.py)
+    import matplotlib.pyplot as plt
+    from matplotlib.legend import Legend
+
+    from bridge.closed_loop import fly_search
+    from bridge.plots3d import plot_tracks_3d, tracks_3d_figure
+    from bridge.scenario import load_scenario
+
+    path = tmp_path / "lost.toml"
+    path.write_text(LOSS_RUN)
+    record = fly_search(load_scenario(path))
+    assert [x.vehicle_id for x in record.losses] == [1]
+    fig = tracks_3d_figure(record)
+    try:
+        (bar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+        assert bar.get_yscale() == "log"
+        assert bar.get_ylim() == pytest.approx((0.02**2, 1.0))
+        assert "C = 0.02" in [t.get_text() for t in bar.yaxis.get_minorticklabels()]
+        assert "final uncertainty" in bar.get_ylabel()
+        ax = fig.axes[0]
+        legends = [c for c in ax.get_children() if isinstance(c, Legend)]
+        texts = {t.get_text() for lg in legends for t in lg.get_texts()}
+        assert {"flown track", "planned (reference)", "aircraft lost (1)"} <= texts, texts
+        assert any(t.startswith("1 (c172x), lost at") for t in texts), texts
+        assert any(t.get_text().strip().startswith("1: ") for t in ax.texts)  # its reason
+    finally:
+        plt.close(fig)
+    out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
