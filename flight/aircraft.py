@@ -252,18 +252,12 @@ class Aircraft:
         """
         v = [node.get_double_value() for node in self._nodes]
         lat, lon, alt = v[1], v[2], v[3] * FT
-        a = self._anchor
-        dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
-        if abs(dlat) > 0.01 or abs(dlon) > 0.01:
-            self._set_anchor(lat, lon, alt)
-            a = self._anchor
-            dlat, dlon, dalt = 0.0, 0.0, 0.0
-        j = self._jac
+        e, n, u = self._local_enu(lat, lon, alt)
         return (
             v[0],
-            a[3] + j[0] * dlat + j[1] * dlon + j[2] * dalt,
-            a[4] + j[3] * dlat + j[4] * dlon + j[5] * dalt,
-            a[5] + j[6] * dlat + j[7] * dlon + j[8] * dalt,
+            e,
+            n,
+            u,
             v[4] * FT,
             v[5] * FT,
             -v[6] * FT,
@@ -294,18 +288,12 @@ class Aircraft:
             f() for f in self._guidance_reads
         ]
         alt = alt_ft * FT
-        a = self._anchor
-        dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
-        if abs(dlat) > 0.01 or abs(dlon) > 0.01:
-            self._set_anchor(lat, lon, alt)
-            a = self._anchor
-            dlat, dlon, dalt = 0.0, 0.0, 0.0
-        j = self._jac
+        e, n, u = self._local_enu(lat, lon, alt)
         return (
             t,
-            a[3] + j[0] * dlat + j[1] * dlon + j[2] * dalt,
-            a[4] + j[3] * dlat + j[4] * dlon + j[5] * dalt,
-            a[5] + j[6] * dlat + j[7] * dlon + j[8] * dalt,
+            e,
+            n,
+            u,
             ve * FT,
             vn * FT,
             gam,
@@ -339,6 +327,24 @@ class Aircraft:
             v_east=s[4], v_north=s[5], v_up=s[6], roll=s[7], pitch=s[8],
             heading=s[9] % (2.0 * math.pi), airspeed=s[13], load_factor=s[16], alpha=s[14],
         )  # fmt: skip
+
+    def _local_enu(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
+        """ENU (m) of a geodetic point by the anchor's linearisation, re-anchored past ~1 km.
+
+        The fast conversion of ``sample`` and ``guidance_sample`` (good to a few decimetres);
+        ``state`` converts exactly.
+        """
+        a = self._anchor
+        dlat, dlon, dalt = lat - a[0], lon - a[1], alt - a[2]
+        if abs(dlat) > 0.01 or abs(dlon) > 0.01:
+            self._set_anchor(lat, lon, alt)
+            return self._anchor[3], self._anchor[4], self._anchor[5]
+        j = self._jac
+        return (
+            a[3] + j[0] * dlat + j[1] * dlon + j[2] * dalt,
+            a[4] + j[3] * dlat + j[4] * dlon + j[5] * dalt,
+            a[5] + j[6] * dlat + j[7] * dlon + j[8] * dalt,
+        )
 
     def _set_anchor(self, lat: float, lon: float, alt: float) -> None:
         """Linearise geodetic -> ENU at (lat, lon, alt) by central differences through pymap3d."""
