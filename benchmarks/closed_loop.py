@@ -4,11 +4,14 @@ Measured side by side in one run (``scenarios/paper-flight.toml``: 15 c172x, 20 
 
 * **speed**: wall time of the flown run, real-time factor (mission seconds per wall second)
   and aircraft-seconds per wall second, for each worker count asked (``--workers 1 2``);
-* **closed-loop overhead** = wall time / bare JSBSim stepping of the same aircraft-seconds
-  (the same model at the same integration rate, trimmed, controls fixed, no guidance, no
-  trajectory generation, one process), target <= 1.5; the bare rate is measured in CPU time
-  over ``--bare-seconds`` aircraft-seconds and scaled; the CPU-time overhead (all processes'
-  CPU seconds / bare CPU seconds) is printed beside it, as it does not depend on other load;
+* **closed-loop overhead** over bare JSBSim stepping of the same aircraft-seconds (the same
+  model at the same integration rate, trimmed, controls fixed, no guidance, no trajectory
+  generation, one process; its rate measured in CPU time over ``--bare-seconds``
+  aircraft-seconds and scaled), target <= 1.5, at equal parallelism: by CPU time (all the
+  run's processes' CPU seconds / bare CPU seconds: equal work, independent of other load) and
+  by wall time (the run's wall time on W processes over the bare time spread ideally over the
+  same W processes). The wall time over one-process bare time is printed too, labelled as not
+  like for like when W > 1;
 * **coupling fidelity**: share of scheduled cell visits really flown (target >= 99.5 %) and
   steps to 98 % certainty flown vs the grid-only run of the same strategy and seed (target
   within 5 %).
@@ -110,18 +113,28 @@ def main() -> None:
           + ", ".join(f"{r:.0f}" for r in rates) + " aircraft-s per CPU s")
     print(f"grid-only run of the same plan: {grid_s:.2f} s wall")
     print()
-    print("overhead = wall (or CPU) time of the flown run / bare JSBSim CPU time of the same "
-          "aircraft-seconds")
+    print("overhead of the flown run over bare JSBSim stepping of the same aircraft-seconds "
+          "(bare s: CPU s of 1 process):")
+    print("  ovh CPU  = CPU s of all the run's processes (W workers + parent) / bare s   "
+          "[equal work, any parallelism]")
+    print("  ovh wall = wall s of the run on W processes / (bare s / W)                  "
+          "[both at parallelism W; W = 1: wall / bare s]")
+    print("  wall/bare1 = wall s on W processes / bare s on 1 process                    "
+          "[NOT like for like when W > 1]")
     print(f"{'workers':>7} {'wall s':>8} {'CPU s':>7} {'mission s':>9} {'RT factor':>9} "
-          f"{'ac-s/s':>7} {'bare s':>7} {'ovh wall':>8} {'ovh CPU':>8} {'solve s':>8} "
-          f"{'fly s':>7}")
+          f"{'ac-s/s':>7} {'bare s':>7} {'ovh CPU':>8} {'ovh wall':>8} {'wall/bare1':>10} "
+          f"{'solve s':>8} {'fly s':>7}")
     for w, wall, cpu, rec, bare_rate in rows:
         ac_s = rec.timing["aircraft_seconds"]
         mission = rec.steps * rec.dt_step_s
         bare_s = ac_s / bare_rate
         print(f"{w:7d} {wall:8.1f} {cpu:7.1f} {mission:9.0f} {mission / wall:9.1f} "
-              f"{ac_s / wall:7.0f} {bare_s:7.1f} {wall / bare_s:8.2f} {cpu / bare_s:8.2f} "
-              f"{rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
+              f"{ac_s / wall:7.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} {wall * w / bare_s:8.2f} "
+              f"{wall / bare_s:10.2f} {rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
+    stats = [r[3].fallbacks for r in rows]
+    print("replan solve time (generator's median / max over vehicles, wall ms): "
+          + ", ".join(f"{w} workers {1e3 * s['median_solve_s']:.2f} / {1e3 * s['max_solve_s']:.1f}"
+                      for (w, *_), s in zip(rows, stats, strict=True)))
     if len(rows) > 1:
         base = rows[0][1]
         for w, wall, _, _, _ in rows[1:]:
