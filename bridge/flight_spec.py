@@ -46,6 +46,23 @@ STALL_MARGIN = 0.2
 ACCEL_MPS2 = 1.0
 """Longitudinal acceleration the trajectory generator may schedule, m/s^2 (about 0.1 g)."""
 
+TRAJECTORY_SETTINGS: dict[str, Any] = {
+    "time_budget_s": 2.0,
+    "accel_max_mps2": ACCEL_MPS2,
+    "max_iter": 400,
+    "max_box_miss_m": 25.0,
+}
+"""Trajectory-generator settings of flown runs (:class:`flight.trajectory.TrajectorySettings`).
+
+A generous time budget: a mission is simulated, not flown in real time, and a wall-clock
+fallback would make runs depend on machine load (a run must be a function of its seed).
+``accel_max_mps2`` 1 m/s^2 (about 0.1 g, a light aircraft's excess thrust at cruise) lets the
+speed schedule follow straight/diagonal steps; ``max_box_miss_m`` accepts a solution up to 25 m
+outside its box, which with the default box (``tolerance_share`` 0.6 of half a cell: 90 m of
+150 m in a 300 m cell) still leaves 35 m of tracking error before the aircraft would be in
+another cell; missing by more falls back to the generator's safe pursuit reference.
+"""
+
 DIAGONAL = math.sqrt(2.0)
 """Length of a diagonal step in cells."""
 
@@ -310,14 +327,12 @@ def planning_bank_rad(
     correct), i.e. :meth:`flight.trajectory.FlightLimits.from_envelope`'s ``bank_max_rad``
     under ``trajectory_settings`` (keyword arguments of
     :class:`flight.trajectory.TrajectorySettings`; default: the flown loop's
-    :data:`bridge.closed_loop.TRAJECTORY_SETTINGS`). Cells are sized for this bank; realised
+    :data:`TRAJECTORY_SETTINGS`). Cells are sized for this bank; realised
     banks are still checked against the envelope's usable bank.
     """
     from flight.trajectory import FlightLimits, TrajectorySettings
 
-    if trajectory_settings is None:  # imported late: closed_loop imports this module
-        from bridge.closed_loop import TRAJECTORY_SETTINGS
-
+    if trajectory_settings is None:
         trajectory_settings = TRAJECTORY_SETTINGS
     settings = TrajectorySettings(**dict(trajectory_settings))
     return FlightLimits.from_envelope(envelope, settings).bank_max_rad
