@@ -9,9 +9,13 @@ autopilot). :class:`Fleet` steps all stacks, in this process or spread over work
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing as mp
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any, Literal
@@ -252,7 +256,12 @@ def cut_engines(fdm: Any) -> None:
 
 
 def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
-    """Worker process: own the stacks of ``setups``; answer step orders until told to stop."""
+    """Worker process: own the stacks of ``setups``; answer step orders until told to stop.
+
+    SIGINT is ignored: a terminal's Ctrl-C reaches the whole process group, and it is the
+    parent's to handle (it finishes, then sends ``stop``); a vanished parent ends the worker.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
         conn.send(("ready", None))
@@ -260,7 +269,10 @@ def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
         conn.send(("error", f"{type(err).__name__}: {err}"))
         return
     while True:
-        kind, payload = conn.recv()
+        try:
+            kind, payload = conn.recv()
+        except (EOFError, OSError):  # the parent is gone
+            return
         if kind == "stop":
             conn.send(("stats", {vid: st.solver_stats() for vid, st in stacks.items()}))
             return
@@ -280,24 +292,29 @@ class Fleet:
         self._conns: list[Connection] = []
         self._procs: list[Any] = []
         self._owner: dict[int, int] = {}
+        self._final_stats: dict[int, dict[str, float]] = {}
         if self.workers == 1:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
             return
         ctx = mp.get_context("spawn")
         groups = [setups[k :: self.workers] for k in range(self.workers)]
-        for k, group in enumerate(groups):
-            parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
-            proc.start()
-            self._conns.append(parent)
-            self._procs.append(proc)
-            for s in group:
-                self._owner[s.vehicle_id] = k
-        for conn in self._conns:
-            kind, payload = conn.recv()
-            if kind == "error":
-                self.close()
-                raise RuntimeError(f"a flight worker failed to start: {payload}")
+        with _sigint_ignored():  # children inherit SIG_IGN from their start on
+            for k, group in enumerate(groups):
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
+                proc.start()
+                self._conns.append(parent)
+                self._procs.append(proc)
+                for s in group:
+                    self._owner[s.vehicle_id] = k
+        try:
+            for conn in self._conns:
+                kind, payload = conn.recv()
+                if kind == "error":
+                    raise RuntimeError(f"a flight worker failed to start: {payload}")
+        except BaseException:  # a failed start or Ctrl-C: leave no worker behind
+            self.close()
+            raise
 
     def step(self, orders: list[StepOrder]) -> dict[int, StepResult]:
         """Fly every ordered vehicle through one step; results keyed by vehicle id."""
@@ -318,22 +335,58 @@ class Fleet:
         return out
 
     def solver_stats(self) -> dict[int, dict[str, float]]:
-        """Per vehicle, the trajectory generator's counters (collected when workers stop)."""
-        if not self._conns:
+        """Per vehicle, the trajectory generator's counters (collected when workers stop).
+
+        In process they are read live; with workers, from what :meth:`close` collected (empty
+        before then).
+        """
+        if self._stacks:
             return {vid: st.solver_stats() for vid, st in self._stacks.items()}
         return dict(self._final_stats)
 
     def close(self) -> None:
-        """Stop the workers (collecting their solver statistics)."""
-        self._final_stats: dict[int, dict[str, float]] = getattr(self, "_final_stats", {})
+        """Stop the workers (collecting their solver statistics); safe after an interrupt.
+
+        A worker still flying a step the parent stopped waiting for (Ctrl-C, or another
+        worker's error) answers that step first: its answers are drained until the
+        statistics come, for at most :data:`STOP_TIMEOUT_S`, after which it is terminated.
+        """
         for conn in self._conns:
             try:
                 conn.send(("stop", None))
-                kind, payload = conn.recv()
-                if kind == "stats":
-                    self._final_stats.update(payload)
-            except (EOFError, OSError, BrokenPipeError):
+            except (OSError, BrokenPipeError):
                 pass
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for conn in self._conns:
+            try:
+                while conn.poll(max(0.0, deadline - time.monotonic())):
+                    kind, payload = conn.recv()
+                    if kind == "stats":
+                        self._final_stats.update(payload)
+                        break
+            except (EOFError, OSError):
+                pass
+            conn.close()
         for proc in self._procs:
-            proc.join(timeout=5)
+            proc.join(timeout=max(0.1, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(timeout=5)
         self._conns, self._procs = [], []
+
+
+STOP_TIMEOUT_S = 30.0
+"""How long :meth:`Fleet.close` waits for workers to finish a step in flight and stop, s."""
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT inside the block (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
