@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from bridge.fleet import Fault, Fleet, StepOrder, StepResult, VehicleSetup, Wind
 from bridge.flight_outputs import FlightRecord, LossRecord, TrackBuffer
-from bridge.flight_spec import ACCEL_MPS2
+from bridge.flight_spec import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
 from bridge.frames import GridFrame, heading_to_radians, radians_to_heading, track_heading
 from bridge.scenario import Scenario, ScenarioError
 from bridge.sensing import scan_counts
@@ -66,23 +66,6 @@ class StepEvent:
     o: NDArray[np.int64]
     alive: NDArray[np.bool_]
 
-
-TRAJECTORY_SETTINGS: dict[str, Any] = {
-    "time_budget_s": 2.0,
-    "accel_max_mps2": ACCEL_MPS2,
-    "max_iter": 400,
-    "max_box_miss_m": 25.0,
-}
-"""Trajectory-generator settings of flown runs (:class:`flight.trajectory.TrajectorySettings`).
-
-A generous time budget: a mission is simulated, not flown in real time, and a wall-clock
-fallback would make runs depend on machine load (a run must be a function of its seed).
-``accel_max_mps2`` 1 m/s^2 (about 0.1 g, a light aircraft's excess thrust at cruise) lets the
-speed schedule follow straight/diagonal steps; ``max_box_miss_m`` accepts a solution up to 25 m
-outside its box, which with the default box (``tolerance_share`` 0.6 of half a cell: 90 m of
-150 m in a 300 m cell) still leaves 35 m of tracking error before the aircraft would be in
-another cell; missing by more falls back to the generator's safe pursuit reference.
-"""
 
 MARGIN_PULL = 0.15
 """Share of a cell by which waypoints in margin cells are moved towards the searched area."""
@@ -294,15 +277,23 @@ def fly_search(
     steps: int | None = None,
     workers: int | None = None,
     progress: ProgressFn | None = None,
+    log: FlightLog | None = None,
 ) -> FlightRecord:
-    """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record."""
+    """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record.
+
+    ``log``: filled step by step (each step committed whole once flown), so a caller holding it
+    can take :meth:`FlightLog.record` of the finished steps when this raises, e.g. on
+    ``KeyboardInterrupt`` or a failing aircraft stack; the aircraft (and worker processes) are
+    shut down before the exception leaves.
+    """
     from planner.simulation import advance, decide, lose, replace_states
 
+    log = FlightLog() if log is None else log
     wall_start = time.perf_counter()
     setup = flight_setup(scenario, workers=workers)
     frame, area, dt = setup.frame, scenario.grid, setup.dt_step_s
     n_steps = scenario.steps if steps is None else steps
-    eta, C = float(scenario.sensor.eta), float(scenario.sensor.C)
+    eta = float(scenario.sensor.eta)
     state, strategy, rng = planner_parts(scenario)
     n = state.n
     ids = state.ids.copy()
@@ -311,22 +302,14 @@ def fly_search(
     e0, n0 = frame.cell_centre(state.x, state.y)
     z = scan(z, scan_counts(frame, e0, n0, state.alive, setup.footprint_radius_m), eta)
     z0_total = total_uncertainty(scenario.initial_map())
-
-    rec = _Recorder(n, n_steps, z, z0_total, state)
-    flown_buf, planned_buf = TrackBuffer(), TrackBuffer()
-    lost: dict[int, LossRecord] = {}
+    log.begin(setup, scenario, ids, n_steps, z, z0_total, state, wall_start)
     up = frame.layer_altitude(np.arange(n))
-    reports: list[dict[str, float]] = []
-    fallbacks = 0
-    fb_steps = np.zeros((n_steps, n), dtype=bool)
-    fallback_reasons: dict[str, int] = {}
-    solve_s = fly_s = 0.0
 
     fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
-    if progress is not None:
-        progress(StepEvent(0, z, float(rec.certainty[0]), state.x, state.y, state.o, state.alive))
-    start_flying = time.perf_counter()
+    log.flying_start = time.perf_counter()
     try:
+        if progress is not None:
+            progress(StepEvent(0, z, log.certainty[0], state.x, state.y, state.o, state.alive))
         for t in range(n_steps):
             # scheduled losses take effect at the start of their step (as in run_search)
             gone = [v for v, at in setup.losses.items() if at == t and t > 0]
@@ -335,8 +318,8 @@ def fly_search(
                     i = int(np.flatnonzero(ids == vid)[0])
                     if state.alive[i]:
                         e_l, n_l = frame.cell_centre(state.x[i], state.y[i])
-                        lost[vid] = LossRecord(vid, t, t * dt, "scheduled loss", float(e_l),
-                                               float(n_l), float(up[i]))
+                        log.lost[vid] = LossRecord(vid, t, t * dt, "scheduled loss", float(e_l),
+                                                   float(n_l), float(up[i]))
                 state = lose(state, gone)
             # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
             moves, _ = decide(state, z, strategy, area, rng, eta)
@@ -350,6 +333,7 @@ def fly_search(
             ]
             results = fleet.step(orders)
             # -- sense: flown positions at the scan instant (t+1) dt --
+            flown = _StepFlown(frame, n)
             alive = scheduled.alive.copy()
             ex = np.full(n, np.nan)
             nx = np.full(n, np.nan)
@@ -362,17 +346,7 @@ def fly_search(
                 reason, when = _loss_of(frame, r, (t + 1) * dt)
                 if reason is not None:  # keep the track up to the loss only
                     r = _until(r, when)
-                flown_buf.add(frame, vid, *_skip_first(r.flown, t))
-                planned_buf.add(frame, vid, *_ref_columns(r.reference))
-                if r.fallback:
-                    fb_steps[t, i] = True
-                    fallbacks += 1
-                    key = r.fallback_reason.split(" by ")[0] or "fallback"
-                    fallback_reasons[key] = fallback_reasons.get(key, 0) + 1
-                solve_s += r.solve_time_s
-                fly_s += r.fly_time_s
-                if r.report:
-                    reports.append(r.report)
+                flown.add(i, r, t)
                 if reason is None:
                     cx, cy, co, e1, n1, _ = flown_state(
                         frame, r, (int(scheduled.x[i]), int(scheduled.y[i]), int(scheduled.o[i]))
@@ -381,8 +355,8 @@ def fly_search(
                 else:
                     alive[i] = False
                     f = r.flown
-                    lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
-                                           float(f["north"][-1]), float(f["up"][-1]))
+                    flown.lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
+                                                 float(f["north"][-1]), float(f["up"][-1]))
             # -- update: the map from the flown scans only; the team from the flown states --
             z = scan(z, scan_counts(frame, ex, nx, alive, setup.footprint_radius_m), eta)
             in_box = alive & (np.maximum(
@@ -397,39 +371,16 @@ def fly_search(
                 state = replace_states(scheduled, fx, fy, fo, area)
                 state = straight_first_queue(state, area, off_plan)
             state.alive = alive
-            rec.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan)
+            log.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan, flown)
             if progress is not None:
-                progress(StepEvent(t + 1, z, float(rec.certainty[t + 1]), fx, fy, fo, alive))
+                progress(StepEvent(t + 1, z, log.certainty[t + 1], fx, fy, fo, alive))
             if not alive.any():
-                rec.truncate(t + 1)
                 break
     finally:
+        log.flying_end = time.perf_counter()
         fleet.close()
-    flying_s = time.perf_counter() - start_flying
-    stats = fleet.solver_stats()
-    return FlightRecord(
-        frame=frame, ids=ids, models=setup.models, dt_step_s=dt, eta=eta, C=C,
-        z=rec.z_hist(), certainty=rec.certainty[: rec.steps + 1],
-        scheduled_x=rec.sx[: rec.steps + 1], scheduled_y=rec.sy[: rec.steps + 1],
-        scheduled_o=rec.so[: rec.steps + 1], flown_x=rec.fx[: rec.steps + 1],
-        flown_y=rec.fy[: rec.steps + 1], flown_o=rec.fo[: rec.steps + 1],
-        alive=rec.alive[: rec.steps + 1], visit_flown=rec.visit[: rec.steps],
-        in_box=rec.box[: rec.steps], replans=rec.replan[: rec.steps],
-        planned=planned_buf.table(), flown=flown_buf.table(),
-        losses=sorted(lost.values(), key=lambda x: (x.time_s, x.vehicle_id)),
-        fallbacks=_fallback_summary(fallbacks, fallback_reasons, stats),
-        envelope=_envelope_summary(reports, setup),
-        cross_track_m=_cross_track_summary(reports),
-        fallback_steps=fb_steps[: rec.steps],
-        timing={
-            "wall_s": time.perf_counter() - wall_start,
-            "flying_wall_s": flying_s,
-            "solve_s": solve_s,
-            "fly_s": fly_s,
-            "workers": float(setup.workers),
-            "aircraft_seconds": float(rec.alive[1 : rec.steps + 1].sum() * dt),
-        },
-    )
+        log.solver_stats = fleet.solver_stats()
+    return log.record()
 
 
 def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tuple[Fault, ...]:
@@ -524,17 +475,61 @@ def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
     return out
 
 
-class _Recorder:
-    """Per-step arrays of a flown run, preallocated for ``n_steps``."""
+class _StepFlown:
+    """What the aircraft flew in one step, gathered before the step is committed to the log."""
 
-    def __init__(
-        self, n: int, n_steps: int, z: NDArray[np.float64], z0_total: float, state: TeamState
+    def __init__(self, frame: GridFrame, n: int) -> None:
+        self.frame = frame
+        self.flown = TrackBuffer()
+        self.planned = TrackBuffer()
+        self.fallback = np.zeros(n, bool)
+        self.reasons: list[str] = []
+        self.solve_s = 0.0
+        self.fly_s = 0.0
+        self.reports: list[dict[str, float]] = []
+        self.lost: dict[int, LossRecord] = {}
+
+    def add(self, i: int, r: StepResult, t: int) -> None:
+        """Take vehicle ``i``'s result ``r`` of step ``t`` (cut at its loss, if lost)."""
+        self.flown.add(self.frame, r.vehicle_id, *_skip_first(r.flown, t))
+        self.planned.add(self.frame, r.vehicle_id, *_ref_columns(r.reference))
+        if r.fallback:
+            self.fallback[i] = True
+            self.reasons.append(r.fallback_reason.split(" by ")[0] or "fallback")
+        self.solve_s += r.solve_time_s
+        self.fly_s += r.fly_time_s
+        if r.report:
+            self.reports.append(r.report)
+
+
+class FlightLog:
+    """The record of a flown run being flown; :meth:`record` gives the steps finished so far.
+
+    :func:`fly_search` fills it (:meth:`begin` once, then :meth:`add` per finished step, each
+    step whole), so a caller that passed one in keeps the finished steps when the flight is
+    interrupted or fails.
+    """
+
+    def __init__(self) -> None:
+        self.started = False
+        self.steps = 0
+        self.lost: dict[int, LossRecord] = {}
+        self.solver_stats: dict[int, dict[str, float]] = {}
+        self.flying_start: float | None = None
+        self.flying_end: float | None = None
+
+    def begin(
+        self, setup: FlightSetup, scenario: Scenario, ids: NDArray[np.int64], n_steps: int,
+        z: NDArray[np.float64], z0_total: float, state: TeamState, wall_start: float,
     ) -> None:
+        """Start the log at ``t = 0``: map ``z`` after the start scan, team ``state``."""
+        n = state.n
         shape = (n_steps + 1, n)
+        self.setup, self.ids, self.wall_start = setup, ids, wall_start
+        self.eta, self.C = float(scenario.sensor.eta), float(scenario.sensor.C)
         self.z = [z.copy()]
         self.z0 = z0_total
-        self.certainty = np.zeros(n_steps + 1)
-        self.certainty[0] = 1.0 - total_uncertainty(z) / z0_total
+        self.certainty: list[float] = [1.0 - total_uncertainty(z) / z0_total]
         self.sx, self.sy, self.so = (np.zeros(shape, np.int64) for _ in range(3))
         self.fx, self.fy, self.fo = (np.zeros(shape, np.int64) for _ in range(3))
         for a, b in ((self.sx, state.x), (self.sy, state.y), (self.so, state.o),
@@ -545,22 +540,68 @@ class _Recorder:
         self.visit = np.zeros((n_steps, n), bool)
         self.box = np.zeros((n_steps, n), bool)
         self.replan = np.zeros((n_steps, n), bool)
-        self.steps = n_steps
+        self.fb_steps = np.zeros((n_steps, n), bool)
+        self.flown_buf, self.planned_buf = TrackBuffer(), TrackBuffer()
+        self.reports: list[dict[str, float]] = []
+        self.fallback_reasons: dict[str, int] = {}
+        self.solve_s = self.fly_s = 0.0
+        self.steps = 0
+        self.started = True
 
     def add(
         self, t1: int, z: NDArray[np.float64], sched: TeamState, fx: NDArray[np.int64],
         fy: NDArray[np.int64], fo: NDArray[np.int64], alive: NDArray[np.bool_],
         visit: NDArray[np.bool_], box: NDArray[np.bool_], replan: NDArray[np.bool_],
+        flown: _StepFlown,
     ) -> None:
+        """Commit finished step ``t1`` (``t1 - 1 -> t1``); the step counts once this returns."""
         self.z.append(z.copy())
-        self.certainty[t1] = 1.0 - total_uncertainty(z) / self.z0
+        self.certainty.append(1.0 - total_uncertainty(z) / self.z0)
         self.sx[t1], self.sy[t1], self.so[t1] = sched.x, sched.y, sched.o
         self.fx[t1], self.fy[t1], self.fo[t1] = fx, fy, fo
         self.alive[t1] = alive
         self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
+        self.fb_steps[t1 - 1] = flown.fallback
+        for buf, part in ((self.flown_buf, flown.flown), (self.planned_buf, flown.planned)):
+            for name, chunks in part.parts.items():
+                buf.parts[name].extend(chunks)
+        for key in flown.reasons:
+            self.fallback_reasons[key] = self.fallback_reasons.get(key, 0) + 1
+        self.solve_s += flown.solve_s
+        self.fly_s += flown.fly_s
+        self.reports.extend(flown.reports)
+        self.lost.update(flown.lost)
+        self.steps = t1
 
-    def truncate(self, steps: int) -> None:
-        self.steps = steps
-
-    def z_hist(self) -> NDArray[np.float64]:
-        return np.stack(self.z[: self.steps + 1])
+    def record(self) -> FlightRecord:
+        """Build the :class:`FlightRecord` of steps ``0 .. self.steps`` (raises before begin)."""
+        if not self.started:
+            raise RuntimeError("FlightLog.record: the flight never started (nothing flown)")
+        k, setup = self.steps, self.setup
+        end = self.flying_end if self.flying_end is not None else time.perf_counter()
+        start = self.flying_start if self.flying_start is not None else end
+        return FlightRecord(
+            frame=setup.frame, ids=self.ids, models=setup.models, dt_step_s=setup.dt_step_s,
+            eta=self.eta, C=self.C,
+            z=np.stack(self.z[: k + 1]), certainty=np.array(self.certainty[: k + 1]),
+            scheduled_x=self.sx[: k + 1], scheduled_y=self.sy[: k + 1],
+            scheduled_o=self.so[: k + 1], flown_x=self.fx[: k + 1],
+            flown_y=self.fy[: k + 1], flown_o=self.fo[: k + 1],
+            alive=self.alive[: k + 1], visit_flown=self.visit[:k],
+            in_box=self.box[:k], replans=self.replan[:k],
+            planned=self.planned_buf.table(), flown=self.flown_buf.table(),
+            losses=sorted(self.lost.values(), key=lambda x: (x.time_s, x.vehicle_id)),
+            fallbacks=_fallback_summary(int(self.fb_steps[:k].sum()), self.fallback_reasons,
+                                        self.solver_stats),
+            envelope=_envelope_summary(self.reports, setup),
+            cross_track_m=_cross_track_summary(self.reports),
+            fallback_steps=self.fb_steps[:k],
+            timing={
+                "wall_s": time.perf_counter() - self.wall_start,
+                "flying_wall_s": end - start,
+                "solve_s": self.solve_s,
+                "fly_s": self.fly_s,
+                "workers": float(setup.workers),
+                "aircraft_seconds": float(self.alive[1 : k + 1].sum() * setup.dt_step_s),
+            },
+        )

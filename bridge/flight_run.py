@@ -5,18 +5,22 @@ Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv``
 ``paths.png``; see :mod:`bridge.run_folder`), where ``paths.csv`` holds the *flown* cells and
 headings, a flown run writes ``planned_tracks.parquet`` and ``flown_tracks.parquet``
 (:data:`bridge.flight_outputs.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
-``tracks3d.png`` and a ``flight`` section in ``summary.json``.
+``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C or an
+error writes all of these for the steps it finished (``flight.partial``, ``flight.steps_flown``).
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from bridge.closed_loop import StepEvent, fly_search, grid_only_certainty
+from bridge.closed_loop import FlightLog, StepEvent, fly_search, grid_only_certainty
 from bridge.flight_outputs import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.run_folder import RunFolder
 from bridge.scenario import Scenario
@@ -44,48 +48,125 @@ def run_flight(
     """Fly ``scenario`` and write its run folder ``out``; returns the result.
 
     ``compare_grid`` also runs the same scenario, strategy and seed on the grid alone (cheap)
-    for the summary's steps-to-98 % comparison.
+    for the summary's steps-to-98 % comparison. A flight interrupted (``KeyboardInterrupt``)
+    or failing part way still writes every output for the steps it finished, its ``flight``
+    section marked ``"partial": true`` with ``steps_flown`` (no grid-only comparison), and
+    the summary's status ``"interrupted"`` or ``"failed"``; then the exception carries on.
     """
     out = Path(out)
     area, C = scenario.grid, float(scenario.sensor.C)
     bar = _progress_bar(scenario.steps) if progress else None
-    with RunFolder(out, scenario.resolved()) as folder:
-        ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+    log = FlightLog()
+    try:
+        with RunFolder(out, scenario.resolved()) as folder:
+            ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
 
-        def on_step(ev: StepEvent) -> None:
-            folder.record_step(
-                ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
-                fully_searched_cells=int(np.count_nonzero(ev.z <= C)), n_cells=area.n_cells,
-                vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o, alive=ev.alive,
-            )
-            folder.set_final_map(ev.z)
-            if bar is not None and ev.step > 0:
-                bar.update(1)
-                bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
+            def on_step(ev: StepEvent) -> None:
+                folder.record_step(
+                    ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
+                    fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
+                    n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
+                    alive=ev.alive,
+                )
+                folder.set_final_map(ev.z)
+                if bar is not None and ev.step > 0:
+                    bar.update(1)
+                    bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
 
-        try:
-            record = fly_search(scenario, workers=workers, progress=on_step)
-        finally:
+            try:
+                record = fly_search(scenario, workers=workers, progress=on_step, log=log)
+            except BaseException:
+                if bar is not None:
+                    bar.close()
+                    bar = None
+                if log.started:  # write what finished, then let the exception carry on
+                    _write_flight_outputs(folder, log.record(), None, scenario.name,
+                                          plots=plots, recording=recording, partial=True)
+                raise
             if bar is not None:
                 bar.close()
-        grid = grid_only_certainty(scenario) if compare_grid else None
-        write_tracks(record, out)
-        if recording:
-            from bridge.recording import write_recording
-
-            write_recording(record, out / FLIGHT_FILES["recording"], application_id="uavsearch")
-        if plots:
-            from bridge.plots3d import plot_tracks_3d
-
-            plot_tracks_3d(record, out / FLIGHT_FILES["tracks_png"],
-                           title=f"{scenario.name}: flown tracks over the final map")
-        folder.extra["flight"] = flight_summary(record, grid)
+                bar = None
+            grid = grid_only_certainty(scenario) if compare_grid else None
+            _write_flight_outputs(folder, record, grid, scenario.name, plots=plots,
+                                  recording=recording, partial=False)
+    except BaseException:
+        if bar is not None:
+            bar.close()
+        if plots and log.started:
+            _plot_run_quietly(out)
+        raise
     if plots:
         from bridge.plots import plot_run
 
         plot_run(out)
     summary = folder.summary("complete")
     return FlightRunResult(out, summary, record)
+
+
+def _write_flight_outputs(
+    folder: RunFolder, record: FlightRecord, grid: NDArray[np.float64] | None, name: str, *,
+    plots: bool, recording: bool, partial: bool,
+) -> None:
+    """Write tracks, the recording and the 3D PNG of ``record``; set the ``flight`` section.
+
+    ``partial``: the flight stopped early (the section says so, with ``steps_flown``); a file
+    that cannot be written then is named in ``outputs_failed`` rather than hiding the error
+    that stopped the flight.
+    """
+    out = folder.path
+    section: dict[str, Any] = {}
+    failed: dict[str, str] = {}
+
+    def attempt(what: str, write: Callable[[], object]) -> None:
+        if not partial:
+            write()
+            return
+        try:
+            write()
+        except Exception as err:  # keep the original error; say which output is missing
+            failed[what] = f"{type(err).__name__}: {err}"
+
+    def tracks() -> None:
+        write_tracks(record, out)
+
+    def rrd() -> None:
+        from bridge.recording import write_recording
+
+        write_recording(record, out / FLIGHT_FILES["recording"], application_id="uavsearch")
+
+    def png() -> None:
+        from bridge.plots3d import plot_tracks_3d
+
+        what = "flown tracks" if not partial else f"flown tracks ({record.steps} steps, partial)"
+        plot_tracks_3d(record, out / FLIGHT_FILES["tracks_png"],
+                       title=f"{name}: {what} over the final map")
+
+    def summary() -> None:
+        section.update(flight_summary(record, grid))
+
+    attempt("tracks", tracks)
+    if recording:
+        attempt("recording", rrd)
+    if plots:
+        attempt("tracks_png", png)
+    attempt("summary", summary)
+    if partial:
+        section["partial"] = True
+        section["steps_flown"] = record.steps
+        if failed:
+            section["outputs_failed"] = failed
+    folder.extra["flight"] = section
+
+
+def _plot_run_quietly(out: Path) -> None:
+    """Draw the run folder's certainty and paths plots after a stopped run, never raising.
+
+    The run is already ending with its own error; a plot of too few rows must not replace it.
+    """
+    from bridge.plots import plot_run
+
+    with contextlib.suppress(Exception):
+        plot_run(out)
 
 
 def _progress_bar(total: int) -> Any:

@@ -1,0 +1,109 @@
+"""A flown run stopped part way (Ctrl-C or an error) leaves every output of its finished steps.
+
+Real JSBSim, CasADi and planner on a tiny scenario; the interrupt is a real KeyboardInterrupt
+raised from the progress path after step ``K`` (where Ctrl-C lands in a run: the flight loop).
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bridge.flight_run as flight_run
+from bridge.closed_loop import StepEvent
+from bridge.flight_outputs import FLIGHT_FILES, read_tracks
+from bridge.run_folder import read_metrics
+from bridge.scenario import Scenario, load_scenario
+
+K = 2
+"""Steps finished before the run is stopped."""
+
+TINY = """
+name = "tiny-stop"
+seed = 5
+steps = 6
+[area]
+lx = 4
+ly = 3
+[sensor]
+eta = 0.5
+C = 0.02
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+[flight]
+cell_size_m = 300
+"""
+
+
+def _scenario(tmp: Path) -> Scenario:
+    path = tmp / "tiny.toml"
+    path.write_text(TINY, encoding="utf-8")
+    return load_scenario(path)
+
+
+def _stop_after(k: int, exc: BaseException, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the flight loop raise ``exc`` from its progress call after step ``k``."""
+    real = flight_run.fly_search
+
+    def fly(*args: object, **kwargs: object) -> object:
+        on_step = kwargs["progress"]
+
+        def progress(ev: StepEvent) -> None:
+            on_step(ev)  # type: ignore[operator]
+            if ev.step == k:
+                raise exc
+
+        kwargs["progress"] = progress
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(flight_run, "fly_search", fly)
+
+
+def _check_outputs(out: Path, status: str, plots: bool = True) -> dict[str, object]:
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["status"] == status
+    assert summary["steps_run"] == K
+    flight = summary["flight"]
+    assert flight["partial"] is True and flight["steps_flown"] == K
+    assert "outputs_failed" not in flight
+    assert flight["scheduled_visits"] == 2 * K
+    assert flight["flight_time_s"] == pytest.approx(K * flight["dt_step_s"])
+    for key, name in FLIGHT_FILES.items():
+        if key == "tracks_png" and not plots:
+            continue
+        assert (out / name).stat().st_size > 0, name
+    assert np.array_equal(read_metrics(out)["step"], np.arange(K + 1))
+    assert np.load(out / "final_map.npy").shape == (4, 3)
+    for kind in ("flown", "planned"):
+        tracks = read_tracks(out / FLIGHT_FILES[kind])
+        assert set(np.unique(tracks["vehicle_id"])) == {0, 1}
+        end = K * flight["dt_step_s"]
+        # K steps of samples and no more (the autopilot samples at a few Hz)
+        assert tracks["time"].max() == pytest.approx(end, abs=0.25), kind
+    return summary
+
+
+def test_interrupt_after_k_steps_writes_every_output(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _stop_after(K, KeyboardInterrupt(), monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        flight_run.run_flight(_scenario(tmp_path), tmp_path / "run", progress=False,
+                              compare_grid=False)
+    _check_outputs(tmp_path / "run", "interrupted")
+    assert (tmp_path / "run" / "certainty.png").is_file()
+
+
+def test_failure_after_k_steps_writes_every_output_and_the_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _stop_after(K, RuntimeError("a flight worker failed: boom"), monkeypatch)
+    with pytest.raises(RuntimeError, match="boom"):
+        flight_run.run_flight(_scenario(tmp_path), tmp_path / "run", progress=False,
+                              plots=False)
+    summary = _check_outputs(tmp_path / "run", "failed", plots=False)
+    assert "boom" in str(summary["error"])
