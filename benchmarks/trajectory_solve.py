@@ -13,12 +13,14 @@ centre at ``distance / dt``) would need speeds outside the envelope or accelerat
 limit, which is why diagonal steps are scheduled by the optimiser inside boxes instead.
 
 Default aircraft: a c172x-like envelope built directly (30 deg bank, 15 deg/s, stall 25 m/s,
-v_max 60 m/s, 3.8 g) at 35 m/s with 250 m cells (dt = cell / speed). ``--model c172x`` uses the
-measured ``envelope_for`` and its cruise speed instead; ``--speed`` sets the straight-step speed
-(``dt = cell / speed``).
+v_max 60 m/s, 3.8 g) at 35 m/s with 300 m cells (dt = cell / speed), 1 m/s^2 and a 0.25 s
+budget: the settings the flown loop uses, on cells that are flyable at the planning bank
+(250 m cells at 0.5 m/s^2 are below the diagonal minimum, and fallbacks cascade there).
+``--model c172x`` uses the measured ``envelope_for`` and its cruise speed instead; ``--speed``
+sets the straight-step speed (``dt = cell / speed``).
 
     .venv/bin/python benchmarks/trajectory_solve.py [--waypoints 200] [--seed 1] [--noise 1]
-        [--cell 250] [--accel 0.5] [--budget 0.05]
+        [--cell 300] [--accel 1.0] [--budget 0.25]
 """
 
 from __future__ import annotations
@@ -83,12 +85,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--waypoints", type=int, default=200)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--cell", type=float, default=250.0, help="cell size, m")
+    parser.add_argument("--cell", type=float, default=300.0, help="cell size, m")
     parser.add_argument("--model", default=None, help="use envelope_for(MODEL) and its cruise")
     parser.add_argument("--speed", type=float, default=None, help="straight-step speed, m/s")
     parser.add_argument("--noise", type=float, default=1.0, help="tracking-error scale (0 = none)")
-    parser.add_argument("--accel", type=float, default=0.5, help="accel_max_mps2, m/s^2")
-    parser.add_argument("--budget", type=float, default=0.05, help="time_budget_s per solve, s")
+    parser.add_argument("--accel", type=float, default=1.0, help="accel_max_mps2, m/s^2")
+    parser.add_argument("--budget", type=float, default=0.25, help="time_budget_s per solve, s")
     args = parser.parse_args()
 
     if args.model:
