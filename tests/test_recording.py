@@ -76,3 +76,31 @@ def test_uncertainty_colours_run_from_hot_to_cold() -> None:
 def test_static_3d_png(record: FlightRecord, tmp_path: Path) -> None:
     out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+def test_3d_png_explains_its_colours_and_marks_lost_aircraft(
+    record: FlightRecord, tmp_path: Path
+) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.legend import Legend
+
+    from bridge.plots3d import tracks_3d_figure
+
+    assert [x.vehicle_id for x in record.losses] == [1]
+    fig = tracks_3d_figure(record)
+    try:
+        (bar,) = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+        assert bar.get_yscale() == "log"
+        assert bar.get_ylim() == pytest.approx((0.02**2, 1.0))
+        assert "C = 0.02" in [t.get_text() for t in bar.yaxis.get_minorticklabels()]
+        assert "final uncertainty" in bar.get_ylabel()
+        ax = fig.axes[0]
+        legends = [c for c in ax.get_children() if isinstance(c, Legend)]
+        texts = {t.get_text() for lg in legends for t in lg.get_texts()}
+        assert {"flown track", "planned (reference)", "aircraft lost (1)"} <= texts, texts
+        assert any(t.startswith("1 (c172x), lost at") for t in texts), texts
+        assert any(t.get_text().strip().startswith("1: ") for t in ax.texts)  # its reason
+    finally:
+        plt.close(fig)
+    out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
