@@ -26,7 +26,7 @@ KT = 1852.0 / 3600.0
 LOST_REASONS = ("ground", "stall", "altitude band", "nan")
 """The reasons an aircraft can be lost, in the order they are checked."""
 
-# Order of the values returned by Aircraft.sample(); guidance indexes this tuple.
+# Properties read by Aircraft.sample(), in this order (``_check`` indexes the nodes by position).
 _SAMPLE_PROPS = (
     "simulation/sim-time-sec",
     "position/lat-geod-deg",
@@ -243,7 +243,7 @@ class Aircraft:
         return self._lost
 
     def sample(self) -> tuple[float, ...]:
-        """Fast raw read for guidance (floats, SI): the values named in the tuple below.
+        """Fast raw read of the full state (floats, SI): the values named in the tuple below.
 
         ``(t, east, north, up, v_east, v_north, v_up, roll, pitch, heading, p, q, r,
         airspeed, alpha, beta, load_factor, h_agl, lat, lon, alt)`` (lat/lon deg, alt m).
@@ -320,7 +320,7 @@ class Aircraft:
     def state(self) -> AircraftState:
         """The current state, ENU position converted exactly with the frame (pymap3d)."""
         s = self.sample()
-        lat, lon, alt = self.geodetic()
+        lat, lon, alt = s[18], s[19], s[20]
         e, n, u = self.frame.to_enu(lat, lon, alt)
         return AircraftState(
             time=s[0], east=e, north=n, up=u, lat=lat, lon=lon, alt=alt,
