@@ -56,7 +56,6 @@ def test_lm_converges_on_toy_regression() -> None:
     start = sse(params, x, t, mask, HIDDEN)
     trained, _ = lm_train(params, mu, x, t, mask, active, HIDDEN, LMSettings(iterations=40))
     end = sse(trained, x, t, mask, HIDDEN)
-    print("SSE start", start.tolist(), "end", end.tolist())
     assert bool((end < 1e-2 * start).all()), f"start {start.tolist()} end {end.tolist()}"
 
 
