@@ -35,10 +35,8 @@ def test_simplified_bpa_equals_eta_rule_exactly(lx, ly, eta, seed, with_prior):
 
 
 @settings(max_examples=80, deadline=None)
-@given(
-    st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6), st.floats(0, 0.99), st.floats(0, 0.99)
-)
-def test_dempster_masses_stay_a_bpa(raw, m_f, m_e):
+@given(st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6))
+def test_dempster_masses_stay_a_bpa(raw):
     a = np.array(raw[:3]) + 1e-9
     b = np.array(raw[3:]) + 1e-9
     a, b = a / a.sum(), b / b.sum()
