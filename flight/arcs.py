@@ -16,10 +16,7 @@ from numpy.typing import NDArray
 
 from flight.envelope import turn_radius
 from flight.reference import Reference
-
-_DIRS = np.array(
-    [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.float64
-)
+from flight.routes import DIRS
 
 
 def arc_reference(
@@ -72,7 +69,7 @@ def arc_reference(
     psi = np.empty(n)
     bank = np.zeros(n)
     e0, n0 = float(start[0]), float(start[1])
-    psi0 = math.atan2(_DIRS[headings[0], 0], _DIRS[headings[0], 1])
+    psi0 = math.atan2(DIRS[headings[0], 0], DIRS[headings[0], 1])
     s0 = 0.0
     for length, kappa in pieces:
         sel = (s_all >= s0) & (s_all <= s0 + length)

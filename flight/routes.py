@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from flight.reference import TimedWaypoints
 
-_DIRS = np.array(
+DIRS = np.array(
     [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)], dtype=np.float64
 )
 """(east, north) step per compass heading index 0..7 (N, NE, E, SE, S, SW, W, NW)."""
@@ -43,7 +43,7 @@ def turn_route(
     if not 0 <= heading_index < 8:
         raise ValueError(f"heading_index must be in 0..7, got {heading_index}")
     headings = (heading_index + np.cumsum(turns)) % 8
-    steps = _DIRS[headings] * cell_m
+    steps = DIRS[headings] * cell_m
     pos = np.asarray(start, dtype=np.float64)[None, :] + np.cumsum(steps, axis=0)
     k = turns.size
     tol = 0.4 * cell_m if tolerance_m is None else tolerance_m
