@@ -16,14 +16,13 @@ from planner.viability import Area
 def random_team(area, n, rng, dead_share=0.2):
     viable = np.argwhere(area.viable)
     m = area.margin
-    while True:
-        pick = viable[rng.integers(0, len(viable), n)]
-        x, y, o = pick[:, 0] - m, pick[:, 1] - m, pick[:, 2]
-        allowed = area.allowed_moves(x, y, o)
-        keys = np.where(allowed, rng.random(allowed.shape), -1.0)
-        team = make_team(area, x, y, o, first_moves=np.argmax(keys, axis=1))
-        team.alive = rng.random(n) >= dead_share
-        return team
+    pick = viable[rng.integers(0, len(viable), n)]
+    x, y, o = pick[:, 0] - m, pick[:, 1] - m, pick[:, 2]
+    allowed = area.allowed_moves(x, y, o)
+    keys = np.where(allowed, rng.random(allowed.shape), -1.0)
+    team = make_team(area, x, y, o, first_moves=np.argmax(keys, axis=1))
+    team.alive = rng.random(n) >= dead_share
+    return team
 
 
 @settings(max_examples=40, deadline=None)
