@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from planner.decision import build_context
 from planner.estimators import AloneEstimator, UniformCompetitorEstimator
+from planner.headings import apply_move
 from planner.layouts import south_edge_layout
 from planner.lookahead import LookaheadStrategy
 from planner.simulation import SearchParams, run_search
@@ -138,8 +139,6 @@ def test_sweep_tour_is_flyable_and_covers_every_cell(shape):
     nxt = np.roll(np.arange(tour.x.size), -1)
     allowed = area.allowed_moves(tour.x, tour.y, tour.o)
     assert allowed[np.arange(tour.x.size), tour.moves].all()
-    from planner.headings import apply_move
-
     x1, y1, o1 = apply_move(tour.x, tour.y, tour.o, tour.moves)
     np.testing.assert_array_equal(
         np.stack([x1, y1, o1]), np.stack([tour.x, tour.y, tour.o])[:, nxt]
