@@ -250,14 +250,12 @@ def run_search(
     cells have been entered (after step ``t + q``, i.e. at ``t + 2`` for ``q = 1``).
     With ``params.reset_after_visits`` set, the training-phase reset rule applies after each scan.
     """
-    area = params.area
     loss_at: dict[int, list[int]] = {}
     for loss in losses:
         loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
     z0_total = total_uncertainty(z_prior)
     if z0_total <= 0.0:
         raise ValueError("the a priori map has no uncertainty to search")
-    fr = frame_of(area)
     if 0 in loss_at:
         state = lose(state, loss_at[0])
     z, counts = start_search(state, z_prior, params)
@@ -277,7 +275,7 @@ def run_search(
         if len(pending) > q:
             ctx, moves = pending.popleft()
             if estimator is not None:
-                estimator.learn(_observation(ctx, moves, state, info, fr.size), rng)
+                estimator.learn(_observation(ctx, moves, state, info), rng)
         if params.reset_after_visits is not None:
             visits = visits + info.counts
             z, visits = reset_visited(z, visits, params.reset_after_visits)
@@ -297,12 +295,11 @@ def _observation(
     moves: NDArray[np.int64],
     state: TeamState,
     info: StepInfo,
-    frame_size: int,
 ) -> Observation:
     """Observation of ``ctx``'s decision, now that its cells were entered (``state``)."""
     fr = frame_of(ctx.area)
     alive = state.alive
-    occ = np.bincount(fr.flat(state.x[alive], state.y[alive]), minlength=frame_size)
+    occ = np.bincount(fr.flat(state.x[alive], state.y[alive]), minlength=fr.size)
     own = (np.arange(3)[None, :] == moves[:, None]) & alive[:, None]
     nu2 = 1 + occ[ctx.cand_flat] - own
     return Observation(
