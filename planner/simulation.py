@@ -100,9 +100,12 @@ def decide(
     """
     ctx = build_context(state, z, area, eta)
     moves = np.asarray(strategy.decide(ctx, state, rng), dtype=np.int64)
+    name = type(strategy).__name__
+    if moves.shape != (ctx.n,):
+        raise ValueError(f"strategy {name} returned moves of shape {moves.shape}, not ({ctx.n},)")
     bad = ctx.alive & ~ctx.allowed[np.arange(ctx.n), np.clip(moves, 0, 2)]
-    if moves.shape != (ctx.n,) or np.any(bad):
-        raise ValueError(f"strategy {type(strategy).__name__} chose a move that is not allowed")
+    if np.any(bad):
+        raise ValueError(f"strategy {name} chose a move that is not allowed")
     return moves, ctx
 
 

@@ -273,3 +273,26 @@ def test_bad_start_states_refused():
         make_team(area, [6], [0], [2])
     with pytest.raises(ValueError, match="non-viable"):
         make_team(area, [2], [4], [0], plan_ahead=3)
+
+
+class FixedMoves:
+    """A strategy that returns the moves it was given, allowed or not."""
+
+    def __init__(self, moves):
+        self.moves = np.asarray(moves)
+
+    def decide(self, ctx, state, rng):
+        """Return the fixed moves."""
+        return self.moves
+
+
+def test_decide_refuses_bad_strategy_output():
+    area = Area(5, 5, 1)
+    team = make_team(area, [2, 2], [0, 3], [0, 0])  # vehicle 1 reaches (2, 4) N: no f
+    z = initial_map(area, 0.02)
+    rng = np.random.default_rng(0)
+    assert decide(team, z, FixedMoves([1, 0]), area, rng)[0].tolist() == [1, 0]
+    with pytest.raises(ValueError, match="shape"):
+        decide(team, z, FixedMoves([1, 1, 1]), area, rng)
+    with pytest.raises(ValueError, match="not allowed"):
+        decide(team, z, FixedMoves([1, 1]), area, rng)  # straight out of the margin
