@@ -28,6 +28,7 @@ carry on.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -423,6 +424,15 @@ def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None,
     return None, t_end
 
 
+def _reason_kind(reason: str) -> str:
+    """Drop the measured figure from a fallback reason, so the summary counts group by kind.
+
+    ``"box missed by 3.1 m"`` -> ``"box missed"``, ``"over budget: 12.3 ms"`` -> ``"over
+    budget"``; a solver status (``"solver: Maximum_Iterations_Exceeded"``) is kept whole.
+    """
+    return re.sub(r"(:| by) -?[\d.]+ m?s?$", "", reason) or "fallback"
+
+
 def _fallback_summary(
     count: int, reasons: dict[str, int], stats: dict[int, dict[str, float]]
 ) -> dict[str, Any]:
@@ -495,7 +505,7 @@ class _StepFlown:
         self.planned.add(self.frame, r.vehicle_id, *_ref_columns(r.reference))
         if r.fallback:
             self.fallback[i] = True
-            self.reasons.append(r.fallback_reason.split(" by ")[0] or "fallback")
+            self.reasons.append(_reason_kind(r.fallback_reason))
         self.solve_s += r.solve_time_s
         self.fly_s += r.fly_time_s
         if r.report:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.closed_loop import fly_search, grid_only_certainty
+from bridge.closed_loop import _reason_kind, fly_search, grid_only_certainty
 from bridge.flight_outputs import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
 from bridge.flight_run import run_flight
 from bridge.scenario import Scenario, ScenarioError, load_scenario
@@ -254,3 +254,13 @@ def test_footprint_sensor_scans_every_covered_cell(tmp_path: Path) -> None:
             near |= np.hypot(ce - flown["east"][k], cn - flown["north"][k]) <= 320.0
         np.testing.assert_array_equal(rec.z[t] < rec.z[t - 1], near, err_msg=f"step {t}")
         assert near.sum() > 2  # more than the cells under the two aircraft
+
+
+@pytest.mark.parametrize(("reason", "kind"), [
+    ("box missed by 3.1 m", "box missed"),
+    ("over budget: 12.3 ms", "over budget"),
+    ("solver: Maximum_Iterations_Exceeded", "solver: Maximum_Iterations_Exceeded"),
+    ("solution outside the envelope", "solution outside the envelope"),
+])
+def test_fallback_reasons_group_by_kind_not_by_measured_figure(reason: str, kind: str) -> None:
+    assert _reason_kind(reason) == kind
