@@ -172,16 +172,13 @@ class ProtocolResult:
         return None
 
 
-def _scans(record: StepRecord, lx: int, ly: int, seen: NDArray[np.bool_]) -> tuple[int, int]:
-    """Count scans and repeat scans of the record's cells; marks them in ``seen`` (lx*ly,)."""
-    st = record.state
-    inside = st.alive & (st.x >= 0) & (st.x < lx) & (st.y >= 0) & (st.y < ly)
-    flat = (st.x * ly + st.y)[inside]
-    counts = np.bincount(flat, minlength=lx * ly)
-    hit = counts > 0
+def _scans(record: StepRecord, seen: NDArray[np.bool_]) -> tuple[int, int]:
+    """Count scans and repeat scans in the record's ``counts``; mark the cells in ``seen``."""
+    hit = record.counts > 0
+    total = int(record.counts.sum())
     fresh = int(np.count_nonzero(hit & ~seen))
     seen |= hit
-    return int(flat.size), int(flat.size) - fresh
+    return total, total - fresh
 
 
 def run_protocol(
@@ -220,8 +217,7 @@ def run_protocol(
         estimator.learning = False  # type: ignore[union-attr]
     meter = ErrorMeter(estimator if estimator is not None else AloneEstimator())
     eval_params = replace(params, reset_after_visits=None)
-    lx, ly = params.area.lx, params.area.ly
-    seen = np.zeros(lx * ly, dtype=bool)
+    seen = np.zeros((params.area.lx, params.area.ly), dtype=bool)
     delivered = 0
     for rec in run_search(
         state.copy(),
@@ -233,7 +229,7 @@ def run_protocol(
         estimator=meter,
         losses=losses,
     ):
-        scans, repeats = _scans(rec, lx, ly, seen)
+        scans, repeats = _scans(rec, seen)
         errs = meter.abs_error_sum[delivered:]
         preds = meter.n_predictions[delivered:]
         packed_errs = meter.packed_error_sum[delivered:]
