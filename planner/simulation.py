@@ -28,6 +28,7 @@ from planner.uncertainty import (
     fully_searched,
     scan_cells,
     total_uncertainty,
+    visit_counts,
 )
 from planner.viability import Area
 
@@ -122,12 +123,12 @@ def scan_team(
     """Scan the live vehicles' cells: new map, (lx, ly) counts and each vehicle's Eq. 7 reward."""
     inside = area.inside(state.x, state.y) & state.alive
     flat = state.x * area.ly + state.y
-    counts = np.bincount(flat[inside], minlength=area.n_cells)
+    counts = visit_counts(area, state.x, state.y, state.alive)
     cell = np.where(inside, flat, 0)
-    m = np.maximum(counts[cell], 1)
+    m = np.maximum(counts.reshape(-1)[cell], 1)
     rewards = np.where(inside, z.reshape(-1)[cell] * (1.0 - np.power(eta, m)) / m, 0.0)
     new_z = scan_cells(z, flat[inside], eta)
-    return new_z, counts.reshape(area.lx, area.ly), rewards
+    return new_z, counts, rewards
 
 
 def team_step(
