@@ -18,13 +18,16 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from flight.envelope import Envelope
 from flight.reference import Reference, TimedWaypoints
+
+if TYPE_CHECKING:
+    from flight.guidance import FlownTrack
 
 FT = 0.3048
 """Metres per foot."""
@@ -86,7 +89,8 @@ class StepResult:
 
     ``flown``: samples ``t, east, north, up, heading, bank, airspeed, load_factor`` (k,) of the
     step (first sample at the step's start). ``reference``: the reference used, cut to the step.
-    ``end``: ``(east, north, up)`` at the last sample. ``lost``: ``(reason, time_s)`` or None.
+    ``report``: the step's ``flight.checks.track_report`` fields (empty for a one-sample step).
+    ``lost``: ``(reason, time_s)`` or None.
     """
 
     vehicle_id: int
@@ -178,24 +182,14 @@ class VehicleStack:
         return self.generator.stats.summary()
 
 
-def _track_report(track: Any, ref: Reference, envelope: Envelope) -> dict[str, float]:
+def _track_report(track: FlownTrack, ref: Reference, envelope: Envelope) -> dict[str, float]:
     """``flight.checks.track_report`` of a flown step as a plain dict of its numeric fields."""
     import dataclasses
 
-    try:
-        from flight.checks import track_report
-    except ImportError:  # the checks module is optional for flying
-        return {}
-    report = track_report(track, ref, envelope)
+    from flight.checks import track_report
 
-    if dataclasses.is_dataclass(report):
-        out = {}
-        for f in dataclasses.fields(report):
-            v = getattr(report, f.name)
-            if isinstance(v, int | float | np.floating | np.integer):
-                out[f.name] = float(v)
-        return out
-    return {}
+    report = track_report(track, ref, envelope)
+    return {f.name: float(getattr(report, f.name)) for f in dataclasses.fields(report)}
 
 
 def _cut(ref: Reference, t0: float, t1: float) -> dict[str, NDArray[np.float64]]:
