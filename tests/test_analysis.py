@@ -315,7 +315,8 @@ def test_prop3_non_square_with_paths(margin: int) -> None:
     assert result.tst_n_found > 0
     assert result.tst_n_breaking == 0
     assert result.tst_worst_excess is not None and result.tst_worst_excess <= 8
-    assert result.share_breaking == result.n_breaking / result.n_pairs
+    assert (result.share_breaking == 0.0) == (margin >= 2)
+    assert 0.0 <= result.share_breaking < 1.0
 
 
 def test_prop3_refuses_bad_starts() -> None:
