@@ -103,19 +103,9 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
     spec = getattr(scenario, "flight", None)
     if spec is None:
         raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
-    n = scenario.team.n_vehicles
-    try:
-        models = spec.models_for(n)
-    except ValueError as err:
-        raise ScenarioError(f"{scenario.name}: {err}") from None
-    faults: dict[int, tuple[int, Fault]] = {}
-    for i, f in enumerate(spec.failures):
-        if f.vehicle >= n:
-            raise ScenarioError(
-                f"{scenario.name}: flight.failures[{i}].vehicle = {f.vehicle}: expected a "
-                f"vehicle id 0..{n - 1}"
-            )
-        faults[f.vehicle] = (f.step, f.kind)
+    # the model list and the failures were checked against the team when the scenario was read
+    models = spec.models_for(scenario.team.n_vehicles)
+    faults: dict[int, tuple[int, Fault]] = {f.vehicle: (f.step, f.kind) for f in spec.failures}
     frame = GridFrame(
         scenario.grid, float(spec.cell_size_m), origin_lat_deg=float(spec.origin_lat),
         origin_lon_deg=float(spec.origin_lon), base_altitude_m=float(spec.base_altitude_m),
