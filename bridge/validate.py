@@ -125,7 +125,11 @@ class FlyCheck:
 
     @property
     def within_limits(self) -> bool:
-        """Whether every realised figure respects its limit and every visit was flown."""
+        """Whether the aircraft stayed up, every visit was flown, and the figures held.
+
+        Held: load factor within its limit, airspeed above stall, bank at most 5 % over the
+        usable bank. The turn rate is reported beside its limit but not judged here.
+        """
         return (
             self.lost is None
             and self.max_bank_deg <= self.bank_limit_deg * 1.05
