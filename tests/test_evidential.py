@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planner.evidential import SensorBPA, dempster, initial_evidence, readings_bpa, update
@@ -40,6 +40,9 @@ def test_dempster_masses_stay_a_bpa(raw):
     a = np.array(raw[:3]) + 1e-9
     b = np.array(raw[3:]) + 1e-9
     a, b = a / a.sum(), b / b.sum()
+    # Total conflict (all on E against all on F) leaves Dempster's rule undefined (A7 divides
+    # by 1 - conflict); near it the sum loses digits to cancellation, so stay clear of it.
+    assume(1.0 - a[0] * b[1] - a[1] * b[0] > 1e-3)
     e, f, u = dempster(tuple(a), tuple(b))
     assert e + f + u == pytest.approx(1.0, abs=1e-9)
     assert min(e, f, u) >= 0.0
