@@ -3,27 +3,16 @@
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 import pytest
 
 from bridge.cli import main
-from bridge.scenario import Scenario, load_scenario
+from bridge.scenario import load_scenario
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 SHIPPED = sorted(SCENARIO_DIR.glob("*.toml"))
 STEPS = 4
-
-
-def _skip_if_flight_not_runnable(path: Path) -> None:
-    with path.open("rb") as f:
-        raw = tomllib.load(f)
-    if "flight" in raw and "flight" not in Scenario.model_fields:
-        pytest.skip(
-            f"{path.name} has a [flight] section, which the schema accepts only once the loop "
-            "helper adds the flown run; until then it cannot be loaded here"
-        )
 
 
 def test_scenarios_are_shipped() -> None:
@@ -42,7 +31,6 @@ def test_scenarios_are_shipped() -> None:
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scenario_loads_and_is_documented(path: Path) -> None:
-    _skip_if_flight_not_runnable(path)
     text = path.read_text(encoding="utf-8")
     assert text.startswith("#"), "a scenario file starts with a comment saying what it is for"
     assert "uavsearch" in text.split("\n\n")[0], "the top comment says how to run it"
@@ -53,7 +41,6 @@ def test_shipped_scenario_loads_and_is_documented(path: Path) -> None:
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scenario_runs_a_few_steps(path: Path, tmp_path: Path) -> None:
-    _skip_if_flight_not_runnable(path)
     out = tmp_path / "run"
     status = main(
         ["run", str(path), "--steps", str(STEPS), "--out", str(out), "--quiet", "--no-plots"]
