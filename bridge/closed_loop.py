@@ -100,7 +100,7 @@ class FlightSetup:
 
 def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSetup:
     """Resolve ``scenario.flight`` (raises ScenarioError when the scenario has none)."""
-    spec = getattr(scenario, "flight", None)
+    spec = scenario.flight
     if spec is None:
         raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
     # the model list and the failures were checked against the team when the scenario was read
