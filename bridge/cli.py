@@ -57,9 +57,21 @@ def add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument(
-        "--workers", type=int, default=None,
-        help="flown runs: processes stepping the aircraft (default: the scenario's flight.workers)",
+        "--workers", type=_worker_count, default=None,
+        help="flown runs: processes stepping the aircraft, 1..64 (default: the scenario's "
+        "flight.workers)",
     )
+
+
+def _worker_count(text: str) -> int:
+    """Parse ``--workers``: an integer 1..64, the range ``flight.workers`` accepts."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer 1..64") from None
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"{n}: expected a number of processes 1..64")
+    return n
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -211,6 +211,18 @@ def test_bad_scenario_prints_one_line_and_exits_2(
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.parametrize("workers", ["0", "65", "two"])
+def test_workers_out_of_range_is_a_one_line_usage_error(
+    tmp_path: Path, workers: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(_small(tmp_path)), "--workers", workers, "--out", str(tmp_path / "x")])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--workers" in err and "1..64" in err
+    assert not (tmp_path / "x").exists()
+
+
 @pytest.mark.parametrize("command", [c.name for c in COMMANDS])
 def test_help_explains_every_command(command: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as info:
