@@ -104,7 +104,8 @@ class FlightRecord:
     ``in_box``: (T, n) bool, also inside the waypoint tolerance box. ``planned``/``flown``:
     track tables (see :data:`TRACK_COLUMNS`). ``replans``: (T, n) bool, the next decision
     started from a flown state different from the plan. ``fallback_steps``: (T, n) bool, the
-    step was flown on the generator's safe fallback reference.
+    step was flown on the generator's safe fallback reference. ``fallbacks``: solves,
+    fallback steps and their share, reasons by kind, solve times (s).
     """
 
     frame: GridFrame
@@ -128,7 +129,7 @@ class FlightRecord:
     planned: dict[str, NDArray[Any]]
     flown: dict[str, NDArray[Any]]
     losses: list[LossRecord]
-    fallbacks: dict[str, int]
+    fallbacks: dict[str, Any]
     envelope: dict[str, dict[str, float]]
     cross_track_m: dict[str, float]
     timing: dict[str, float]
