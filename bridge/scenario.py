@@ -705,6 +705,11 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
         raise ScenarioError(f"{path}: no such scenario file") from None
     except OSError as err:
         raise ScenarioError(f"{path}: cannot read the scenario file ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"{path}: not a text file (byte {err.start} is not UTF-8); expected a TOML or JSON "
+            "scenario"
+        ) from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:

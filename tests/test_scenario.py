@@ -274,6 +274,11 @@ def test_file_problems_are_scenario_errors(tmp_path: Path) -> None:
     (tmp_path / "broken.toml").write_text("steps = = 3\n")
     with pytest.raises(ScenarioError, match="not valid TOML"):
         load_scenario(tmp_path / "broken.toml")
+    (tmp_path / "binary.toml").write_bytes(b"\xff\xfe steps = 3\n")
+    with pytest.raises(ScenarioError, match=r"not a text file .*expected a TOML or JSON"):
+        load_scenario(tmp_path / "binary.toml")
+    with pytest.raises(ScenarioError, match="cannot read the scenario file"):
+        load_scenario(tmp_path)
 
 
 def test_name_defaults_to_file_stem_and_overrides_apply(tmp_path: Path) -> None:
