@@ -171,6 +171,13 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ExperimentError(f"{path}: no such experiment file") from None
+    except OSError as err:
+        raise ExperimentError(f"{path}: cannot read the experiment file ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise ExperimentError(
+            f"{path}: not a text file (byte {err.start} is not UTF-8); expected a TOML "
+            "experiment file"
+        ) from None
     except tomllib.TOMLDecodeError as err:
         raise ExperimentError(f"{path}: not valid TOML: {err}") from None
     try:
@@ -178,6 +185,8 @@ def load_experiment(path: str | Path) -> ExperimentSpec:
     except ValidationError as err:
         first = err.errors(include_url=False)[0]
         where = ".".join(str(p) for p in first["loc"])
+        if first["type"] == "missing":  # the input is the whole enclosing table: not shown
+            raise ExperimentError(f"{path}: {where}: required key missing") from None
         raise ExperimentError(f"{path}: {where} = {first.get('input')!r}: {first['msg']}") from None
 
 

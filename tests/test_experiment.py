@@ -106,6 +106,13 @@ def test_bad_experiment_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text('name = "x"\nbases = ["a.toml"]\nseeds = "many"\n')
     with pytest.raises(ExperimentError, match="seeds"):
         load_experiment(bad)
+    # a scenario given where an experiment file is expected: the missing key, not a dump
+    bad.write_text('steps = 5\n[area]\nlx = 4\nly = 4\n')
+    with pytest.raises(ExperimentError, match=r"bad\.toml: name: required key missing$"):
+        load_experiment(bad)
+    bad.write_bytes(b"\xff\xfe")
+    with pytest.raises(ExperimentError, match="not a text file"):
+        load_experiment(bad)
 
 
 def test_ray_executor_matches_local(local_run: Path, tmp_path: Path) -> None:
