@@ -249,10 +249,13 @@ COMMANDS: list[Command] = [
         name="validate",
         help="check before flight that every turn the planner may order is flyable",
         description=(
-            "For a scenario with a [flight] section: at the nominal airspeed and bank limit, "
-            "the turn radius R = V**2 / (g tan(bank)), whether one 45-degree turn per cell "
-            "fits the cell size (straight steps at V, diagonal steps at sqrt(2) V) and the "
-            "smallest cell size that would fly. With --fly, one aircraft of each model flies "
+            "For a scenario with a [flight] section: at the nominal airspeed and the bank "
+            "references are planned to (a share of the usable bank; the rest is the "
+            "autopilot's room to correct), the turn radius R = V**2 / (g tan(bank)), whether "
+            "one 45-degree turn per cell fits the cell size (straight steps at V, diagonal "
+            "steps at sqrt(2) V), whether the waypoint box holds the lag of speeding up from "
+            "straight to diagonal steps, and the smallest cell size that would fly. With "
+            "--fly, one aircraft of each model flies "
             "a route of the worst turns (a full circle, reversals, diagonal runs) and the "
             "realised maximum bank, load factor, turn rate, minimum airspeed margin over "
             "stall and cross-track error are printed against the limits. Exit status 1 when "
@@ -271,7 +274,9 @@ COMMANDS: list[Command] = [
         description=(
             "Open RUN_DIR/run.rrd (3D tracks over the grid, the uncertainty map over time, "
             "planned waypoints, lost-aircraft markers) in the rerun viewer when a display is "
-            "available; otherwise print the command that opens it: rerun RUN_DIR/run.rrd."
+            "available (and --no-spawn is not given); otherwise print the command that opens "
+            "it: rerun RUN_DIR/run.rrd, or python -m rerun RUN_DIR/run.rrd when rerun is not "
+            "on PATH. RUN_DIR may also be the .rrd file itself."
         ),
         add_arguments=add_view,
         run=cmd_view,
