@@ -143,6 +143,7 @@ SOLVERS = ["ipopt", "fatrop"]
 def test_warm_start_reduces_iterations(solver: str) -> None:
     route = route_c172x([0, 1, 0, -1, -1, 0, 0, 1, 1, 0, -1, 0, 0, 1, 0])
     iters = {}
+    warm_flags = {}
     conf = dataclasses.replace(SETTINGS, solver=solver)
     for mode in ("warm", "cold"):
         gen = TrajectoryGenerator(ENV, conf)
@@ -157,7 +158,10 @@ def test_warm_start_reduces_iterations(solver: str) -> None:
             state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
         assert gen.stats.fallbacks == 0
         iters[mode] = np.asarray(gen.stats.iterations)
-    assert not gen.stats.warm[0] and gen.stats.warm.count(True) == 0
+        warm_flags[mode] = list(gen.stats.warm)
+    # the warm run really warm-started every solve after its first; the cold one never did
+    assert warm_flags["warm"][0] is False and all(warm_flags["warm"][1:])
+    assert warm_flags["cold"].count(True) == 0
     assert iters["warm"].sum() < iters["cold"].sum(), iters
     # Re-solving an unchanged problem from its own solution converges at once (ipopt, primal
     # and dual warm start) or at least faster than cold (fatrop restarts its barrier).
