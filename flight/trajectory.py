@@ -51,16 +51,17 @@ class TrajectorySettings:
     ``time_budget_s``: wall time allowed per solve.
     ``max_iter``: solver iteration cap. ``max_box_miss_m``: largest box miss (m beyond the
     tolerance) accepted from the optimiser; more is treated as infeasible and falls back.
-    ``tol``: ipopt's convergence tolerance. ``warm_mu_init``: initial barrier parameter of a
-    warm-started solve (adaptive barrier thereafter). ``pad_weight``: weight (relative to a
-    real waypoint's 1) of the boxes that pad a horizon when fewer than ``horizon_waypoints``
-    waypoints are known: each continues the last known leg straight, one more leg at the same
-    pace, with the last known tolerance, so the last known box is reached heading on and
-    turn-ready instead of in whatever state ends the horizon cheapest (the flown loop at q = 1
-    knows only two cells ahead). ``bank_share``: share of the envelope's usable bank the
-    reference may use (default 0.85); the rest is left to the tracking guidance, whose bank command
-    saturates at ``AutopilotGains.bank_share`` (0.95) of the usable bank, so that the flown
-    bank stays within the envelope. Size cells for the planned bank:
+    ``tol``: the solver's convergence tolerance (ipopt and fatrop). ``warm_mu_init``: initial
+    barrier parameter of a warm-started ipopt solve (adaptive barrier thereafter).
+    ``pad_weight``: weight (relative to a real waypoint's 1) of the boxes that pad a horizon
+    when fewer than ``horizon_waypoints`` waypoints are known: each continues the last known leg
+    straight, one more leg at the same pace, with the last known tolerance, so the last known
+    box is reached heading on and turn-ready instead of in whatever state ends the horizon
+    cheapest (the flown loop at q = 1 knows only two cells ahead). ``bank_share``: share of the
+    envelope's usable bank the reference may use (default 0.85); the rest is left to the
+    tracking guidance, whose bank command saturates at ``AutopilotGains.bank_share`` (0.95) of
+    the usable bank, so that the flown bank stays within the envelope. Size cells for the
+    planned bank:
     ``min_cell_size(v, FlightLimits.from_envelope(env, settings).bank_max_rad)``.
     """
 
