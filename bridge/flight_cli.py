@@ -21,6 +21,7 @@ VIEW_HINT = "rerun {path}"
 
 def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
     """Fly a scenario that has ``[flight]`` and write its run folder; print what it wrote."""
+    from bridge.cli import EXIT_INTERRUPTED
     from bridge.flight_outputs import FLIGHT_FILES
     from bridge.flight_run import run_flight
 
@@ -31,7 +32,7 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
         )
     except KeyboardInterrupt:
         print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     s = result.summary
     f = s["flight"]
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
