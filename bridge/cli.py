@@ -2,8 +2,14 @@
 
 To add a command, write ``add_<name>(parser)`` and ``cmd_<name>(args) -> int`` (import heavy
 modules inside ``cmd_<name>`` so ``--help`` stays fast) and append one :class:`Command` to
-:data:`COMMANDS`. A :class:`~bridge.scenario.ScenarioError` raised by any command prints
-``error: <message>`` on stderr and exits with status 2; no traceback reaches the user.
+:data:`COMMANDS`.
+
+Errors reach the user as one line on stderr, never a traceback: a
+:class:`~bridge.scenario.ScenarioError` (bad input) prints ``error: <message>`` and exits 2; a
+run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the finished
+steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status": "failed"`` and
+the error text; Ctrl-C exits 130; any other exception (a bug) prints ``error: <type>: <message>``
+and exits 1. ``--debug`` or ``UAVSEARCH_DEBUG=1`` re-raises instead, with the full traceback.
 """
 
 from __future__ import annotations
@@ -22,8 +28,41 @@ from bridge.scenario import ScenarioError, load_scenario
 EXIT_USAGE = 2
 """Exit status for a bad scenario or bad arguments (argparse uses 2 as well)."""
 
+EXIT_FAILED = 1
+"""Exit status for a run that failed part way (or any unexpected error)."""
+
 EXIT_INTERRUPTED = 130
 """Exit status after Ctrl-C (128 + SIGINT), the shell convention."""
+
+DEBUG_ENV = "UAVSEARCH_DEBUG"
+"""Environment variable that, set to anything but ``""`` or ``0``, shows errors' tracebacks."""
+
+
+class RunFailed(Exception):
+    """A run that failed part way; the message names what failed and where its steps are.
+
+    Raised from the original error (``__cause__``), so ``--debug`` shows both tracebacks.
+    """
+
+
+def run_failure(err: Exception, out: Path) -> RunFailed:
+    """Describe ``err`` ending a run writing ``out``: what failed and where the finished steps are.
+
+    Reads ``out/summary.json`` (written, status ``"failed"``, before the error left the run)
+    for the number of finished steps; a folder without one is named as such.
+    """
+    plain = isinstance(err, RuntimeError) and str(err)  # its text names what failed already
+    what = str(err) if plain else f"{type(err).__name__}: {err}"
+    if "could not trim" in what:
+        what += "; the [flight] airspeed_mps or base_altitude_m is outside what the model trims"
+    summary = out / "summary.json"
+    try:
+        steps = json.loads(summary.read_text(encoding="utf-8")).get("steps_run")
+    except (OSError, ValueError, AttributeError):
+        return RunFailed(f"run failed: {what} (no summary written in {out})")
+    done = "no step finished" if not steps else f"the {steps} finished steps are"
+    where = f"{done} in {out}" if steps else f"{done}; run folder {out}"
+    return RunFailed(f'run failed: {what} ({where}, summary.json status "failed")')
 
 
 @dataclass(frozen=True)
@@ -80,15 +119,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
     out = args.out if args.out is not None else default_run_dir(scenario)
-    if scenario.flight is not None:  # a [flight] section: fly it (bridge.flight_cli)
-        from bridge.flight_cli import run_flown
-
-        return run_flown(args, scenario, out)
     try:
+        if scenario.flight is not None:  # a [flight] section: fly it (bridge.flight_cli)
+            from bridge.flight_cli import run_flown
+
+            return run_flown(args, scenario, out)
         result = run_grid(scenario, out, progress=not args.quiet, plots=not args.no_plots)
     except KeyboardInterrupt:
         print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except ScenarioError:
+        raise
+    except Exception as err:  # the run folder says "failed"; say so in one line
+        raise run_failure(err, out) from err
     s = result.summary
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
     print(f"wrote {out}")
@@ -295,9 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
             "compute bounds. Run 'uavsearch COMMAND --help' for a command's options.",
             88,
         ),
-        epilog="examples:\n  " + "\n  ".join(c.examples[0] for c in COMMANDS if c.examples),
+        epilog="examples:\n  " + "\n  ".join(c.examples[0] for c in COMMANDS if c.examples)
+        + "\n\n" + ERRORS_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--debug", action="store_true", help=DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for command in COMMANDS:
         examples = command.examples
@@ -310,8 +355,27 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         command.add_arguments(p)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=DEBUG_HELP)
         p.set_defaults(_run=command.run)
     return parser
+
+
+DEBUG_HELP = f"show the full traceback of an error instead of one line (or set {DEBUG_ENV}=1)"
+"""Help of ``--debug``, accepted before or after the command."""
+
+ERRORS_HELP = textwrap.fill(
+    "errors: one line on stderr, 'error: <what failed> (<where the finished steps are>)'; "
+    "exit status 2 for bad input (scenario or arguments), 1 for a run that failed (its run "
+    "folder keeps the finished steps and summary.json status \"failed\" with the error), 130 "
+    f"for Ctrl-C. --debug or {DEBUG_ENV}=1 re-raises with the full traceback.",
+    88,
+)
+"""The top-level help's paragraph on errors and exit statuses."""
+
+
+def debugging(args: argparse.Namespace) -> bool:
+    """Whether errors should re-raise with their traceback (``--debug`` or ``UAVSEARCH_DEBUG``)."""
+    return bool(getattr(args, "debug", False)) or os.environ.get(DEBUG_ENV, "") not in ("", "0")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -319,12 +383,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         status: int = args._run(args)
-    except ScenarioError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return EXIT_USAGE
     except BrokenPipeError:  # output piped into e.g. `head`, which closed it: not an error
         sys.stdout = open(os.devnull, "w")  # the Python docs recipe for a closed pipe
         return 0
+    except KeyboardInterrupt:  # Ctrl-C outside a run (a run reports its own folder)
+        if debugging(args):
+            raise
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as err:
+        if debugging(args):
+            raise
+        if isinstance(err, ScenarioError):
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+        if isinstance(err, RunFailed):
+            print(f"error: {err}", file=sys.stderr)
+        else:
+            print(f"error: {type(err).__name__}: {err} (rerun with --debug for the traceback)",
+                  file=sys.stderr)
+        return EXIT_FAILED
     return status
 
 

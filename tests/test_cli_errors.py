@@ -1,0 +1,193 @@
+"""A run that fails reaches the user as one ``error:`` line and an exit status, never a traceback.
+
+Real JSBSim, CasADi and planner on tiny scenarios. The trim failure is real (a c172x asked to
+fly level at 9000 m, which the ``[flight]`` schema lets through); the mid-run failure is a real
+``RuntimeError`` raised from the flight loop's progress path after step ``K``, where an error
+inside the loop (a failed flight worker) surfaces.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bridge.flight_run as flight_run
+from bridge import cli
+from bridge.closed_loop import StepEvent
+from bridge.run_folder import read_metrics
+
+K = 2
+"""Steps finished before the mid-run failure."""
+
+TINY = """
+name = "tiny-fail"
+seed = 5
+steps = 5
+[area]
+lx = 4
+ly = 3
+[sensor]
+eta = 0.5
+C = 0.02
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+[flight]
+cell_size_m = 300
+workers = 1
+"""
+
+
+def _write(tmp: Path, extra: str = "") -> Path:
+    path = tmp / "tiny.toml"
+    path.write_text(TINY + extra, encoding="utf-8")
+    return path
+
+
+def _fail_after(k: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make the real flight loop raise a RuntimeError from its progress call after step ``k``."""
+    real = flight_run.fly_search
+
+    def fly(*args: object, **kwargs: object) -> object:
+        on_step = kwargs["progress"]
+
+        def progress(ev: StepEvent) -> None:
+            on_step(ev)  # type: ignore[operator]
+            if ev.step == k:
+                raise RuntimeError("a flight worker failed: boom")
+
+        kwargs["progress"] = progress
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(flight_run, "fly_search", fly)
+
+
+def _summary(out: Path) -> dict[str, object]:
+    return json.loads((out / "summary.json").read_text(encoding="utf-8"))  # type: ignore[no-any-return]
+
+
+def test_mid_run_failure_prints_one_line_and_keeps_the_finished_steps(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    _fail_after(K, monkeypatch)
+    out = tmp_path / "run"
+    status = cli.main(["run", str(_write(tmp_path)), "--out", str(out), "--quiet", "--no-plots"])
+    assert status == cli.EXIT_FAILED == 1
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0] == (
+        f"error: run failed: a flight worker failed: boom (the {K} finished steps are in {out}, "
+        'summary.json status "failed")'
+    )
+    assert "Traceback" not in err
+    summary = _summary(out)
+    assert summary["status"] == "failed"
+    assert summary["error"] == "RuntimeError: a flight worker failed: boom"
+    assert summary["steps_run"] == K
+    assert np.array_equal(read_metrics(out)["step"], np.arange(K + 1))
+
+
+def test_debug_re_raises_with_the_traceback(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _fail_after(K, monkeypatch)
+    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    args = ["run", str(_write(tmp_path)), "--out", str(tmp_path / "a"), "--quiet", "--no-plots"]
+    with pytest.raises(cli.RunFailed) as info:
+        cli.main([*args, "--debug"])
+    assert isinstance(info.value.__cause__, RuntimeError)  # the original error, chained
+    monkeypatch.setenv(cli.DEBUG_ENV, "1")
+    args[3] = str(tmp_path / "b")
+    with pytest.raises(cli.RunFailed):
+        cli.main(args)
+    assert _summary(tmp_path / "b")["status"] == "failed"
+
+
+def test_trim_failure_is_one_line_naming_aircraft_speed_and_what_to_change(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    out = tmp_path / "run"
+    path = _write(tmp_path, "base_altitude_m = 9000\n")
+    status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"])
+    assert status == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    line = lines[0]
+    assert line.startswith("error: run failed: JSBSim could not trim 'c172x' level at ")
+    assert "m/s true airspeed, 9000 m above ground" in line
+    assert "airspeed_mps or base_altitude_m" in line
+    assert line.endswith(f'(no step finished; run folder {out}, summary.json status "failed")')
+    summary = _summary(out)
+    assert summary["status"] == "failed"
+    assert "TrimError: JSBSim could not trim 'c172x'" in str(summary["error"])
+
+
+def test_bad_input_still_exits_2_and_help_documents_debug(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _write(tmp_path, "airspeed_mps = 500\n")
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "run")]) == cli.EXIT_USAGE == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "airspeed_mps" in err[0]
+    assert not (tmp_path / "run").exists()  # refused before anything was written
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    text = capsys.readouterr().out
+    assert "--debug" in text and "UAVSEARCH_DEBUG=1" in text and "130" in text
+
+
+def test_flown_interrupt_exits_130(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    real = flight_run.fly_search
+
+    def fly(*args: object, **kwargs: object) -> object:
+        on_step = kwargs["progress"]
+
+        def progress(ev: StepEvent) -> None:
+            on_step(ev)  # type: ignore[operator]
+            if ev.step == 1:
+                raise KeyboardInterrupt
+
+        kwargs["progress"] = progress
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(flight_run, "fly_search", fly)
+    out = tmp_path / "run"
+    status = cli.main(["run", str(_write(tmp_path)), "--out", str(out), "--quiet", "--no-plots"])
+    assert status == cli.EXIT_INTERRUPTED == 130
+    assert capsys.readouterr().err.strip() == f"interrupted: the finished steps are in {out}"
+    assert _summary(out)["status"] == "interrupted"
+
+
+def test_grid_run_failure_is_one_line_too(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import bridge.grid_run as grid_run
+
+    real = grid_run.run_search
+
+    def failing(*args: object, **kwargs: object) -> object:
+        for record in real(*args, **kwargs):  # type: ignore[arg-type]
+            yield record
+            if record.step == K:
+                raise ValueError("map went negative")
+
+    monkeypatch.setattr(grid_run, "run_search", failing)
+    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    path = tmp_path / "grid.toml"
+    path.write_text(TINY.split("[flight]")[0], encoding="utf-8")
+    out = tmp_path / "run"
+    assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 1
+    assert capsys.readouterr().err == (
+        f"error: run failed: ValueError: map went negative (the {K} finished steps are in "
+        f'{out}, summary.json status "failed")\n'
+    )
+    assert _summary(out)["status"] == "failed"
+    assert np.array_equal(read_metrics(out)["step"], np.arange(K + 1))
