@@ -562,9 +562,8 @@ class FlightLog:
         self.alive[t1] = alive
         self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
         self.fb_steps[t1 - 1] = flown.fallback
-        for buf, part in ((self.flown_buf, flown.flown), (self.planned_buf, flown.planned)):
-            for name, chunks in part.parts.items():
-                buf.parts[name].extend(chunks)
+        self.flown_buf.extend(flown.flown)
+        self.planned_buf.extend(flown.planned)
         for key in flown.reasons:
             self.fallback_reasons[key] = self.fallback_reasons.get(key, 0) + 1
         self.solve_s += flown.solve_s

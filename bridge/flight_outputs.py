@@ -50,13 +50,22 @@ class LossRecord:
     up: float
 
 
+RAW_COLUMNS = ("time", "vehicle_id", "east", "north", "up", "heading", "bank", "airspeed")
+"""The columns a :class:`TrackBuffer` keeps per step; geodetic and cell are derived at the end."""
+
+
 @dataclass
 class TrackBuffer:
-    """Columns of a track table being filled step by step (lists of arrays, joined at the end)."""
+    """Columns of a track table being filled step by step (lists of arrays, joined at the end).
+
+    Geodetic position and cell are computed once for the whole table in :meth:`table` (one
+    vectorised frame conversion instead of one per vehicle and step).
+    """
 
     parts: dict[str, list[NDArray[Any]]] = field(
-        default_factory=lambda: {c: [] for c in TRACK_COLUMNS}
+        default_factory=lambda: {c: [] for c in RAW_COLUMNS}
     )
+    frame: GridFrame | None = None
 
     def add(
         self,
@@ -70,25 +79,40 @@ class TrackBuffer:
         bank: NDArray[np.float64],
         airspeed: NDArray[np.float64],
     ) -> None:
-        """Append samples (all ``(k,)``, SI units) of one vehicle; adds geodetic and cell."""
-        lat, lon, alt = frame.to_geodetic(east, north, up)
-        cx, cy = frame.cell_of(east, north)
+        """Append samples (all ``(k,)``, SI units) of one vehicle (one ``frame`` per buffer)."""
+        self.frame = frame
         cols: dict[str, NDArray[Any]] = {
             "time": t, "vehicle_id": np.full(t.shape, vehicle_id, dtype=np.int64),
-            "lat": lat, "lon": lon, "alt": alt, "east": east, "north": north, "up": up,
-            "heading": heading, "bank": bank, "airspeed": airspeed, "cell_x": cx, "cell_y": cy,
+            "east": east, "north": north, "up": up,
+            "heading": heading, "bank": bank, "airspeed": airspeed,
         }
         for name, values in cols.items():
             self.parts[name].append(np.asarray(values))
 
+    def extend(self, other: TrackBuffer) -> None:
+        """Append everything ``other`` holds (same frame)."""
+        if other.frame is not None:
+            self.frame = other.frame
+        for name, chunks in other.parts.items():
+            self.parts[name].extend(chunks)
+
     def table(self) -> dict[str, NDArray[Any]]:
-        """Join the columns, rows ordered by vehicle then time."""
-        out: dict[str, NDArray[Any]] = {}
+        """Join the columns (:data:`TRACK_COLUMNS`), rows ordered by vehicle then time."""
+        raw: dict[str, NDArray[Any]] = {}
         for name, chunks in self.parts.items():
-            dtype = np.int64 if name in ("vehicle_id", "cell_x", "cell_y") else np.float64
-            out[name] = np.concatenate(chunks).astype(dtype) if chunks else np.zeros(0, dtype)
+            dtype = np.int64 if name == "vehicle_id" else np.float64
+            raw[name] = np.concatenate(chunks).astype(dtype) if chunks else np.zeros(0, dtype)
+        if self.frame is not None and raw["time"].size:
+            lat, lon, alt = (np.asarray(a, dtype=np.float64) for a in
+                             self.frame.to_geodetic(raw["east"], raw["north"], raw["up"]))
+            cx, cy = (np.asarray(a, dtype=np.int64) for a in
+                      self.frame.cell_of(raw["east"], raw["north"]))
+        else:
+            lat = lon = alt = np.zeros(0, np.float64)
+            cx = cy = np.zeros(0, np.int64)
+        out = {**raw, "lat": lat, "lon": lon, "alt": alt, "cell_x": cx, "cell_y": cy}
         order = np.lexsort((out["time"], out["vehicle_id"]))
-        return {name: values[order] for name, values in out.items()}
+        return {name: out[name][order] for name in TRACK_COLUMNS}
 
 
 @dataclass
