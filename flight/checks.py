@@ -58,20 +58,23 @@ def cross_track(
     """
     inside = (flown.t >= reference.t[0]) & (flown.t <= reference.t[-1])
     t = flown.t[inside]
-    q = np.stack([flown.east[inside], flown.north[inside]], axis=1)
-    p0 = np.stack([reference.east[:-1], reference.north[:-1]], axis=1)
-    seg = np.stack([np.diff(reference.east), np.diff(reference.north)], axis=1)
-    seg2 = np.maximum((seg**2).sum(axis=1), 1e-12)
+    qe, qn = flown.east[inside], flown.north[inside]
+    p0e, p0n = reference.east[:-1], reference.north[:-1]
+    se, sn = np.diff(reference.east), np.diff(reference.north)
+    inv2 = 1.0 / np.maximum(se * se + sn * sn, 1e-12)
+    t0, dt = reference.t[:-1], np.diff(reference.t)
     dist = np.empty(len(t))
     timing = np.empty(len(t))
-    for lo in range(0, len(t), 256):
-        qq = q[lo : lo + 256, None, :]
-        f = np.clip(((qq - p0[None]) * seg[None]).sum(-1) / seg2[None], 0.0, 1.0)
-        near = p0[None] + f[..., None] * seg[None]
-        d = np.sqrt(((qq - near) ** 2).sum(-1))
+    for lo in range(0, len(t), 256):  # (samples, segments) blocks
+        de = qe[lo : lo + 256, None] - p0e
+        dn = qn[lo : lo + 256, None] - p0n
+        f = np.clip((de * se + dn * sn) * inv2, 0.0, 1.0)
+        ex = de - f * se
+        nx = dn - f * sn
+        d = np.sqrt(ex * ex + nx * nx)
         tt = t[lo : lo + 256, None]
-        seg_t = reference.t[:-1][None] + f * np.diff(reference.t)[None]
-        d = np.where(np.abs(seg_t - tt) <= window_s, d, np.inf)
+        seg_t = t0 + f * dt
+        d[np.abs(seg_t - tt) > window_s] = np.inf
         best = np.argmin(d, axis=1)
         rows = np.arange(len(best))
         dist[lo : lo + 256] = d[rows, best]
