@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from flight.envelope import Envelope
+from flight.envelope import Envelope, TrimRange, measure_trim_range
 from flight.reference import Reference, TimedWaypoints
 
 if TYPE_CHECKING:
-    from flight.guidance import FlownTrack
+    from flight.guidance import Authority, FlownTrack
 
 FT = 0.3048
 """Metres per foot."""
@@ -64,6 +64,8 @@ class VehicleSetup:
     wind: Wind | None = None
     trajectory: dict[str, Any] = field(default_factory=dict)
     rate_hz: float = 120.0
+    trim_range: TrimRange | None = None
+    authority: Authority | None = None
 
 
 Fault = Literal["engine", "guidance"]
@@ -110,20 +112,25 @@ class VehicleStack:
     def __init__(self, setup: VehicleSetup) -> None:
         from flight.aircraft import Aircraft
         from flight.frame import LocalFrame
-        from flight.guidance import Autopilot
+        from flight.guidance import Autopilot, AutopilotGains
         from flight.trajectory import TrajectoryGenerator, TrajectorySettings
 
         self.setup = setup
         frame = LocalFrame(*setup.origin)
         self.aircraft = Aircraft(
             setup.model, frame, aircraft_dir=setup.aircraft_dir, rate_hz=setup.rate_hz,
-            envelope=setup.envelope,
+            envelope=setup.envelope, trim_range=setup.trim_range,
         )
         e, n, u = setup.start
         self.aircraft.trim(e, n, u, setup.heading_rad, setup.airspeed_mps)
         if setup.wind is not None:
             set_wind(self.aircraft.fdm, setup.wind)
-        self.autopilot = Autopilot(self.aircraft, setup.envelope)
+        gains = None
+        if setup.authority is not None:
+            gains = AutopilotGains.derive(
+                setup.envelope, setup.authority, max(self.aircraft.trim_controls.throttle, 0.1)
+            )
+        self.autopilot = Autopilot(self.aircraft, setup.envelope, gains=gains)
         self.generator = TrajectoryGenerator(setup.envelope, TrajectorySettings(**setup.trajectory))
         self.faults: set[str] = set()
         self.lost: tuple[str, float] | None = None
@@ -277,6 +284,26 @@ def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
             conn.send(("error", f"{type(err).__name__}: {err}"))
 
 
+def _with_measurements(setups: list[VehicleSetup]) -> list[VehicleSetup]:
+    """``setups`` carrying each model's trim range and authority, measured once here (cached).
+
+    Worker processes start with empty caches: without this each would re-measure both by
+    trimming and flying its models (about 2 CPU s per model and worker).
+    """
+    import dataclasses
+
+    from flight.guidance import measure_authority
+
+    return [
+        dataclasses.replace(
+            s,
+            trim_range=s.trim_range or measure_trim_range(s.model, s.aircraft_dir),
+            authority=s.authority or measure_authority(s.model, s.aircraft_dir),
+        )
+        for s in setups
+    ]
+
+
 class Fleet:
     """All vehicles' stacks; ``workers > 1`` spreads them over that many processes."""
 
@@ -290,6 +317,7 @@ class Fleet:
         if self.workers == 1:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
             return
+        setups = _with_measurements(setups)
         ctx = mp.get_context("spawn")
         groups = [setups[k :: self.workers] for k in range(self.workers)]
         with _sigint_ignored():  # children inherit SIG_IGN from their start on

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import jsbsim
 import numpy as np
 
-from flight.envelope import Envelope, envelope_for, measure_trim_range
+from flight.envelope import Envelope, TrimRange, envelope_for, measure_trim_range
 from flight.frame import LocalFrame
 from flight.models import FT, engine_count, make_fdm, trim_level
 
@@ -135,7 +135,8 @@ class Aircraft:
     ``up`` (m) it must stay in; stall when alpha exceeds the model's stall angle of attack
     (the angle at its lowest level-trim speed, ``measure_trim_range``) plus
     ``stall_alpha_margin_rad``, or airspeed drops below ``stall_speed_factor * v_min``, for
-    ``stall_hold_s`` seconds.
+    ``stall_hold_s`` seconds. ``trim_range``: the model's ``measure_trim_range`` when the
+    caller has it (a worker process given the parent's measurement), else measured (cached).
     """
 
     def __init__(
@@ -151,6 +152,7 @@ class Aircraft:
         stall_hold_s: float = 1.0,
         stall_alpha_margin_rad: float = math.radians(2.0),
         stall_speed_factor: float = 0.9,
+        trim_range: TrimRange | None = None,
     ) -> None:
         self.model = model
         self.frame = frame if frame is not None else LocalFrame(0.0, 0.0, 0.0)
@@ -158,7 +160,8 @@ class Aircraft:
         self.aircraft_dir = folder
         self.fdm = make_fdm(model, folder, rate_hz)
         self.envelope = envelope if envelope is not None else envelope_for(model, folder)
-        trim_range = measure_trim_range(model, folder)
+        if trim_range is None:
+            trim_range = measure_trim_range(model, folder)
         self.dt = 1.0 / rate_hz
         self.floor_m = floor_m
         if altitude_band_m is not None and not altitude_band_m[0] < altitude_band_m[1]:
