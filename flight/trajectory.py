@@ -37,6 +37,27 @@ from flight.trajectory_model import NU, NX, Ocp, OcpWeights, build_ocp
 TWO_PI = 2.0 * math.pi
 
 
+_OCP_CACHE: dict[str, Ocp] = {}
+OCP_CACHE_SIZE = 16
+"""Built problems kept per process (one per distinct limits and settings)."""
+
+
+def shared_ocp(**kwargs: Any) -> Ocp:
+    """``build_ocp(**kwargs)``, built once per process for equal arguments and then shared.
+
+    Every solve's inputs (guess, parameters, bounds, multipliers) are passed per call, so
+    generators sharing a problem solve exactly as with their own; a team of one model builds
+    (and JIT-sets up) its solvers once instead of once per aircraft.
+    """
+    key = repr(sorted(kwargs.items()))
+    ocp = _OCP_CACHE.get(key)
+    if ocp is None:
+        if len(_OCP_CACHE) >= OCP_CACHE_SIZE:
+            _OCP_CACHE.pop(next(iter(_OCP_CACHE)))
+        ocp = _OCP_CACHE[key] = build_ocp(**kwargs)
+    return ocp
+
+
 @dataclass(frozen=True)
 class TrajectorySettings:
     """Settings of the generator (SI units).
@@ -222,7 +243,7 @@ class TrajectoryGenerator:
         lim = self.limits
         self.v_ref = min(max(envelope.v_cruise_mps, lim.v_lo_mps), lim.v_hi_mps)
         self.solver_name = resolve_solver(s.solver)
-        self.ocp: Ocp = build_ocp(
+        self.ocp: Ocp = shared_ocp(
             n_seg=s.horizon_waypoints,
             per_seg=s.nodes_per_waypoint,
             substeps=s.substeps,
@@ -260,7 +281,7 @@ class TrajectoryGenerator:
         """Return the problem under ipopt, built on first use (retries failed fatrop solves)."""
         if self._ipopt is None:
             s, lim = self.settings, self.limits
-            self._ipopt = build_ocp(
+            self._ipopt = shared_ocp(
                 n_seg=s.horizon_waypoints, per_seg=s.nodes_per_waypoint, substeps=s.substeps,
                 dense_substeps=s.output_substeps, bank_max=lim.bank_max_rad,
                 bank_rate_max=lim.bank_rate_max_rad_s, accel_max=s.accel_max_mps2,
