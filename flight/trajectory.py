@@ -674,27 +674,38 @@ def pursuit_rollout(
     wp_e, wp_n, wp_tl = wp[:, 0].tolist(), wp[:, 1].tolist(), wp_t.tolist()
     n_wp = len(wp_tl)
     nxt = 0
-    i = 1
+    rows: list[tuple[float, float, float, float, float]] = []
+    atan2, atan, hypot, pi = math.atan2, math.atan, math.hypot, math.pi
+    tan, sin, cos = math.tan, math.sin, math.cos
+    # clips written as conditionals, each exactly min(max(x, lo), hi) / min(a, b)
     for t_next in times[1:].tolist():
         while t < t_next - 1e-12:
-            dt = min(dt_max, t_next - t)
+            dt = t_next - t
+            dt = dt if dt < dt_max else dt_max
             while nxt < n_wp and wp_tl[nxt] <= t + 1e-9:
                 nxt += 1
             due = nxt < n_wp
             j = nxt if due else n_wp - 1
             de, dn = wp_e[j] - e, wp_n[j] - n
-            err = (math.atan2(de, dn) - psi + math.pi) % TWO_PI - math.pi
-            phi_cmd = math.atan(v * gain_per_s * err / G0)
-            phi_cmd = min(max(phi_cmd, -bank_max), bank_max)
-            phi += min(max(phi_cmd - phi, -rate_max * dt), rate_max * dt)
+            err = (atan2(de, dn) - psi + pi) % TWO_PI - pi
+            c = atan(v * gain_per_s * err / G0)
+            c = -bank_max if -bank_max > c else c
+            c = bank_max if bank_max < c else c
+            d, lim = c - phi, rate_max * dt
+            d = -lim if -lim > d else d
+            phi += lim if lim < d else d
             left = wp_tl[j] - t
-            v_cmd = math.hypot(de, dn) / left if due and left > 1e-3 else v
-            v_cmd = min(max(v_cmd, v_lo), v_hi)
-            v += min(max(v_cmd - v, -accel_max * dt), accel_max * dt)
-            psi += G0 * math.tan(phi) / v * dt
-            e += v * math.sin(psi) * dt
-            n += v * math.cos(psi) * dt
+            c = hypot(de, dn) / left if due and left > 1e-3 else v
+            c = v_lo if v_lo > c else c
+            c = v_hi if v_hi < c else c
+            d, lim = c - v, accel_max * dt
+            d = -lim if -lim > d else d
+            v += lim if lim < d else d
+            psi += G0 * tan(phi) / v * dt
+            e += v * sin(psi) * dt
+            n += v * cos(psi) * dt
             t += dt
-        out[:, i] = (e, n, psi, phi, v)
-        i += 1
+        rows.append((e, n, psi, phi, v))
+    if rows:
+        out[:, 1:] = np.array(rows).T
     return out
