@@ -325,6 +325,7 @@ class Fleet:
                 parent, child = ctx.Pipe()
                 proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
                 proc.start()
+                child.close()  # the parent keeps only its end, so a dead worker reads as EOF
                 self._conns.append(parent)
                 self._procs.append(proc)
                 for s in group:

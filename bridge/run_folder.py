@@ -203,6 +203,9 @@ def read_metrics(path: str | Path) -> dict[str, NDArray[Any]]:
 
 
 def read_paths(path: str | Path) -> dict[str, NDArray[np.int64]]:
-    """Read a run folder's ``paths.csv`` into int64 columns (``alive`` 0/1)."""
-    table = np.loadtxt(Path(path) / "paths.csv", delimiter=",", skiprows=1, dtype=np.int64, ndmin=2)
+    """Read a run folder's ``paths.csv`` into int64 columns (``alive`` 0/1; empty if no rows)."""
+    lines = (Path(path) / "paths.csv").read_text(encoding="utf-8").splitlines()[1:]
+    if not lines:  # a run that failed before its first step
+        return {name: np.zeros(0, dtype=np.int64) for name in PATHS_COLUMNS}
+    table = np.loadtxt(lines, delimiter=",", dtype=np.int64, ndmin=2)
     return {name: table[:, j] for j, name in enumerate(PATHS_COLUMNS)}

@@ -15,7 +15,7 @@ import pytest
 import bridge.flight_run as flight_run
 from bridge import cli
 from bridge.closed_loop import StepEvent
-from bridge.run_folder import read_metrics
+from bridge.run_folder import read_metrics, read_paths
 
 K = 2
 """Steps finished before the mid-run failure."""
@@ -191,3 +191,19 @@ def test_grid_run_failure_is_one_line_too(
     )
     assert _summary(out)["status"] == "failed"
     assert np.array_equal(read_metrics(out)["step"], np.arange(K + 1))
+
+
+def test_worker_that_fails_to_start_leaves_a_readable_folder_and_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    out = tmp_path / "run"
+    path = _write(tmp_path, "base_altitude_m = 9000\n")
+    status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "2"])
+    assert status == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines  # no warnings from plotting an empty run
+    assert lines[0].startswith("error: run failed: a flight worker failed to start: TrimError")
+    assert _summary(out)["status"] == "failed"
+    paths = read_paths(out)
+    assert all(col.size == 0 for col in paths.values())
