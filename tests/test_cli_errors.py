@@ -7,6 +7,7 @@ inside the loop (a failed flight worker) surfaces.
 """
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,31 +21,18 @@ from bridge.run_folder import read_metrics, read_paths
 K = 2
 """Steps finished before the mid-run failure."""
 
-TINY = """
-name = "tiny-fail"
-seed = 5
-steps = 5
-[area]
-lx = 4
-ly = 3
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = 300
-workers = 1
-"""
 
+@pytest.fixture
+def write(tmp_path: Path, tiny_flight_toml: Callable[..., str]) -> Callable[..., Path]:
+    """Write the tiny flown scenario (one worker), ``extra`` appended to [flight]; its path."""
 
-def _write(tmp: Path, extra: str = "") -> Path:
-    path = tmp / "tiny.toml"
-    path.write_text(TINY + extra, encoding="utf-8")
-    return path
+    def make(extra: str = "") -> Path:
+        path = tmp_path / "tiny.toml"
+        text = tiny_flight_toml("tiny-fail", 5, flight="workers = 1\n" + extra)
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    return make
 
 
 def _fail_after(k: int, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -70,12 +58,15 @@ def _summary(out: Path) -> dict[str, object]:
 
 
 def test_mid_run_failure_prints_one_line_and_keeps_the_finished_steps(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    write: Callable[..., Path],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     _fail_after(K, monkeypatch)
     out = tmp_path / "run"
-    status = cli.main(["run", str(_write(tmp_path)), "--out", str(out), "--quiet", "--no-plots"])
+    status = cli.main(["run", str(write()), "--out", str(out), "--quiet", "--no-plots"])
     assert status == cli.EXIT_FAILED == 1
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
@@ -93,11 +84,11 @@ def test_mid_run_failure_prints_one_line_and_keeps_the_finished_steps(
 
 
 def test_debug_re_raises_with_the_traceback(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, write: Callable[..., Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _fail_after(K, monkeypatch)
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
-    args = ["run", str(_write(tmp_path)), "--out", str(tmp_path / "a"), "--quiet", "--no-plots"]
+    args = ["run", str(write()), "--out", str(tmp_path / "a"), "--quiet", "--no-plots"]
     with pytest.raises(cli.RunFailed) as info:
         cli.main([*args, "--debug"])
     assert isinstance(info.value.__cause__, RuntimeError)  # the original error, chained
@@ -109,11 +100,14 @@ def test_debug_re_raises_with_the_traceback(
 
 
 def test_trim_failure_is_one_line_naming_aircraft_speed_and_what_to_change(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    write: Callable[..., Path],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     out = tmp_path / "run"
-    path = _write(tmp_path, "base_altitude_m = 9000\n")
+    path = write("base_altitude_m = 9000\n")
     status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"])
     assert status == 1
     lines = capsys.readouterr().err.strip().splitlines()
@@ -129,9 +123,9 @@ def test_trim_failure_is_one_line_naming_aircraft_speed_and_what_to_change(
 
 
 def test_bad_input_still_exits_2_and_help_documents_debug(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, write: Callable[..., Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = _write(tmp_path, "airspeed_mps = 500\n")
+    path = write("airspeed_mps = 500\n")
     assert cli.main(["run", str(path), "--out", str(tmp_path / "run")]) == cli.EXIT_USAGE == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "airspeed_mps" in err[0]
@@ -143,7 +137,10 @@ def test_bad_input_still_exits_2_and_help_documents_debug(
 
 
 def test_flown_interrupt_exits_130(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    write: Callable[..., Path],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     real = flight_run.fly_search
 
@@ -160,14 +157,17 @@ def test_flown_interrupt_exits_130(
 
     monkeypatch.setattr(flight_run, "fly_search", fly)
     out = tmp_path / "run"
-    status = cli.main(["run", str(_write(tmp_path)), "--out", str(out), "--quiet", "--no-plots"])
+    status = cli.main(["run", str(write()), "--out", str(out), "--quiet", "--no-plots"])
     assert status == cli.EXIT_INTERRUPTED == 130
     assert capsys.readouterr().err.strip() == f"interrupted: the finished steps are in {out}"
     assert _summary(out)["status"] == "interrupted"
 
 
 def test_grid_run_failure_is_one_line_too(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    tiny_flight_toml: Callable[..., str],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     import bridge.grid_run as grid_run
 
@@ -182,7 +182,7 @@ def test_grid_run_failure_is_one_line_too(
     monkeypatch.setattr(grid_run, "run_search", failing)
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     path = tmp_path / "grid.toml"
-    path.write_text(TINY.split("[flight]")[0], encoding="utf-8")
+    path.write_text(tiny_flight_toml("tiny-fail", 5).split("[flight]")[0], encoding="utf-8")
     out = tmp_path / "run"
     assert cli.main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 1
     assert capsys.readouterr().err == (
@@ -194,11 +194,14 @@ def test_grid_run_failure_is_one_line_too(
 
 
 def test_worker_that_fails_to_start_leaves_a_readable_folder_and_one_line(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path,
+    write: Callable[..., Path],
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     out = tmp_path / "run"
-    path = _write(tmp_path, "base_altitude_m = 9000\n")
+    path = write("base_altitude_m = 9000\n")
     status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "2"])
     assert status == 1
     lines = capsys.readouterr().err.strip().splitlines()

@@ -5,6 +5,7 @@ raised from the progress path after step ``K`` (where Ctrl-C lands in a run: the
 """
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,29 +20,11 @@ from bridge.scenario import Scenario, load_scenario
 K = 2
 """Steps finished before the run is stopped."""
 
-TINY = """
-name = "tiny-stop"
-seed = 5
-steps = 6
-[area]
-lx = 4
-ly = 3
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = 300
-"""
 
-
-def _scenario(tmp: Path) -> Scenario:
-    path = tmp / "tiny.toml"
-    path.write_text(TINY, encoding="utf-8")
+@pytest.fixture
+def tiny(tmp_path: Path, tiny_flight_toml: Callable[..., str]) -> Scenario:
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flight_toml("tiny-stop", 6), encoding="utf-8")
     return load_scenario(path)
 
 
@@ -88,22 +71,20 @@ def _check_outputs(out: Path, status: str, plots: bool = True) -> dict[str, obje
 
 
 def test_interrupt_after_k_steps_writes_every_output(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _stop_after(K, KeyboardInterrupt(), monkeypatch)
     with pytest.raises(KeyboardInterrupt):
-        flight_run.run_flight(_scenario(tmp_path), tmp_path / "run", progress=False,
-                              compare_grid=False)
+        flight_run.run_flight(tiny, tmp_path / "run", progress=False, compare_grid=False)
     _check_outputs(tmp_path / "run", "interrupted")
     assert (tmp_path / "run" / "certainty.png").is_file()
 
 
 def test_failure_after_k_steps_writes_every_output_and_the_error(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _stop_after(K, RuntimeError("a flight worker failed: boom"), monkeypatch)
     with pytest.raises(RuntimeError, match="boom"):
-        flight_run.run_flight(_scenario(tmp_path), tmp_path / "run", progress=False,
-                              plots=False)
+        flight_run.run_flight(tiny, tmp_path / "run", progress=False, plots=False)
     summary = _check_outputs(tmp_path / "run", "failed", plots=False)
     assert "boom" in str(summary["error"])

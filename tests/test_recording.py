@@ -1,5 +1,6 @@
 """The rerun recording of a flown run, read back with rerun's own reader (bridge/recording.py)."""
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,23 +17,7 @@ from bridge.recording import (
 )
 from bridge.scenario import load_scenario
 
-SCENARIO = """
-name = "rec"
-seed = 5
-steps = 8
-[area]
-lx = 4
-ly = 4
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = 300
+FAILING_GUIDANCE = """
 [[flight.failures]]
 vehicle = 1
 step = 1
@@ -41,9 +26,11 @@ kind = "guidance"
 
 
 @pytest.fixture(scope="module")
-def record(tmp_path_factory: pytest.TempPathFactory) -> FlightRecord:
+def record(
+    tmp_path_factory: pytest.TempPathFactory, tiny_flight_toml: Callable[..., str]
+) -> FlightRecord:
     path = tmp_path_factory.mktemp("rec") / "rec.toml"
-    path.write_text(SCENARIO, encoding="utf-8")
+    path.write_text(tiny_flight_toml("rec", 8, ly=4, flight=FAILING_GUIDANCE), encoding="utf-8")
     return fly_search(load_scenario(path))
 
 
@@ -51,10 +38,13 @@ def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: P
     assert [x.vehicle_id for x in record.losses] == [1]  # vehicle 1 flies off and is lost
     path = write_recording(record, tmp_path / "run.rrd")
     entities = set(recording_entities(path))
-    expected = {"/world/area", "/world/map", "/world/waypoints", "/metrics/certainty",
-                "/world/lost/1"} | {
-        f"/world/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown", "planned")
-    }
+    expected = {
+        "/world/area",
+        "/world/map",
+        "/world/waypoints",
+        "/metrics/certainty",
+        "/world/lost/1",
+    } | {f"/world/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown", "planned")}
     assert expected <= entities, expected - entities
     rows = recording_rows(path)
     steps = record.steps

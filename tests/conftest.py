@@ -1,0 +1,34 @@
+"""Shared test scenarios: the tiny flown search that several end-to-end tests fly."""
+
+from collections.abc import Callable
+
+import pytest
+
+TINY_FLIGHT = """
+name = "{name}"
+seed = 5
+steps = {steps}
+[area]
+lx = 4
+ly = {ly}
+[sensor]
+eta = 0.5
+C = 0.02
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+[flight]
+cell_size_m = 300
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny_flight_toml() -> Callable[..., str]:
+    """Text of a two-c172x flown search of 4 x ``ly`` cells; ``flight`` is appended to [flight]."""
+
+    def make(name: str, steps: int, ly: int = 3, flight: str = "") -> str:
+        return TINY_FLIGHT.format(name=name, steps=steps, ly=ly) + flight
+
+    return make
