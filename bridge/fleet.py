@@ -131,7 +131,10 @@ class VehicleStack:
                 setup.envelope, setup.authority, max(self.aircraft.trim_controls.throttle, 0.1)
             )
         self.autopilot = Autopilot(self.aircraft, setup.envelope, gains=gains)
-        self.generator = TrajectoryGenerator(setup.envelope, TrajectorySettings(**setup.trajectory))
+        self.generator = TrajectoryGenerator(
+            setup.envelope, TrajectorySettings(**setup.trajectory),
+            wind_en=wind_vector(setup.wind) if setup.wind is not None else (0.0, 0.0),
+        )
         self.faults: set[str] = set()
         self.lost: tuple[str, float] | None = None
         self._last = self.aircraft.state
@@ -222,6 +225,11 @@ def hold_heading(
     )
 
 
+def wind_vector(wind: Wind) -> tuple[float, float]:
+    """Velocity ``(east, north)`` m/s of the air mass of a steady wind blowing from ``from_rad``."""
+    return (-wind.speed_mps * math.sin(wind.from_rad), -wind.speed_mps * math.cos(wind.from_rad))
+
+
 def set_wind(fdm: Any, wind: Wind) -> None:
     """Steady wind (and turbulence) through JSBSim's atmosphere properties.
 
@@ -229,8 +237,9 @@ def set_wind(fdm: Any, wind: Wind) -> None:
     *to*; a wind from ``from_rad`` blows towards ``from_rad + pi``.
     """
     v = wind.speed_mps / FT
-    fdm["atmosphere/wind-north-fps"] = -v * math.cos(wind.from_rad)
-    fdm["atmosphere/wind-east-fps"] = -v * math.sin(wind.from_rad)
+    w_e, w_n = wind_vector(wind)
+    fdm["atmosphere/wind-north-fps"] = w_n / FT
+    fdm["atmosphere/wind-east-fps"] = w_e / FT
     fdm["atmosphere/wind-down-fps"] = 0.0
     if wind.turbulence != "none":
         fdm["atmosphere/turb-type"] = 3  # MIL-F-8785C / Tustin (ttMilspec)

@@ -16,6 +16,13 @@ no faster than lets the schedule survive a switch from straight to diagonal step
 from ``V`` to ``sqrt(2) V`` at the generator's acceleration limit ``a`` leaves the aircraft
 ``((sqrt(2) - 1) V)**2 / (2 a)`` behind schedule, which must fit in the waypoint box (measured:
 above that, sustained diagonal runs after straight ones are where scheduled visits are missed).
+
+Wind (decision): steps are timed over the ground, so ``V`` is a ground speed. The trajectory
+generator plans in the scenario's steady wind (the forecast; turbulence is left to the
+autopilot), so a step flown downwind takes ``W`` less airspeed and one flown upwind ``W`` more:
+the band ``V`` must fit in narrows by the wind speed at both ends (``schedule_band``). The turn
+geometry needs no wind term: at a given ground speed and bank a turn's ground radius is
+``Vg**2 / (g tan(bank))`` flying up- or downwind, and only about ``(W / V)**2 / 2`` wider across.
 """
 
 from __future__ import annotations
@@ -187,14 +194,25 @@ class FlightSpec(_Section):
                 where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
                 raise _problem(where, name, "one of the models: " + _model_list(known, name))
         lo, hi = self.speed_band
+        g_lo, g_hi = self.schedule_band
+        w = self.wind_speed
+        in_wind = f", in {w:g} m/s wind" if w > 0 else ""
         v = self.nominal_airspeed
-        if self.airspeed_mps is not None and not (lo <= v and DIAGONAL * v <= hi):
+        if g_lo > g_hi / DIAGONAL and w > 0 and lo <= hi / DIAGONAL:
+            raise _problem(
+                "wind.speed_mps", w,
+                f"at most {(hi - DIAGONAL * lo) / (1 + DIAGONAL):.1f} m/s for "
+                f"{', '.join(sorted(set(names)))}: straight steps flown downwind need "
+                f">= {lo:.1f} m/s through the air (stall margin) and diagonal steps flown upwind "
+                f"<= {hi:.1f} m/s",
+            )
+        if self.airspeed_mps is not None and not (g_lo <= v and DIAGONAL * v <= g_hi):
             raise _problem(
                 "airspeed_mps", self.airspeed_mps,
-                f"a speed in [{lo:.1f}, {hi / DIAGONAL:.1f}] m/s for "
-                f"{', '.join(sorted(set(names)))}"
-                f" (straight steps >= {lo:.1f} m/s above stall; diagonal steps sqrt(2) faster "
-                f"<= {hi:.1f} m/s)",
+                f"a speed in [{g_lo:.1f}, {g_hi / DIAGONAL:.1f}] m/s for "
+                f"{', '.join(sorted(set(names)))}{in_wind}"
+                f" (straight steps >= {lo:.1f} m/s through the air, above stall; diagonal steps "
+                f"sqrt(2) faster <= {hi:.1f} m/s)",
             )
         if lo > hi / DIAGONAL:
             raise _problem(
@@ -226,7 +244,7 @@ class FlightSpec(_Section):
                 raise _problem(
                     "cell_size_m", self.cell_size_m,
                     f"at least {math.ceil(max(turn, keep) - 1e-6)} m: the smallest cell in which "
-                    f"{name} can fly {why}",
+                    f"{name} can fly {why}{in_wind}",
                 )
         return self
 
@@ -275,17 +293,34 @@ class FlightSpec(_Section):
         return lo, hi
 
     @property
-    def nominal_airspeed(self) -> float:
-        """Straight-step airspeed ``V`` (m/s): given, or derived (module doc).
+    def wind_speed(self) -> float:
+        """Steady wind speed (m/s), 0 without ``[flight.wind]``."""
+        return 0.0 if self.wind is None else float(self.wind.speed_mps)
 
-        Derived: the band-centred ``(v_low + v_max) / (1 + sqrt(2))``, capped so that a switch
+    @property
+    def schedule_band(self) -> tuple[float, float]:
+        """``(lowest, highest)`` ground speed (m/s) the step schedule may ask of every model.
+
+        A step is timed over the ground, so in a steady wind ``W`` a step flown downwind needs
+        ``W`` less airspeed and one flown upwind ``W`` more: the speed band narrows by ``W`` at
+        both ends (``speed_band`` in still air).
+        """
+        lo, hi = self.speed_band
+        return lo + self.wind_speed, hi - self.wind_speed
+
+    @property
+    def nominal_airspeed(self) -> float:
+        """Straight-step ground speed ``V`` (m/s; the airspeed in still air): given, or derived.
+
+        Derived (module doc), in the :attr:`schedule_band`: the band-centred
+        ``(v_low + v_max) / (1 + sqrt(2))``, capped so that a switch
         from straight to diagonal steps, accelerating at ``ACCEL_MPS2`` from ``V`` to
         ``sqrt(2) V``, lags the schedule by at most one box half-width:
         ``((sqrt(2) - 1) V)**2 / (2 a) <= tolerance``; never below ``v_low``.
         """
         if self.airspeed_mps is not None:
             return float(self.airspeed_mps)
-        lo, hi = self.speed_band
+        lo, hi = self.schedule_band
         return derived_airspeed(lo, hi, float(self.tolerance_share), float(self.cell_size_m))
 
     def smallest_cell_for(self, model: str) -> float:
@@ -296,7 +331,7 @@ class FlightSpec(_Section):
         bisection on ``cell >= max(turn geometry, schedule lag)`` at ``V(cell)``.
         """
         bank = planning_bank_rad(self.envelope(model))
-        lo, hi = self.speed_band
+        lo, hi = self.schedule_band
         share = float(self.tolerance_share)
 
         def fits(cell: float) -> bool:

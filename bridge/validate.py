@@ -46,6 +46,9 @@ class ModelCheck:
 
     ``bank_deg``: the planning bank the turn radii and cells are sized for;
     ``usable_bank_deg``: the envelope's usable bank (the realised-bank limit).
+    ``airspeed_mps`` and ``diagonal_airspeed_mps`` are the step ground speeds (the airspeeds in
+    still air); in a steady ``wind_mps`` a step flown downwind takes that much less airspeed and
+    one flown upwind that much more, and both must stay in ``[v_low_mps, v_max_mps]``.
     """
 
     model: str
@@ -62,6 +65,7 @@ class ModelCheck:
     box_m: float
     min_cell_m: float
     cell_m: float
+    wind_mps: float = 0.0
 
     @property
     def flyable(self) -> bool:
@@ -69,8 +73,8 @@ class ModelCheck:
         return (
             self.cell_m >= max(self.turn_cell_m, 2.0 * self.schedule_lag_m * self.cell_m
                                / (2.0 * self.box_m)) - 1e-6
-            and self.airspeed_mps >= self.v_low_mps - 1e-9
-            and self.diagonal_airspeed_mps <= self.v_max_mps + 1e-9
+            and self.airspeed_mps - self.wind_mps >= self.v_low_mps - 1e-9
+            and self.diagonal_airspeed_mps + self.wind_mps <= self.v_max_mps + 1e-9
         )
 
 
@@ -99,6 +103,7 @@ def check_scenario(scenario: Scenario) -> list[ModelCheck]:
             turn_cell_m=smallest_cell(v, bank), schedule_lag_m=schedule_lag(v),
             box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
             min_cell_m=spec.smallest_cell_for(model), cell_m=float(spec.cell_size_m),
+            wind_mps=spec.wind_speed,
         ))
     return out
 
@@ -224,6 +229,14 @@ def format_checks(checks: list[ModelCheck]) -> str:
             f"{c.turn_radius_diagonal_m:6.0f} {c.turn_cell_m:9.0f} "
             f"{c.schedule_lag_m:4.0f}/{c.box_m:<5.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
             f"{'flyable' if c.flyable else 'NOT flyable'}"
+        )
+    wind = max(c.wind_mps for c in checks)
+    if wind > 0.0:
+        lines.append(
+            f"in the {wind:g} m/s steady wind (planned for by the trajectory generator) steps "
+            f"are flown at {min(c.airspeed_mps for c in checks) - wind:.1f} (straight, "
+            f"downwind) to {max(c.diagonal_airspeed_mps for c in checks) + wind:.1f} m/s "
+            "(diagonal, upwind) through the air"
         )
     worst = max(c.min_cell_m for c in checks)
     lines.append(

@@ -369,19 +369,21 @@ class Autopilot:
 class _Segments:
     """A reference as plain lists for the guidance loop: samples plus per-segment differences.
 
-    One extra sample is appended past the end (and past ``until_s``), continuing straight at
-    the last heading, airspeed and altitude, wings level. ``tb`` is tan of the bank
+    One extra sample is appended past the end (and past ``until_s``), continuing straight along
+    the last course at the last ground speed and altitude, wings level. The path direction
+    ``psi`` is the reference's ground course (:attr:`Reference.track`). ``tb`` is tan of the bank
     feed-forward (the reference bank rate-limited by ``_centred_rate_limit``).
     """
 
     def __init__(self, reference: Reference, until_s: float, rate_lim: float) -> None:
         t = np.asarray(reference.t, dtype=np.float64)
-        psi = np.unwrap(np.asarray(reference.heading, dtype=np.float64))
+        # the path's direction is the ground course (the heading in still air)
+        psi = np.unwrap(np.asarray(reference.track, dtype=np.float64))
         v = np.asarray(reference.airspeed, dtype=np.float64)
         phi = _centred_rate_limit(t.tolist(), np.asarray(reference.bank, np.float64).tolist(),
                                   rate_lim)  # fmt: skip
         extra = max(until_s - float(t[-1]), 0.0) + 60.0
-        go = v[-1] * extra
+        go = _end_ground_speed(reference) * extra
         e = np.append(reference.east, reference.east[-1] + go * math.sin(psi[-1]))
         n = np.append(reference.north, reference.north[-1] + go * math.cos(psi[-1]))
         u = np.append(reference.up, reference.up[-1])
@@ -404,6 +406,17 @@ class _Segments:
         )
         self.dtb, self.du, self.dv = np.diff(tb).tolist(), np.diff(u).tolist(), np.diff(v).tolist()
         self.inv_dt, self.inv_seg2 = inv_dt.tolist(), inv_seg2.tolist()
+
+
+def _end_ground_speed(reference: Reference) -> float:
+    """Ground speed (m/s) at the reference's end: its airspeed in still air, else the last leg's."""
+    if reference.course is None or len(reference.t) < 2:
+        return float(reference.airspeed[-1])
+    dt = float(reference.t[-1] - reference.t[-2])
+    if dt <= 0.0:
+        return float(reference.airspeed[-1])
+    return math.hypot(float(reference.east[-1] - reference.east[-2]),
+                      float(reference.north[-1] - reference.north[-2])) / dt  # fmt: skip
 
 
 def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[float]:

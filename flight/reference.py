@@ -1,8 +1,9 @@
 """Timed waypoints in and reference trajectories out: the contract between generator and tracker.
 
 Frame: local ENU, metres, origin where the caller puts it. Heading is radians clockwise from
-north (so velocity east = V sin(psi), north = V cos(psi)); bank is radians, right wing down
-positive (a positive bank turns right, increasing heading).
+north (so velocity through the air east = V sin(psi), north = V cos(psi)); bank is radians,
+right wing down positive (a positive bank turns right, increasing heading). In wind the ground
+track's direction (the course) differs from the heading by the crab angle.
 """
 
 from __future__ import annotations
@@ -41,8 +42,10 @@ class TimedWaypoints:
 class Reference:
     """A flyable reference trajectory sampled at times ``t`` (n,), s.
 
-    ``east``, ``north``, ``up`` (n,) m; ``heading`` (n,) rad clockwise from north; ``bank``
-    (n,) rad; ``airspeed`` (n,) m/s. ``fallback`` is True when this reference is the safe
+    ``east``, ``north``, ``up`` (n,) m; ``heading`` (n,) rad clockwise from north, through
+    the air; ``bank`` (n,) rad; ``airspeed`` (n,) m/s true. ``course`` (n,) rad: direction of
+    the ground velocity, when it differs from the heading (a reference planned in wind); None
+    means still air (course = heading). ``fallback`` is True when this reference is the safe
     fallback rather than an optimizer solution.
     """
 
@@ -54,6 +57,12 @@ class Reference:
     bank: NDArray[np.float64]
     airspeed: NDArray[np.float64]
     fallback: bool = False
+    course: NDArray[np.float64] | None = None
+
+    @property
+    def track(self) -> NDArray[np.float64]:
+        """Direction of the ground path (n,), rad clockwise from north: the course, or heading."""
+        return self.heading if self.course is None else self.course
 
     def sample(self, time: float) -> dict[str, float]:
         """Return the reference at ``time`` (s), linearly interpolated, heading unwrapped."""

@@ -233,11 +233,23 @@ class TrajectoryGenerator:
 
     Build once per vehicle: ``TrajectoryGenerator(envelope, settings)``; then call
     :meth:`plan` at each replan with the aircraft's state and its upcoming timed waypoints.
+    ``wind_en``: the steady wind the references are planned in, ``(east, north)`` m/s, the
+    velocity of the air mass (the forecast; gusts and turbulence are left to the tracker). Bank,
+    bank rate and speed limits are air-relative, so downwind turns are planned wider.
     """
 
-    def __init__(self, envelope: Envelope, settings: TrajectorySettings | None = None) -> None:
+    def __init__(
+        self,
+        envelope: Envelope,
+        settings: TrajectorySettings | None = None,
+        *,
+        wind_en: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
         self.envelope = envelope
         self.settings = settings or TrajectorySettings()
+        self.wind = np.array([float(wind_en[0]), float(wind_en[1])], dtype=np.float64)
+        if not np.all(np.isfinite(self.wind)):
+            raise ValueError(f"wind_en must be finite, got {wind_en}")
         s = self.settings
         self.limits = FlightLimits.from_envelope(envelope, s)
         lim = self.limits
@@ -434,7 +446,7 @@ class TrajectoryGenerator:
         dur = np.diff(np.concatenate([[t0], times]))
         h = np.repeat(dur / m, m)
         node_t = t0 + np.concatenate([[0.0], np.cumsum(h)])
-        p = np.concatenate([dur, pos.ravel(), tol, wgt, [self.v_ref]])
+        p = np.concatenate([dur, pos.ravel(), tol, wgt, [self.v_ref], self.wind])
         return _Problem(
             t0=t0, x0=x0, p=p, h=h, node_t=node_t, wp=pos, tol=tol, n_real=n_real, wp_t=times
         )
@@ -445,7 +457,7 @@ class TrajectoryGenerator:
         """Previous solution shifted to the new node times, else the pursuit rollout."""
         prev = self._prev
         if prev is None:
-            xs = pursuit_rollout(pr.x0, pr.node_t, pr.wp, pr.wp_t, self.limits)
+            xs = pursuit_rollout(pr.x0, pr.node_t, pr.wp, pr.wp_t, self.limits, wind=self.wind)
             us = _controls_from_states(xs, pr.h)
             s = np.zeros(self.settings.horizon_waypoints)
             return self.ocp.pack(xs, us, s), None, None
@@ -460,7 +472,9 @@ class TrajectoryGenerator:
         xs[:, 0] = pr.x0
         if not inside.all():
             j = int(np.flatnonzero(~inside)[0]) - 1
-            xs[:, j:] = pursuit_rollout(xs[:, j], pr.node_t[j:], pr.wp, pr.wp_t, self.limits)
+            xs[:, j:] = pursuit_rollout(
+                xs[:, j], pr.node_t[j:], pr.wp, pr.wp_t, self.limits, wind=self.wind
+            )
         us = _controls_from_states(xs, pr.h)
         w0 = self.ocp.pack(xs, us, np.zeros_like(ps))
         lam_x, lam_g = self._shift_duals(prev, pr)
@@ -506,10 +520,10 @@ class TrajectoryGenerator:
         self, xs: NDArray[np.float64], us: NDArray[np.float64], pr: _Problem, up: float
     ) -> Reference:
         """Dense reference at the RK4 substeps of the solved trajectory."""
-        dense = np.asarray(self.ocp.dense(xs, us, pr.h), dtype=np.float64)
+        dense = np.asarray(self.ocp.dense(xs, us, pr.h, self.wind), dtype=np.float64)
         sub = self.settings.output_substeps
         t = pr.t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
-        return _make_reference(t, dense, up, fallback=False)
+        return _make_reference(t, dense, up, fallback=False, wind=self.wind)
 
     def _fallback(
         self,
@@ -523,8 +537,8 @@ class TrajectoryGenerator:
         """Safe reference: the pursuit rollout, sampled at the dense output times."""
         sub = self.settings.output_substeps
         t = t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
-        xs = pursuit_rollout(x0, t, wps.position[sel], wps.time[sel], self.limits)
-        return _make_reference(t, xs, up, fallback=True)
+        xs = pursuit_rollout(x0, t, wps.position[sel], wps.time[sel], self.limits, wind=self.wind)
+        return _make_reference(t, xs, up, fallback=True, wind=self.wind)
 
 
 @dataclass(frozen=True)
@@ -614,8 +628,14 @@ def _controls_from_states(xs: NDArray[np.float64], h: NDArray[np.float64]) -> ND
 
 
 def _make_reference(
-    t: NDArray[np.float64], xs: NDArray[np.float64], up: float, fallback: bool
+    t: NDArray[np.float64], xs: NDArray[np.float64], up: float, fallback: bool,
+    wind: NDArray[np.float64],
 ) -> Reference:
+    """Build the reference of states ``xs`` (NX, n) at ``t``; in wind it carries the course."""
+    course = None
+    if np.any(wind != 0.0):
+        course = np.mod(np.arctan2(xs[4] * np.sin(xs[2]) + wind[0],
+                                   xs[4] * np.cos(xs[2]) + wind[1]), TWO_PI)  # fmt: skip
     return Reference(
         t=np.asarray(t, dtype=np.float64),
         east=xs[0].copy(),
@@ -625,6 +645,7 @@ def _make_reference(
         bank=xs[3].copy(),
         airspeed=xs[4].copy(),
         fallback=fallback,
+        course=course,
     )
 
 
@@ -654,15 +675,18 @@ def pursuit_rollout(
     *,
     gain_per_s: float = 0.4,
     dt_max: float = 0.1,
+    wind: NDArray[np.float64] | tuple[float, float] = (0.0, 0.0),
 ) -> NDArray[np.float64]:
     """Safe, envelope-respecting rollout steering toward the next waypoint: (NX, len(times)).
 
-    Heading command: bearing to the first waypoint not yet due (by time); turn-rate command
+    Heading command: bearing to the first waypoint not yet due (by time), crabbed into the
+    ``wind`` (east, north m/s) so the ground track points there; turn-rate command
     ``gain * heading error`` converted to bank ``atan(V r / g)``, clipped to the usable bank and
-    reached at the bank-rate limit. Speed command: distance over time left, clipped to the speed
-    band and reached at the acceleration limit. ``x0`` (NX,) must lie within ``limits``;
-    ``wp`` (k, 2) m, ``wp_t`` (k,) s. Integrated with explicit Euler at most
-    ``dt_max`` s per step; bank and speed stay within their limits at every step.
+    reached at the bank-rate limit. Speed command: the airspeed that makes good the distance
+    over time left along that bearing, clipped to the speed band and reached at the
+    acceleration limit. ``x0`` (NX,) must lie within ``limits``; ``wp`` (k, 2) m, ``wp_t`` (k,)
+    s. Integrated with explicit Euler at most ``dt_max`` s per step; bank and speed stay within
+    their limits at every step.
     """
     out = np.empty((NX, times.size))
     e, n, psi, phi, v = (float(c) for c in x0)
@@ -676,7 +700,9 @@ def pursuit_rollout(
     nxt = 0
     rows: list[tuple[float, float, float, float, float]] = []
     atan2, atan, hypot, pi = math.atan2, math.atan, math.hypot, math.pi
-    tan, sin, cos = math.tan, math.sin, math.cos
+    tan, sin, cos, asin, sqrt = math.tan, math.sin, math.cos, math.asin, math.sqrt
+    w_e, w_n = float(wind[0]), float(wind[1])
+    calm = w_e == 0.0 and w_n == 0.0
     # clips written as conditionals, each exactly min(max(x, lo), hi) / min(a, b)
     for t_next in times[1:].tolist():
         while t < t_next - 1e-12:
@@ -687,23 +713,36 @@ def pursuit_rollout(
             due = nxt < n_wp
             j = nxt if due else n_wp - 1
             de, dn = wp_e[j] - e, wp_n[j] - n
-            err = (atan2(de, dn) - psi + pi) % TWO_PI - pi
+            brg = atan2(de, dn)
+            left = wp_tl[j] - t
+            make_good = hypot(de, dn) / left if due and left > 1e-3 else v
+            if not calm:  # crab into the wind; the airspeed that makes good the ground speed
+                sb, cb = sin(brg), cos(brg)
+                w_right = w_e * cb - w_n * sb
+                w_fwd = w_e * sb + w_n * cb
+                s_crab = w_right / v
+                s_crab = -0.95 if s_crab < -0.95 else (0.95 if s_crab > 0.95 else s_crab)
+                brg -= asin(s_crab)
+                if due and left > 1e-3:
+                    along = make_good - w_fwd
+                    along = 0.0 if along < 0.0 else along
+                    make_good = sqrt(along * along + w_right * w_right)
+            err = (brg - psi + pi) % TWO_PI - pi
             c = atan(v * gain_per_s * err / G0)
             c = -bank_max if -bank_max > c else c
             c = bank_max if bank_max < c else c
             d, lim = c - phi, rate_max * dt
             d = -lim if -lim > d else d
             phi += lim if lim < d else d
-            left = wp_tl[j] - t
-            c = hypot(de, dn) / left if due and left > 1e-3 else v
+            c = make_good
             c = v_lo if v_lo > c else c
             c = v_hi if v_hi < c else c
             d, lim = c - v, accel_max * dt
             d = -lim if -lim > d else d
             v += lim if lim < d else d
             psi += G0 * tan(phi) / v * dt
-            e += v * sin(psi) * dt
-            n += v * cos(psi) * dt
+            e += (v * sin(psi) + w_e) * dt
+            n += (v * cos(psi) + w_n) * dt
             t += dt
         rows.append((e, n, psi, phi, v))
     if rows:

@@ -1,10 +1,18 @@
 """The optimal-control problem behind the trajectory generator, built once in CasADi.
 
-Model: a kinematic coordinated-turn point mass in level flight, state
-``x = (east, north, heading psi, bank phi, airspeed V)`` (m, m, rad, rad, m/s), control
+Model: a kinematic coordinated-turn point mass in level flight carried by a steady wind
+``(w_e, w_n)`` (m/s, the velocity of the air mass; zero in still air), state
+``x = (east, north, heading psi, bank phi, airspeed V)`` (m, m, rad, rad, m/s; ``psi`` is the
+heading through the air, ``V`` the true airspeed), control
 ``u = (bank rate p, longitudinal acceleration a)`` (rad/s, m/s^2)::
 
-    east' = V sin(psi)    north' = V cos(psi)    psi' = g tan(phi) / V    phi' = p    V' = a
+    east' = V sin(psi) + w_e    north' = V cos(psi) + w_n    psi' = g tan(phi) / V
+    phi' = p    V' = a
+
+A coordinated turn turns the velocity *through the air*, so the bank, bank-rate and speed limits
+are the air-relative ones whatever the wind; the wind only carries the aircraft. Downwind the
+ground track of a turn at a given bank is wider (a trochoid), so a generator that knew no wind
+would plan turns the aircraft can only fly at a larger bank than it was given.
 
 Transcription: direct multiple shooting over ``K`` waypoint segments of ``M`` intervals each,
 piecewise-constant controls, ``substeps`` RK4 steps per interval (``dense_substeps`` finer
@@ -61,8 +69,9 @@ class Ocp:
     ``w = [X (NX, N+1) column-major, U (NU, N) column-major, S (K,)]``; constraints
     ``g = [gap rows F(x_k, u_k) - x_{k+1} (NX N), box rows (4 K)]``;
     ``p = [segment durations (K,), waypoint east/north (2K,), tolerances (K,), weights (K,),
-    cruise speed]``. ``dense(X, U, H)`` returns the (NX, N*dense_substeps + 1) states of a finer
-    RK4 from each node with that interval's control (the reference's samples).
+    cruise speed, wind east, wind north]``. ``dense(X, U, H, W)`` returns the
+    (NX, N*dense_substeps + 1) states of a finer RK4 from each node with that interval's control
+    in wind ``W`` (2,) (the reference's samples).
     """
 
     solver: ca.Function
@@ -142,13 +151,13 @@ class Ocp:
         return (np.arange(1, self.n_seg + 1) * self.per_seg).astype(np.int64)
 
 
-def _rk4_substeps(x: ca.SX, u: ca.SX, h: ca.SX, substeps: int) -> list[ca.SX]:
-    """States after each of ``substeps`` RK4 steps of length ``h / substeps``."""
+def _rk4_substeps(x: ca.SX, u: ca.SX, h: ca.SX, wind: ca.SX, substeps: int) -> list[ca.SX]:
+    """States after each of ``substeps`` RK4 steps of length ``h / substeps`` in ``wind`` (2,)."""
 
     def f(s: ca.SX) -> ca.SX:
         return ca.vertcat(
-            s[4] * ca.sin(s[2]),
-            s[4] * ca.cos(s[2]),
+            s[4] * ca.sin(s[2]) + wind[0],
+            s[4] * ca.cos(s[2]) + wind[1],
             G0 * ca.tan(s[3]) / s[4],
             u[0],
             u[1],
@@ -199,13 +208,17 @@ def build_ocp(
     tol = ca.SX.sym("tol", n_seg)
     wgt = ca.SX.sym("wgt", n_seg)
     v_ref = ca.SX.sym("v_ref")
+    wind = ca.SX.sym("wind", 2)
 
     xk = ca.SX.sym("xk", NX)
     uk = ca.SX.sym("uk", NU)
     hk = ca.SX.sym("hk")
-    step_fn = ca.Function("step", [xk, uk, hk], [_rk4_substeps(xk, uk, hk, substeps)[-1]])
-    fine = _rk4_substeps(xk, uk, hk, dense_substeps)
-    sub_fn = ca.Function("sub", [xk, uk, hk], [ca.horzcat(*fine)])
+    wk = ca.SX.sym("wk", 2)
+    step_fn = ca.Function(
+        "step", [xk, uk, hk, wk], [_rk4_substeps(xk, uk, hk, wk, substeps)[-1]]
+    )
+    fine = _rk4_substeps(xk, uk, hk, wk, dense_substeps)
+    sub_fn = ca.Function("sub", [xk, uk, hk, wk], [ca.horzcat(*fine)])
 
     cost = ca.SX(0)
     g = []
@@ -214,7 +227,7 @@ def build_ocp(
     for k in range(n_int):
         seg = k // per_seg
         h = dur[seg] / per_seg
-        g.append(step_fn(xs[:, k], us[:, k], h) - xs[:, k + 1])
+        g.append(step_fn(xs[:, k], us[:, k], h, wind) - xs[:, k + 1])
         lbg += [0.0] * NX
         ubg += [0.0] * NX
         cost += h * (
@@ -236,7 +249,7 @@ def build_ocp(
             + weights.slack_quadratic * sl[j] ** 2
         )
 
-    p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref)
+    p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref, wind)
     perm_w = perm_g = sign_g = None
     if solver == "ipopt":
         nlp = {"x": ca.vertcat(ca.vec(xs), ca.vec(us), sl), "p": p, "f": cost,
@@ -251,10 +264,11 @@ def build_ocp(
     xd = ca.SX.sym("X", NX, n_int + 1)
     ud = ca.SX.sym("U", NU, n_int)
     hd = ca.SX.sym("H", n_int)
+    wd = ca.SX.sym("W", 2)
     cols = [xd[:, 0]]
     for k in range(n_int):
-        cols.append(sub_fn(xd[:, k], ud[:, k], hd[k]))
-    dense = ca.Function("dense", [xd, ud, hd], [ca.horzcat(*cols)])
+        cols.append(sub_fn(xd[:, k], ud[:, k], hd[k], wd))
+    dense = ca.Function("dense", [xd, ud, hd, wd], [ca.horzcat(*cols)])
     return Ocp(
         solver=nlp_solver,
         warm_solver=warm_solver,
