@@ -114,7 +114,7 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
     wind = None
     if spec.wind is not None:
         wind = Wind(float(spec.wind.speed_mps), math.radians(float(spec.wind.from_deg)),
-                    spec.wind.turbulence)
+                    spec.wind.turbulence, bool(spec.wind.planned))
     return FlightSetup(
         frame=frame,
         models=models,

@@ -38,11 +38,16 @@ TURBULENCE_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 
 @dataclass(frozen=True)
 class Wind:
-    """Steady wind (m/s, direction blown from, rad clockwise from north) and turbulence level."""
+    """Steady wind (m/s, direction blown from, rad clockwise from north) and turbulence level.
+
+    ``planned``: whether the trajectory generator knows the steady wind (else it plans in still
+    air and only the autopilot's path following absorbs the drift).
+    """
 
     speed_mps: float
     from_rad: float
     turbulence: str = "none"
+    planned: bool = True
 
 
 @dataclass(frozen=True)
@@ -133,7 +138,8 @@ class VehicleStack:
         self.autopilot = Autopilot(self.aircraft, setup.envelope, gains=gains)
         self.generator = TrajectoryGenerator(
             setup.envelope, TrajectorySettings(**setup.trajectory),
-            wind_en=wind_vector(setup.wind) if setup.wind is not None else (0.0, 0.0),
+            wind_en=(wind_vector(setup.wind) if setup.wind is not None and setup.wind.planned
+                     else (0.0, 0.0)),
         )
         self.faults: set[str] = set()
         self.lost: tuple[str, float] | None = None

@@ -37,6 +37,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    StrictBool,
     StrictFloat,
     StrictInt,
     StrictStr,
@@ -100,6 +101,11 @@ class WindSpec(_Section):
     )
     turbulence: Literal["none", "light", "moderate", "severe"] = Field(
         default="none", description="one of: " + ", ".join(f'"{t}"' for t in TURBULENCE)
+    )
+    planned: StrictBool = Field(
+        default=True,
+        description="true (the trajectory generator plans in this wind, the forecast) or false "
+        "(it plans in still air and the autopilot alone absorbs the drift)",
     )
 
 

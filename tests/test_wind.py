@@ -183,3 +183,21 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
         scenario_from_dict(data)
     assert expected in str(err.value), str(err.value)
     assert "\n" not in str(err.value).strip()
+
+
+@pytest.mark.parametrize("planned", [True, False])
+def test_wind_planned_false_leaves_the_generator_in_still_air(
+    tmp_path: Path, planned: bool
+) -> None:
+    from bridge.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from bridge.fleet import VehicleStack
+
+    wind = f"[flight.wind]\nspeed_mps = 6.0\nfrom_deg = 90.0\nplanned = {str(planned).lower()}\n"
+    scenario = _flight(tmp_path, wind)
+    setup = flight_setup(scenario)
+    assert setup.wind is not None and setup.wind.planned is planned
+    stack = VehicleStack(vehicle_setups(setup, planner_parts(scenario)[0])[0])
+    expected = (-6.0, 0.0) if planned else (0.0, 0.0)
+    assert stack.generator.wind == pytest.approx(expected, abs=1e-9)
+    # the aircraft flies in the wind either way (JSBSim's atmosphere)
+    assert stack.aircraft.fdm["atmosphere/wind-east-fps"] == pytest.approx(-6.0 / 0.3048)
