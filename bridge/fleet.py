@@ -320,7 +320,14 @@ def _with_measurements(setups: list[VehicleSetup]) -> list[VehicleSetup]:
 
 
 class Fleet:
-    """All vehicles' stacks; ``workers > 1`` spreads them over that many processes."""
+    """All vehicles' stacks; ``workers > 1`` spreads them over that many processes.
+
+    The calling process is one of the ``workers``: it flies its own share of the vehicles
+    (``n // workers``, the smallest) between sending the others their orders and collecting
+    their results, so its planning between steps fills the time the larger worker shares take
+    (15 vehicles on 2: the parent flies 7 and plans, one worker flies 8), and one fewer process
+    pays the start-up (imports, models, solver build).
+    """
 
     def __init__(self, setups: list[VehicleSetup], workers: int = 1) -> None:
         self.workers = max(1, min(workers, len(setups)))
@@ -335,6 +342,7 @@ class Fleet:
         setups = _with_measurements(setups)
         ctx = mp.get_context("spawn")
         groups = [setups[k :: self.workers] for k in range(self.workers)]
+        own = groups.pop()  # the smallest group stays here (the slices are largest first)
         with _sigint_ignored():  # children inherit SIG_IGN from their start on
             for k, group in enumerate(groups):
                 parent, child = ctx.Pipe()
@@ -346,8 +354,15 @@ class Fleet:
                 for s in group:
                     self._owner[s.vehicle_id] = k
         try:
-            for conn in self._conns:
-                kind, payload = conn.recv()
+            self._stacks = {s.vehicle_id: VehicleStack(s) for s in own}  # while workers start
+            for conn, proc in zip(self._conns, self._procs, strict=True):
+                try:
+                    kind, payload = conn.recv()
+                except EOFError:  # died before it could say why (e.g. killed, or a bad import)
+                    proc.join(timeout=5)
+                    raise RuntimeError(
+                        f"a flight worker exited while starting (exit code {proc.exitcode})"
+                    ) from None
                 if kind == "error":
                     raise RuntimeError(f"a flight worker failed to start: {payload}")
         except BaseException:  # a failed start or Ctrl-C: leave no worker behind
@@ -359,11 +374,17 @@ class Fleet:
         if not self._conns:
             return {o.vehicle_id: self._stacks[o.vehicle_id].step(o) for o in orders}
         per: list[list[StepOrder]] = [[] for _ in self._conns]
+        here: list[StepOrder] = []
         for o in orders:
-            per[self._owner[o.vehicle_id]].append(o)
+            if o.vehicle_id in self._stacks:
+                here.append(o)
+            else:
+                per[self._owner[o.vehicle_id]].append(o)
         for conn, batch in zip(self._conns, per, strict=True):
             conn.send(("step", batch))
-        out: dict[int, StepResult] = {}
+        # fly this process's own share while the workers fly theirs
+        out: dict[int, StepResult] = {o.vehicle_id: self._stacks[o.vehicle_id].step(o)
+                                      for o in here}  # fmt: skip
         for conn in self._conns:
             kind, payload = conn.recv()
             if kind == "error":
@@ -375,12 +396,12 @@ class Fleet:
     def solver_stats(self) -> dict[int, dict[str, float]]:
         """Per vehicle, the trajectory generator's counters (collected when workers stop).
 
-        In process they are read live; with workers, from what :meth:`close` collected (empty
-        before then).
+        This process's stacks are read live; the workers', from what :meth:`close` collected
+        (absent before then).
         """
-        if self._stacks:
-            return {vid: st.solver_stats() for vid, st in self._stacks.items()}
-        return dict(self._final_stats)
+        out = dict(self._final_stats)
+        out.update({vid: st.solver_stats() for vid, st in self._stacks.items()})
+        return out
 
     def close(self) -> None:
         """Stop the workers (collecting their solver statistics); safe after an interrupt.

@@ -232,11 +232,26 @@ def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
 
 def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=3, count=2)
+    sc = _scenario(tmp_path, steps=3, count=3)
     a, b = fly_search(sc, workers=1), fly_search(sc, workers=2)
     assert b.timing["workers"] == 2.0
     np.testing.assert_array_equal(a.z, b.z)
     np.testing.assert_array_equal(a.flown["east"], b.flown["east"])
+    # every vehicle's solver counters come back, the parent's own share and the worker's
+    assert b.fallbacks["solves"] == a.fallbacks["solves"] == 3 * 3
+
+
+def test_the_calling_process_flies_the_smallest_share(tmp_path: Path) -> None:
+    from bridge.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from bridge.fleet import Fleet
+
+    sc = _scenario(tmp_path, steps=1, count=3)
+    fleet = Fleet(vehicle_setups(flight_setup(sc), planner_parts(sc)[0]), workers=2)
+    try:
+        assert len(fleet._stacks) == 1 and len(fleet._procs) == 1  # 3 on 2: here 1, worker 2
+    finally:
+        fleet.close()
+    assert sorted(fleet.solver_stats()) == [0, 1, 2]
 
 
 def test_footprint_sensor_scans_every_covered_cell(tmp_path: Path) -> None:
