@@ -206,7 +206,8 @@ def test_worker_that_fails_to_start_leaves_a_readable_folder_and_one_line(
     assert status == 1
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines  # no warnings from plotting an empty run
-    assert lines[0].startswith("error: run failed: a flight worker failed to start: TrimError")
+    # the calling process builds its own share first, so its trim failure is the one reported
+    assert lines[0].startswith("error: run failed: JSBSim could not trim 'c172x' level"), lines[0]
     assert _summary(out)["status"] == "failed"
     paths = read_paths(out)
     assert all(col.size == 0 for col in paths.values())
