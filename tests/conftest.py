@@ -20,15 +20,15 @@ layout = "south-edge"
 [strategy]
 kind = "greedy"
 [flight]
-cell_size_m = 300
+cell_size_m = {cell}
 """
 
 
 @pytest.fixture(scope="session")
 def tiny_flight_toml() -> Callable[..., str]:
-    """Text of a two-c172x flown search of 4 x ``ly`` cells; ``flight`` is appended to [flight]."""
+    """Text of a two-c172x flown search of 4 x ``ly`` cells of ``cell`` m, ``flight`` in [flight]."""
 
-    def make(name: str, steps: int, ly: int = 3, flight: str = "") -> str:
-        return TINY_FLIGHT.format(name=name, steps=steps, ly=ly) + flight
+    def make(name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300) -> str:
+        return TINY_FLIGHT.format(name=name, steps=steps, ly=ly, cell=cell) + flight
 
     return make

@@ -6,6 +6,7 @@ Real CasADi, JSBSim and planner; also the schedule band a wind narrows and the w
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ import pytest
 
 from bridge.closed_loop import fly_search
 from bridge.fleet import Wind, wind_vector
-from bridge.scenario import load_scenario, scenario_from_dict
+from bridge.scenario import Scenario, load_scenario, scenario_from_dict
 from flight.envelope import Envelope
 from flight.reference import TimedWaypoints
 from flight.routes import turn_route
@@ -104,52 +105,42 @@ def test_pursuit_fallback_crabs_into_a_crosswind_and_makes_the_waypoint() -> Non
     assert np.all(np.abs(xs[3]) <= gen.limits.bank_max_rad + 1e-12)
 
 
-def _flight(tmp: Path, wind: str, cell: float = 300.0, **extra: Any) -> Any:
-    text = f"""
-name = "wind"
-seed = 5
-steps = {extra.get("steps", 40)}
-[area]
-lx = 4
-ly = 3
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = {cell}
-{wind}
-"""
-    path = tmp / "wind.toml"
-    path.write_text(text, encoding="utf-8")
-    return load_scenario(path)
+@pytest.fixture
+def windy(tmp_path: Path, tiny_flight_toml: Callable[..., str]) -> Callable[..., Scenario]:
+    """Read the tiny two-c172x flown search (conftest) with ``wind`` appended to ``[flight]``."""
+
+    def make(wind: str, cell: float = 300.0) -> Scenario:
+        path = tmp_path / "wind.toml"
+        path.write_text(tiny_flight_toml("wind", 40, flight=wind, cell=cell), encoding="utf-8")
+        return load_scenario(path)
+
+    return make
 
 
-def test_wind_narrows_the_schedule_band_the_airspeed_is_derived_in(tmp_path: Path) -> None:
-    calm = _flight(tmp_path, "", cell=420.0).flight
-    windy = _flight(tmp_path, "[flight.wind]\nspeed_mps = 10.0\n", cell=420.0).flight
-    lo, hi = windy.speed_band
-    assert calm.speed_band == windy.speed_band
-    assert windy.schedule_band == pytest.approx((lo + 10.0, hi - 10.0))
-    v = windy.nominal_airspeed
+def test_wind_narrows_the_schedule_band_the_airspeed_is_derived_in(
+    windy: Callable[..., Scenario],
+) -> None:
+    calm = windy("", cell=420.0).flight
+    spec = windy("[flight.wind]\nspeed_mps = 10.0\n", cell=420.0).flight
+    lo, hi = spec.speed_band
+    assert calm.speed_band == spec.speed_band
+    assert spec.schedule_band == pytest.approx((lo + 10.0, hi - 10.0))
+    v = spec.nominal_airspeed
     # straight downwind steps keep the stall margin, diagonal upwind ones stay below v_max
     assert v - 10.0 >= lo - 1e-9 and math.sqrt(2.0) * v + 10.0 <= hi + 1e-9
 
 
-def test_flown_search_in_strong_wind_flies_every_visit_and_loses_nothing(tmp_path: Path) -> None:
+def test_flown_search_in_strong_wind_flies_every_visit_and_loses_nothing(
+    windy: Callable[..., Scenario],
+) -> None:
     """10 m/s from the north, light turbulence, 4 x 3 cells of 420 m: every visit is flown.
 
     Before the generator planned in the wind (still air, the autopilot absorbing the drift),
     this flight missed 5 % of its visits with 3 generator fallbacks, and the shipped 6 m/s wind
     scenario lost an aircraft over the area's edge.
     """
-    scenario = _flight(
-        tmp_path, '[flight.wind]\nspeed_mps = 10.0\nfrom_deg = 0.0\nturbulence = "light"\n',
-        cell=420.0,
+    scenario = windy(
+        '[flight.wind]\nspeed_mps = 10.0\nfrom_deg = 0.0\nturbulence = "light"\n', cell=420.0
     )
     record = fly_search(scenario)
     assert record.losses == []
@@ -187,13 +178,13 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
 
 @pytest.mark.parametrize("planned", [True, False])
 def test_wind_planned_false_leaves_the_generator_in_still_air(
-    tmp_path: Path, planned: bool
+    windy: Callable[..., Scenario], planned: bool
 ) -> None:
     from bridge.closed_loop import flight_setup, planner_parts, vehicle_setups
     from bridge.fleet import VehicleStack
 
     wind = f"[flight.wind]\nspeed_mps = 6.0\nfrom_deg = 90.0\nplanned = {str(planned).lower()}\n"
-    scenario = _flight(tmp_path, wind)
+    scenario = windy(wind)
     setup = flight_setup(scenario)
     assert setup.wind is not None and setup.wind.planned is planned
     stack = VehicleStack(vehicle_setups(setup, planner_parts(scenario)[0])[0])
