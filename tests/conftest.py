@@ -26,7 +26,7 @@ cell_size_m = {cell}
 
 @pytest.fixture(scope="session")
 def tiny_flight_toml() -> Callable[..., str]:
-    """Text of a two-c172x flown search of 4 x ``ly`` cells of ``cell`` m, ``flight`` in [flight]."""
+    """Text of a two-c172x flown search of 4 x ``ly`` cells of ``cell`` m; ``flight`` ends it."""
 
     def make(name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300) -> str:
         return TINY_FLIGHT.format(name=name, steps=steps, ly=ly, cell=cell) + flight
