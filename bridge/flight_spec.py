@@ -266,6 +266,34 @@ class FlightSpec(_Section):
         from bridge.scenario import check_vehicle_events
 
         check_vehicle_events(self.failures, "flight.failures", n, steps, "one failure per vehicle")
+        self._check_layers(n)
+
+    def _check_layers(self, n: int) -> None:
+        """Every model trims level at the step airspeeds in the lowest and highest layer.
+
+        The speed band is measured at one altitude; the layers of ``n`` vehicles reach
+        ``base + (n - 1) * spacing``, where a model may no longer fly the slowest (straight,
+        downwind) or fastest (diagonal, upwind) step.
+        """
+        from flight.envelope import highest_level_altitude, trims_level_at
+
+        v = self.nominal_airspeed
+        speeds = (v - self.wind_speed, DIAGONAL * v + self.wind_speed)
+        base = float(self.base_altitude_m)
+        top = base + (n - 1) * float(self.layer_spacing_m)
+        for model in self.model_names:
+            if all(trims_level_at(model, self.aircraft_dir, alt, s)
+                   for alt in (base, top) for s in speeds):  # fmt: skip
+                continue
+            ceiling = highest_level_altitude(model, self.aircraft_dir, speeds, max(top, 1.0))
+            base_max = ceiling - (top - base)
+            raise _problem(
+                "flight.base_altitude_m", self.base_altitude_m,
+                f"a base altitude at which {model} flies level at the step airspeeds "
+                f"{speeds[0]:.1f}-{speeds[1]:.1f} m/s in every layer (up to {top:.0f} m for "
+                f"{n} vehicles); {model} trims at both only up to about {ceiling:.0f} m"
+                + (f", so at most about {base_max:.0f} m" if base_max > 0 else "")
+            )
 
     def models_for(self, n: int) -> tuple[str, ...]:
         """Return the model of each of ``n`` vehicles (the list was checked against the team)."""

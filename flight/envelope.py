@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 G0 = 9.80665
 """Standard gravity, m/s^2."""
@@ -161,6 +162,53 @@ def measure_trim_range(model: str, aircraft_dir: str | None = None) -> TrimRange
         else:
             hi_ok = mid
     return TrimRange(model, lo_ok, lo_alpha, hi_ok, MEASURE_ALTITUDE_M)
+
+
+@functools.lru_cache(maxsize=8)
+def _trim_fdm(model: str, aircraft_dir: str | None) -> object:
+    """One JSBSim instance per model for the trim checks below (re-trimmed for each check)."""
+    from flight.models import make_fdm
+
+    return make_fdm(model, aircraft_dir)
+
+
+@functools.lru_cache(maxsize=512)
+def trims_level_at(
+    model: str, aircraft_dir: str | None, altitude_m: float, airspeed_mps: float
+) -> bool:
+    """Whether ``model`` trims level at ``airspeed_mps`` (true) ``altitude_m`` above sea level.
+
+    The speed range of ``measure_trim_range`` holds at its altitude only: thin air raises the
+    stall speed and lowers a piston engine's top speed.
+    """
+    from flight.models import TrimError, trim_level
+
+    try:
+        fdm: Any = _trim_fdm(model, aircraft_dir)
+        trim_level(fdm, 45.0, 8.0, altitude_m, 0.0, 0.0, airspeed_mps)
+    except TrimError:
+        return False
+    return True
+
+
+def highest_level_altitude(
+    model: str, aircraft_dir: str | None, airspeeds: tuple[float, ...], below_m: float
+) -> float:
+    """Highest altitude (m, to 1 %) below ``below_m`` where ``model`` trims at all ``airspeeds``.
+
+    0 when it trims at none of them even near the ground (bisection on :func:`trims_level_at`).
+    """
+    lo, hi = 0.0, below_m
+    if not all(trims_level_at(model, aircraft_dir, 10.0, v) for v in airspeeds):
+        return 0.0
+    lo = 10.0
+    while hi - lo > 0.01 * hi:
+        mid = 0.5 * (lo + hi)
+        if all(trims_level_at(model, aircraft_dir, mid, v) for v in airspeeds):
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 @functools.lru_cache(maxsize=32)

@@ -99,27 +99,27 @@ def test_debug_re_raises_with_the_traceback(
     assert _summary(tmp_path / "b")["status"] == "failed"
 
 
-def test_trim_failure_is_one_line_naming_aircraft_speed_and_what_to_change(
+def test_layers_too_high_to_fly_are_refused_before_anything_runs(
     tmp_path: Path,
     write: Callable[..., Path],
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
+    """An altitude the aircraft cannot fly level at is bad input, refused before the run.
+
+    One line names the field, the value and the highest that flies; exit 2, no run folder.
+    """
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     out = tmp_path / "run"
     path = write("base_altitude_m = 9000\n")
     status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"])
-    assert status == 1
+    assert status == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines
     line = lines[0]
-    assert line.startswith("error: run failed: JSBSim could not trim 'c172x' level at ")
-    assert "m/s true airspeed, 9000 m above ground" in line
-    assert "airspeed_mps or base_altitude_m" in line
-    assert line.endswith(f'(no step finished; run folder {out}, summary.json status "failed")')
-    summary = _summary(out)
-    assert summary["status"] == "failed"
-    assert "TrimError: JSBSim could not trim 'c172x'" in str(summary["error"])
+    assert "flight.base_altitude_m = 9000: expected a base altitude at which c172x flies" in line
+    assert "so at most about" in line
+    assert not out.exists()
 
 
 def test_bad_input_still_exits_2_and_help_documents_debug(
@@ -193,21 +193,34 @@ def test_grid_run_failure_is_one_line_too(
     assert np.array_equal(read_metrics(out)["step"], np.arange(K + 1))
 
 
-def test_worker_that_fails_to_start_leaves_a_readable_folder_and_one_line(
+def test_flight_that_fails_while_its_aircraft_start_leaves_a_readable_folder_and_one_line(
     tmp_path: Path,
     write: Callable[..., Path],
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
+    """A trim failure at the start ends the run with one line and a readable folder.
+
+    The failure is injected in this process's share; the worker process starts for real and
+    must be stopped.
+    """
+    from flight.aircraft import Aircraft
+    from flight.models import TrimError
+
+    def no_trim(self: Aircraft, *args: object, **kwargs: object) -> None:
+        raise TrimError("JSBSim could not trim 'c172x' level (injected)")
+
+    monkeypatch.setattr(Aircraft, "trim", no_trim)
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     out = tmp_path / "run"
-    path = write("base_altitude_m = 9000\n")
+    path = write("")
     status = cli.main(["run", str(path), "--out", str(out), "--quiet", "--workers", "2"])
     assert status == 1
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines  # no warnings from plotting an empty run
-    # the calling process builds its own share first, so its trim failure is the one reported
     assert lines[0].startswith("error: run failed: JSBSim could not trim 'c172x' level"), lines[0]
+    assert "airspeed_mps or base_altitude_m" in lines[0]  # what to change
+    assert lines[0].endswith(f'(no step finished; run folder {out}, summary.json status "failed")')
     assert _summary(out)["status"] == "failed"
     paths = read_paths(out)
     assert all(col.size == 0 for col in paths.values())

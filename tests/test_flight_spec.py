@@ -114,6 +114,8 @@ def _toml(tmp_path: Path, flight_lines: str = "", tail: str = "") -> Path:
          "m/s for c172x"),
         ("bank_limit_deg = 60.0", "", "flight.bank_limit_deg = 60.0: expected at most 45.0 deg "
          "for c172x"),
+        ("base_altitude_m = 9000", "", "flight.base_altitude_m = 9000: expected a base altitude "
+         "at which c172x flies level at the step airspeeds"),
         ("bank_limit_deg = 95.0", "", "flight.bank_limit_deg = 95.0: expected a bank limit in "
          "degrees (0, 90)"),
         ("", "[flight.wind]\nspeed_mps = 5\nturbulence = \"gusty\"\n",
