@@ -315,6 +315,7 @@ def fly_search(
             # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
             moves, _ = decide(state, z, strategy, area, rng, eta)
             scheduled = advance(state, moves)
+            ordered = scheduled.alive.copy()  # the step's scheduled visits
             # -- trajectory + fly: each live aircraft through its scheduled cells --
             wps = cell_waypoints(frame, scheduled, t + 1, dt, setup.tolerance_m)
             orders = [
@@ -362,7 +363,8 @@ def fly_search(
                 state = replace_states(scheduled, fx, fy, fo, area)
                 state = straight_first_queue(state, area, off_plan)
             state.alive = alive
-            log.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan, flown)
+            log.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan, flown,
+                    ordered)
             if progress is not None:
                 progress(StepEvent(t + 1, z, log.certainty[t + 1], fx, fy, fo, alive))
             if not alive.any():
@@ -538,6 +540,7 @@ class FlightLog:
         self.alive = np.zeros(shape, bool)
         self.alive[0] = state.alive
         self.visit = np.zeros((n_steps, n), bool)
+        self.ordered = np.zeros((n_steps, n), bool)
         self.box = np.zeros((n_steps, n), bool)
         self.replan = np.zeros((n_steps, n), bool)
         self.fb_steps = np.zeros((n_steps, n), bool)
@@ -552,7 +555,7 @@ class FlightLog:
         self, t1: int, z: NDArray[np.float64], sched: TeamState, fx: NDArray[np.int64],
         fy: NDArray[np.int64], fo: NDArray[np.int64], alive: NDArray[np.bool_],
         visit: NDArray[np.bool_], box: NDArray[np.bool_], replan: NDArray[np.bool_],
-        flown: _StepFlown,
+        flown: _StepFlown, ordered: NDArray[np.bool_],
     ) -> None:
         """Commit finished step ``t1`` (``t1 - 1 -> t1``); the step counts once this returns."""
         self.z.append(z.copy())
@@ -561,6 +564,7 @@ class FlightLog:
         self.fx[t1], self.fy[t1], self.fo[t1] = fx, fy, fo
         self.alive[t1] = alive
         self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
+        self.ordered[t1 - 1] = ordered
         self.fb_steps[t1 - 1] = flown.fallback
         self.flown_buf.extend(flown.flown)
         self.planned_buf.extend(flown.planned)
@@ -595,6 +599,7 @@ class FlightLog:
             envelope=_envelope_summary(self.reports, setup),
             cross_track_m=_cross_track_summary(self.reports),
             fallback_steps=self.fb_steps[:k],
+            ordered=self.ordered[:k],
             timing={
                 "wall_s": time.perf_counter() - self.wall_start,
                 "flying_wall_s": end - start,

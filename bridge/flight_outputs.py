@@ -128,8 +128,10 @@ class FlightRecord:
     ``in_box``: (T, n) bool, also inside the waypoint tolerance box. ``planned``/``flown``:
     track tables (see :data:`TRACK_COLUMNS`). ``replans``: (T, n) bool, the next decision
     started from a flown state different from the plan. ``fallback_steps``: (T, n) bool, the
-    step was flown on the generator's safe fallback reference. ``fallbacks``: solves,
-    fallback steps and their share, reasons by kind, solve times (s).
+    step was flown on the generator's safe fallback reference. ``ordered``: (T, n) bool, the
+    vehicle was ordered to fly the step (alive at its start): the scheduled visits, including
+    those of aircraft lost during the step. ``fallbacks``: solves, fallback steps and their
+    share, reasons by kind, solve times (s).
     """
 
     frame: GridFrame
@@ -158,6 +160,7 @@ class FlightRecord:
     cross_track_m: dict[str, float]
     timing: dict[str, float]
     fallback_steps: NDArray[np.bool_] | None = None
+    ordered: NDArray[np.bool_] | None = None
 
     @property
     def steps(self) -> int:
@@ -165,18 +168,27 @@ class FlightRecord:
         return int(self.z.shape[0] - 1)
 
     @property
+    def scheduled(self) -> NDArray[np.bool_]:
+        """(T, n) the scheduled visits: the vehicles ordered to fly each step.
+
+        A vehicle lost during a step missed its visit. Without ``ordered``: those alive at the
+        step end.
+        """
+        return self.alive[1:] if self.ordered is None else self.ordered
+
+    @property
     def visit_share(self) -> float:
-        """Share of scheduled cell visits (live vehicle-steps) whose cell was really flown."""
-        live = self.alive[1:]
-        n = int(live.sum())
-        return float(self.visit_flown[live].sum() / n) if n else 1.0
+        """Share of scheduled cell visits whose cell was really flown (losses count as missed)."""
+        sched = self.scheduled
+        n = int(sched.sum())
+        return float(self.visit_flown[sched].sum() / n) if n else 1.0
 
     @property
     def box_share(self) -> float:
         """Share of scheduled visits whose flown position was also inside the tolerance box."""
-        live = self.alive[1:]
-        n = int(live.sum())
-        return float(self.in_box[live].sum() / n) if n else 1.0
+        sched = self.scheduled
+        n = int(sched.sum())
+        return float(self.in_box[sched].sum() / n) if n else 1.0
 
 
 def steps_to(certainty: NDArray[np.float64], level: float) -> int | None:
@@ -223,7 +235,7 @@ def flight_summary(
         "cell_size_m": record.frame.cell_size_m,
         "dt_step_s": record.dt_step_s,
         "flight_time_s": record.steps * record.dt_step_s,
-        "scheduled_visits": int(record.alive[1:].sum()),
+        "scheduled_visits": int(record.scheduled.sum()),
         "visit_share_flown": record.visit_share,
         "visit_share_in_box": record.box_share,
         "replans_off_plan": int(record.replans.sum()),

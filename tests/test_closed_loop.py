@@ -156,6 +156,11 @@ def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
     assert np.all(np.diff(rec.certainty[after:]) > 0.0)  # the rest carry on searching
     flown = rec.flown
     assert flown["time"][flown["vehicle_id"] == 0].max() <= loss.time_s + 1e-6
+    # the visit of the step it was lost in was scheduled and missed, and counts so
+    assert rec.ordered is not None and rec.ordered[after - 1, 0] and not rec.alive[after, 0]
+    assert not rec.visit_flown[after - 1, 0]
+    assert rec.scheduled.sum() == rec.alive[1:].sum() + 1
+    assert rec.visit_share == pytest.approx(rec.visit_flown[rec.scheduled].mean())
 
 
 def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
