@@ -277,7 +277,7 @@ def fly_search(
     ``KeyboardInterrupt`` or a failing aircraft stack; the aircraft (and worker processes) are
     shut down before the exception leaves.
     """
-    from planner.simulation import advance, decide, lose, replace_states
+    from planner.simulation import advance, decide, replace_states
 
     log = FlightLog() if log is None else log
     wall_start = time.perf_counter()
@@ -303,15 +303,7 @@ def fly_search(
             progress(StepEvent(0, z, log.certainty[0], state.x, state.y, state.o, state.alive))
         for t in range(n_steps):
             # scheduled losses take effect at the start of their step (as in run_search)
-            gone = [v for v, at in setup.losses.items() if at == t and t > 0]
-            if gone:
-                for vid in gone:
-                    i = int(np.flatnonzero(ids == vid)[0])
-                    if state.alive[i]:
-                        e_l, n_l = frame.cell_centre(state.x[i], state.y[i])
-                        log.lost[vid] = LossRecord(vid, t, t * dt, "scheduled loss", float(e_l),
-                                                   float(n_l), float(up[i]))
-                state = lose(state, gone)
+            state = _scheduled_losses(state, setup.losses, t, frame, up, log.lost, dt)
             # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
             moves, _ = decide(state, z, strategy, area, rng, eta)
             scheduled = advance(state, moves)
@@ -325,38 +317,12 @@ def fly_search(
             ]
             results = fleet.step(orders)
             # -- sense: flown positions at the scan instant (t+1) dt --
-            flown = _StepFlown(frame, n)
-            alive = scheduled.alive.copy()
-            ex = np.full(n, np.nan)
-            nx = np.full(n, np.nan)
-            fx, fy, fo = scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy()
-            for i in range(n):
-                vid = int(ids[i])
-                if vid not in results:
-                    continue
-                r = results[vid]
-                reason, when = _loss_of(frame, r, (t + 1) * dt)
-                if reason is not None:  # keep the track up to the loss only
-                    r = _until(r, when)
-                flown.add(i, r, t)
-                if reason is None:
-                    cx, cy, co, e1, n1, _ = flown_state(
-                        frame, r, (int(scheduled.x[i]), int(scheduled.y[i]), int(scheduled.o[i]))
-                    )
-                    fx[i], fy[i], fo[i], ex[i], nx[i] = cx, cy, co, e1, n1
-                else:
-                    alive[i] = False
-                    f = r.flown
-                    flown.lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
-                                                 float(f["north"][-1]), float(f["up"][-1]))
+            sensed = sense_step(frame, results, scheduled, ids, t, dt)
+            flown, alive, ex, nx = sensed.flown, sensed.alive, sensed.east, sensed.north
+            fx, fy, fo = sensed.x, sensed.y, sensed.o
             # -- update: the map from the flown scans only; the team from the flown states --
             z = scan(z, scan_counts(frame, ex, nx, alive, setup.footprint_radius_m), eta)
-            in_box = alive & (np.maximum(
-                np.abs(ex - frame.cell_centre(scheduled.x, scheduled.y)[0]),
-                np.abs(nx - frame.cell_centre(scheduled.x, scheduled.y)[1]),
-            ) <= setup.tolerance_m)
-            visit = alive & (fx == scheduled.x) & (fy == scheduled.y)
-            off_plan = alive & ((fx != scheduled.x) | (fy != scheduled.y) | (fo != scheduled.o))
+            visit, in_box, off_plan = plan_adherence(frame, scheduled, sensed, setup.tolerance_m)
             scheduled.alive = alive
             state = scheduled
             if off_plan.any():
@@ -374,6 +340,91 @@ def fly_search(
         fleet.close()
         log.solver_stats = fleet.solver_stats()
     return log.record()
+
+
+def _scheduled_losses(
+    state: TeamState, losses: dict[int, int], t: int, frame: GridFrame,
+    up: NDArray[np.float64], lost: dict[int, LossRecord], dt: float,
+) -> TeamState:
+    """Remove the vehicles whose ``[[losses]]`` step is ``t`` (recorded in ``lost``)."""
+    from planner.simulation import lose
+
+    gone = [v for v, at in losses.items() if at == t and t > 0]
+    if not gone:
+        return state
+    for vid in gone:
+        i = int(np.flatnonzero(state.ids == vid)[0])
+        if state.alive[i]:
+            e_l, n_l = frame.cell_centre(state.x[i], state.y[i])
+            lost[vid] = LossRecord(vid, t, t * dt, "scheduled loss", float(e_l), float(n_l),
+                                   float(up[i]))  # fmt: skip
+    return lose(state, gone)
+
+
+@dataclass
+class SensedStep:
+    """What a flown step left for the map and the team: tracks, who is alive, where each is.
+
+    ``east``/``north``: (n,) m at the scan instant (NaN for vehicles not flying); ``x, y, o``:
+    (n,) the flown cells and headings (the scheduled ones for vehicles not flying).
+    """
+
+    flown: _StepFlown
+    alive: NDArray[np.bool_]
+    east: NDArray[np.float64]
+    north: NDArray[np.float64]
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+
+
+def sense_step(
+    frame: GridFrame, results: dict[int, StepResult], scheduled: TeamState,
+    ids: NDArray[np.int64], t: int, dt: float,
+) -> SensedStep:
+    """Turn the fleet's results of step ``t`` into flown states and losses (tracks cut there)."""
+    n = scheduled.n
+    out = SensedStep(
+        _StepFlown(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
+        scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy(),
+    )
+    for i in range(n):
+        vid = int(ids[i])
+        if vid not in results:
+            continue
+        r = results[vid]
+        reason, when = _loss_of(frame, r, (t + 1) * dt)
+        if reason is not None:  # keep the track up to the loss only
+            r = _until(r, when)
+        out.flown.add(i, r, t)
+        if reason is None:
+            cx, cy, co, e1, n1, _ = flown_state(
+                frame, r, (int(scheduled.x[i]), int(scheduled.y[i]), int(scheduled.o[i]))
+            )
+            out.x[i], out.y[i], out.o[i], out.east[i], out.north[i] = cx, cy, co, e1, n1
+        else:
+            out.alive[i] = False
+            f = r.flown
+            out.flown.lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
+                                             float(f["north"][-1]), float(f["up"][-1]))
+    return out
+
+
+def plan_adherence(
+    frame: GridFrame, scheduled: TeamState, sensed: SensedStep, tolerance_m: float
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Per vehicle: scheduled cell visited, inside its waypoint box, off plan (cell or heading).
+
+    All False for vehicles not alive at the scan instant.
+    """
+    alive = sensed.alive
+    ce, cn = frame.cell_centre(scheduled.x, scheduled.y)
+    in_box = alive & (np.maximum(np.abs(sensed.east - ce), np.abs(sensed.north - cn))
+                      <= tolerance_m)  # fmt: skip
+    visit = alive & (sensed.x == scheduled.x) & (sensed.y == scheduled.y)
+    off_plan = alive & ((sensed.x != scheduled.x) | (sensed.y != scheduled.y)
+                        | (sensed.o != scheduled.o))  # fmt: skip
+    return visit, in_box, off_plan
 
 
 def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tuple[Fault, ...]:
