@@ -115,7 +115,14 @@ def measure_authority(model: str, aircraft_dir: str | None = None) -> Authority:
 
 @dataclass(frozen=True)
 class AutopilotGains:
-    """Gains of the guidance and autopilot loops (SI units, rad, per-unit controls)."""
+    """Gains of the guidance and autopilot loops (SI units, rad, per-unit controls).
+
+    Envelope protection: the bank command is capped so that the airspeed stays at least
+    ``stall_protect`` times the stall speed of the turn (``v_min sqrt(1 / cos(bank))``); and an
+    airspeed ``speed_priority_mps`` below its command stops climbing back to the reference
+    altitude (twice that: descends at the flight-path limit), so a slow aircraft trades
+    height for speed instead of stalling (light aircraft have little excess power).
+    """
 
     path_omega: float
     path_zeta: float
@@ -136,6 +143,8 @@ class AutopilotGains:
     schedule_gain: float
     bank_share: float = 0.95
     roll_lead_s: float = 0.0
+    stall_protect: float = 1.1
+    speed_priority_mps: float = 3.0
 
     @staticmethod
     def derive(envelope: Envelope, authority: Authority, trim_throttle: float) -> AutopilotGains:
@@ -220,6 +229,11 @@ class Autopilot:
         n_max = env.load_factor_max
         v_lo = 1.2 * env.v_min_mps
         v_hi = env.v_max_mps
+        # envelope protection (AutopilotGains doc): below v_protect the bank limit shrinks
+        v_stall_turn = g.stall_protect * env.v_min_mps
+        v_protect = v_stall_turn / math.sqrt(math.cos(bank_lim))
+        inv_dv = 1.0 / g.speed_priority_mps
+        acos = math.acos
         dt = self.dt
         steps = self.steps_per_tick
         w2 = g.path_omega**2
@@ -247,7 +261,7 @@ class Autopilot:
         j = 0  # path segment cursor
         k = 0  # schedule cursor
         m = 0  # feed-forward (lead) cursor
-        sin, cos, atan, sqrt = math.sin, math.cos, math.atan, math.sqrt
+        sin, cos, tan, atan, sqrt = math.sin, math.cos, math.tan, math.atan, math.sqrt
         k_lead_s = g.lead_s
         k_roll_to_rate = g.roll_to_rate
         k_rate_ff = g.rate_ff
@@ -314,11 +328,17 @@ class Autopilot:
             tb_cmd = tb_ref[m] + fl * d_tb[m] + a_lat / G0
             # feed-forward roll rate: d atan(tb_cmd)/dt from the reference's tan(bank) slope
             p_ff = d_tb[m] * inv_dt[m] / (1.0 + tb_cmd * tb_cmd)
-            if tb_cmd > tan_lim:
-                phi_cmd = bank_lim
+            b_lim, t_lim = bank_lim, tan_lim
+            if vt < v_protect:  # slow: keep v >= stall_protect * v_min sqrt(1 / cos(bank))
+                r = v_stall_turn / (vt if vt > 1.0 else 1.0)
+                r *= r
+                b_lim = acos(r) if r < 1.0 else 0.0
+                t_lim = tan(b_lim)
+            if tb_cmd > t_lim:
+                phi_cmd = b_lim
                 p_ff = 0.0 if p_ff > 0.0 else p_ff
-            elif tb_cmd < -tan_lim:
-                phi_cmd = -bank_lim
+            elif tb_cmd < -t_lim:
+                phi_cmd = -b_lim
                 p_ff = 0.0 if p_ff < 0.0 else p_ff
             else:
                 phi_cmd = atan(tb_cmd)
@@ -326,8 +346,8 @@ class Autopilot:
             phi_pred = phi + k_roll_lead * phi_dot
             p_cmd = p_ff + k_roll_to_rate * (phi_cmd - phi_pred + k_roll_lead * p_ff)
             # brake toward the bank limit on the predicted bank, so it is not overshot
-            p_hi = k_roll_to_rate * (bank_lim - phi_pred)
-            p_lo = -k_roll_to_rate * (bank_lim + phi_pred)
+            p_hi = k_roll_to_rate * (b_lim - phi_pred)
+            p_lo = -k_roll_to_rate * (b_lim + phi_pred)
             p_cmd = p_hi if p_cmd > p_hi else (p_lo if p_cmd < p_lo else p_cmd)
             p_cmd = rate_lim if p_cmd > rate_lim else (-rate_lim if p_cmd < -rate_lim else p_cmd)
             i_roll += k_roll_i_dt * (p_cmd - phi_dot)
@@ -339,8 +359,17 @@ class Autopilot:
             fs = 0.0 if fs < 0.0 else (1.0 if fs > 1.0 else fs)
             h_cmd = u_ref[k] + fs * d_u[k]
             v_sched = v_ref[k] + fs * d_v[k]
+            # speed: schedule error (t_p - t > 0: ahead of schedule) slows the aircraft
+            v_cmd = v_sched * (1.0 - k_schedule_gain * (t_p - t))
+            hi, lo = 1.1 * v_sched, 0.9 * v_sched
+            v_cmd = hi if v_cmd > hi else (lo if v_cmd < lo else v_cmd)
+            v_cmd = v_hi if v_cmd > v_hi else (v_lo if v_cmd < v_lo else v_cmd)
             vt_safe = vt if vt > 1.0 else 1.0
             gamma_cmd = (h_cmd - u) / (k_alt_time_s * vt_safe)
+            deficit = v_cmd - vt
+            if deficit > 0.0:  # slow: speed before height (no climb 1 band below, dive at 2)
+                cap = gm * (1.0 - deficit * inv_dv)
+                gamma_cmd = cap if gamma_cmd > cap else gamma_cmd
             gamma_cmd = gm if gamma_cmd > gm else (-gm if gamma_cmd < -gm else gamma_cmd)
             cphi = cos(phi)
             n_cmd = cos(gamma) / (cphi if cphi > 0.2 else 0.2) + vt * k_gamma_to_n_g * (
@@ -351,11 +380,6 @@ class Autopilot:
             i_n += k_n_i_dt * n_err
             i_n = 0.5 if i_n > 0.5 else (-0.5 if i_n < -0.5 else i_n)
             elevator = elev0 - k_elev_ff * (n_cmd - 1.0) - k_n_p * n_err - i_n
-            # speed: schedule error (t_p - t > 0: ahead of schedule) slows the aircraft
-            v_cmd = v_sched * (1.0 - k_schedule_gain * (t_p - t))
-            hi, lo = 1.1 * v_sched, 0.9 * v_sched
-            v_cmd = hi if v_cmd > hi else (lo if v_cmd < lo else v_cmd)
-            v_cmd = v_hi if v_cmd > v_hi else (v_lo if v_cmd < v_lo else v_cmd)
             v_err = v_cmd - vt
             i_speed += k_speed_i_dt * v_err
             i_speed = 0.6 if i_speed > 0.6 else (-0.6 if i_speed < -0.6 else i_speed)

@@ -99,3 +99,25 @@ def test_flying_past_the_reference_end_continues_straight() -> None:
     assert flown.t[-1] == pytest.approx(15.0, abs=0.06)
     assert abs(flown.east[-1]) < 5.0
     assert flown.north[-1] == pytest.approx(750.0, rel=0.02)
+
+
+def test_a_slow_aircraft_asked_to_climb_and_turn_trades_height_and_bank_for_speed() -> None:
+    """Envelope protection keeps a slow aircraft above the stall speed of its turn.
+
+    A c172x trimmed at its stall margin is given a reference 60 m above it in 40-degree turns
+    at that speed (whose stall speed, 1.14 v_min, is close to the speed asked): the bank is held
+    below the turn's stall limit and the climb is given up while the airspeed is short.
+    """
+    env = envelope_for("c172x")
+    v = 1.2 * env.v_min_mps  # the trajectory generator's lowest speed
+    bank = math.radians(40.0)  # stall speed in the turn: v_min / sqrt(cos 40) = 1.14 v_min
+    ref = arc_reference([0, 1, 1, 1, 1, 1, 1, 1, 1], 250.0, v, bank, up_m=360.0)
+    aircraft = Aircraft("c172x", FRAME)
+    aircraft.trim(ref.east[0], ref.north[0], 300.0, ref.heading[0], v)
+    flown = Autopilot(aircraft).fly(ref, ref.t[-1])
+    assert flown.lost is None
+    assert float(flown.airspeed.min()) > env.v_min_mps
+    # never slower than the stall speed of the bank flown (without protection: 0.83 of it,
+    # and 20.9 m/s, below v_min, on this reference)
+    turn_stall_margin = flown.airspeed * np.sqrt(np.cos(flown.bank)) / env.v_min_mps
+    assert float(turn_stall_margin.min()) > 1.0
