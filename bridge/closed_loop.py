@@ -71,6 +71,10 @@ class StepEvent:
 MARGIN_PULL = 0.15
 """Share of a cell by which waypoints in margin cells are moved towards the searched area."""
 
+KEEP_IN_M = 20.0
+"""Distance (m) inside area-plus-margin's edge that references are kept to (the generator's
+``keep_in``): an aircraft is lost for leaving that region, and tracking errors are a few m."""
+
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
 
@@ -169,6 +173,8 @@ def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
     e, n = fr.cell_centre(state.x, state.y)
     up = fr.layer_altitude(np.arange(state.n))
     psi = heading_to_radians(state.o)
+    e_lo, e_hi, n_lo, n_hi = fr.flyable_bounds()
+    keep_in = (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
     return [
         VehicleSetup(
             vehicle_id=int(state.ids[i]), model=setup.models[i],
@@ -176,6 +182,7 @@ def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
             origin=(fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m),
             start=(float(e[i]), float(n[i]), float(up[i])), heading_rad=float(psi[i]),
             airspeed_mps=setup.airspeed_mps, wind=setup.wind, trajectory=setup.trajectory,
+            keep_in=keep_in,
         )
         for i in range(state.n)
     ]

@@ -56,6 +56,7 @@ class VehicleSetup:
 
     ``start``: ``(east, north, up)`` m and ``heading`` rad of the trimmed start, at
     ``airspeed_mps``. ``origin``: ``(lat deg, lon deg, alt m)`` of the local frame.
+    ``keep_in``: the rectangle (m) the trajectory generator keeps its references in.
     """
 
     vehicle_id: int
@@ -71,6 +72,7 @@ class VehicleSetup:
     rate_hz: float = 120.0
     trim_range: TrimRange | None = None
     authority: Authority | None = None
+    keep_in: tuple[float, float, float, float] | None = None
 
 
 Fault = Literal["engine", "guidance"]
@@ -140,6 +142,7 @@ class VehicleStack:
             setup.envelope, TrajectorySettings(**setup.trajectory),
             wind_en=(wind_vector(setup.wind) if setup.wind is not None and setup.wind.planned
                      else (0.0, 0.0)),
+            keep_in=setup.keep_in,
         )
         self.faults: set[str] = set()
         self.lost: tuple[str, float] | None = None

@@ -236,6 +236,9 @@ class TrajectoryGenerator:
     ``wind_en``: the steady wind the references are planned in, ``(east, north)`` m/s, the
     velocity of the air mass (the forecast; gusts and turbulence are left to the tracker). Bank,
     bank rate and speed limits are air-relative, so downwind turns are planned wider.
+    ``keep_in``: ``(east_min, east_max, north_min, north_max)`` m, a rectangle every planned
+    position stays in (hard bounds at every node after the first; a plan that cannot keep to it
+    fails and falls back), e.g. the region an aircraft is lost for leaving.
     """
 
     def __init__(
@@ -244,6 +247,7 @@ class TrajectoryGenerator:
         settings: TrajectorySettings | None = None,
         *,
         wind_en: tuple[float, float] = (0.0, 0.0),
+        keep_in: tuple[float, float, float, float] | None = None,
     ) -> None:
         self.envelope = envelope
         self.settings = settings or TrajectorySettings()
@@ -288,6 +292,16 @@ class TrajectoryGenerator:
             np.tile(np.array([lim.bank_rate_max_rad_s, lim.accel_max_mps2])[:, None], n),
             np.full(s.horizon_waypoints, np.inf),
         )
+        self.keep_in = keep_in
+        if keep_in is not None:
+            e_lo, e_hi, n_lo, n_hi = (float(v) for v in keep_in)
+            if not (e_lo < e_hi and n_lo < n_hi):
+                raise ValueError(f"keep_in must be (east_min, east_max, north_min, north_max) "
+                                 f"with min < max, got {keep_in}")  # fmt: skip
+            # node k's east and north sit at NX * k and NX * k + 1 of w (X is stored first)
+            nodes = NX * np.arange(1, n + 1)
+            self._lbx[nodes], self._ubx[nodes] = e_lo, e_hi
+            self._lbx[nodes + 1], self._ubx[nodes + 1] = n_lo, n_hi
 
     def _ipopt_ocp(self) -> Ocp:
         """Return the problem under ipopt, built on first use (retries failed fatrop solves)."""

@@ -295,3 +295,23 @@ def test_two_known_waypoints_are_padded_and_flown_without_fallback() -> None:
         s = ref.sample(t0)
         state = np.array([s["east"], s["north"], s["heading"], s["bank"], s["airspeed"]])
     assert gen.stats.fallbacks == 0 and gen.stats.box_misses == 0
+
+
+def test_keep_in_rectangle_holds_the_reference_inside_where_it_would_have_overshot() -> None:
+    # a right turn of 90 degrees (two 45-degree steps) onto an east leg: unconstrained, the arc
+    # swings north of the leg; bounded 10 m short of that swing, the plan keeps inside and
+    # still makes the boxes
+    route = route_c172x([0, 1, 1, 0, 0])  # north, then north-east, then east at 500 m north
+    x0 = np.array([0.0, 0.0, 0.0, 0.0, 35.0])
+    free = TrajectoryGenerator(ENV, SETTINGS).plan(0.0, *x0, route)
+    top = float(free.north.max())
+    assert not free.fallback and top > float(route.position[2, 1])  # swings past the last leg
+    keep = (-1e4, 1e4, -1e4, top - 10.0)
+    gen = TrajectoryGenerator(ENV, SETTINGS, keep_in=keep)
+    ref = gen.plan(0.0, *x0, route)
+    assert not ref.fallback, gen.last.reason if gen.last else ""
+    assert float(ref.north.max()) <= keep[3] + 2.0  # nodes bound exactly; samples within 2 m
+    assert_within_envelope(ref, gen.limits)
+    assert_in_boxes(ref, route, slack_m=0.5)
+    with pytest.raises(ValueError, match="keep_in"):
+        TrajectoryGenerator(ENV, SETTINGS, keep_in=(0.0, -1.0, 0.0, 1.0))

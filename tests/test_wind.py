@@ -192,3 +192,10 @@ def test_wind_planned_false_leaves_the_generator_in_still_air(
     assert stack.generator.wind == pytest.approx(expected, abs=1e-9)
     # the aircraft flies in the wind either way (JSBSim's atmosphere)
     assert stack.aircraft.fdm["atmosphere/wind-east-fps"] == pytest.approx(-6.0 / 0.3048)
+    # references are kept KEEP_IN_M inside area-plus-margin, where aircraft are lost
+    from bridge.closed_loop import KEEP_IN_M
+
+    e0, e1, n0, n1 = setup.frame.flyable_bounds()
+    assert stack.generator.keep_in == pytest.approx(
+        (e0 + KEEP_IN_M, e1 - KEEP_IN_M, n0 + KEEP_IN_M, n1 - KEEP_IN_M)
+    )
