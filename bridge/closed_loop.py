@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -45,6 +46,8 @@ from bridge.scenario import Scenario, ScenarioError
 from bridge.sensing import scan_counts
 from flight.envelope import Envelope
 from flight.reference import TimedWaypoints
+from planner.decision import DecisionContext
+from planner.estimators import OccupancyEstimator
 from planner.strategies import Strategy
 from planner.team import TeamState, queued_state
 from planner.uncertainty import scan, total_uncertainty
@@ -137,19 +140,17 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
     )
 
 
-def planner_parts(scenario: Scenario) -> tuple[TeamState, Strategy, np.random.Generator]:
-    """Team at ``t = 0``, strategy and generator exactly as the grid-only run builds them.
+def planner_parts(
+    scenario: Scenario,
+) -> tuple[TeamState, Strategy, np.random.Generator, OccupancyEstimator | None]:
+    """Team at ``t = 0``, strategy, generator and estimator as the grid-only run builds them.
 
-    A learned estimator is refused: flown runs do not train online (train in grid runs).
+    A learned estimator (``strategy.estimator = "learned"``) learns online in flown runs as in
+    grid runs, from the cells really flown.
     """
-    if scenario.strategy.estimator_kind == "learned":
-        raise ScenarioError(
-            f"{scenario.name}: strategy.estimator = \"learned\": expected \"alone\" or "
-            "\"uniform\" in a flown run (learned estimators are trained in grid runs)"
-        )
     rng = np.random.default_rng(np.random.SeedSequence(scenario.seed))
     estimator = scenario.build_estimator(rng)
-    return scenario.build_team(), scenario.build_strategy(rng, estimator), rng
+    return scenario.build_team(), scenario.build_strategy(rng, estimator), rng, estimator
 
 
 def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray[np.float64]:
@@ -161,9 +162,9 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     from planner.simulation import run_search
 
     n_steps = scenario.steps if steps is None else steps
-    team, strategy, rng = planner_parts(scenario)
+    team, strategy, rng, estimator = planner_parts(scenario)
     rows = run_search(team, scenario.initial_map(), strategy, scenario.search_params, rng,
-                      n_steps, losses=scenario.planner_losses)
+                      n_steps, estimator=estimator, losses=scenario.planner_losses)
     return np.array([r.certainty for r in rows])
 
 
@@ -284,7 +285,7 @@ def fly_search(
     ``KeyboardInterrupt`` or a failing aircraft stack; the aircraft (and worker processes) are
     shut down before the exception leaves.
     """
-    from planner.simulation import advance, decide, replace_states
+    from planner.simulation import advance, decide, observation, replace_states, scan_team
 
     log = FlightLog() if log is None else log
     wall_start = time.perf_counter()
@@ -292,7 +293,8 @@ def fly_search(
     frame, area, dt = setup.frame, scenario.grid, setup.dt_step_s
     n_steps = scenario.steps if steps is None else steps
     eta = float(scenario.sensor.eta)
-    state, strategy, rng = planner_parts(scenario)
+    state, strategy, rng, estimator = planner_parts(scenario)
+    pending: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()  # awaiting observation
     n = state.n
     ids = state.ids.copy()
     z = scenario.initial_map()
@@ -312,7 +314,7 @@ def fly_search(
             # scheduled losses take effect at the start of their step (as in run_search)
             state = _scheduled_losses(state, setup.losses, t, frame, up, log.lost, dt)
             # -- plan: decide the move t+q -> t+q+1, then advance to the scheduled t+1 --
-            moves, _ = decide(state, z, strategy, area, rng, eta)
+            moves, ctx = decide(state, z, strategy, area, rng, eta)
             scheduled = advance(state, moves)
             ordered = scheduled.alive.copy()  # the step's scheduled visits
             # -- trajectory + fly: each live aircraft through its scheduled cells --
@@ -328,6 +330,7 @@ def fly_search(
             flown, alive, ex, nx = sensed.flown, sensed.alive, sensed.east, sensed.north
             fx, fy, fo = sensed.x, sensed.y, sensed.o
             # -- update: the map from the flown scans only; the team from the flown states --
+            z_before = z
             z = scan(z, scan_counts(frame, ex, nx, alive, setup.footprint_radius_m), eta)
             visit, in_box, off_plan = plan_adherence(frame, scheduled, sensed, setup.tolerance_m)
             scheduled.alive = alive
@@ -336,6 +339,14 @@ def fly_search(
                 state = replace_states(scheduled, fx, fy, fo, area)
                 state = straight_first_queue(state, area, off_plan)
             state.alive = alive
+            # -- learn (a learned estimator): the decision of step t - q, its cells now flown --
+            pending.append((ctx, moves))
+            if len(pending) > state.plan_ahead:
+                ctx_q, moves_q = pending.popleft()
+                if estimator is not None:
+                    entered = TeamState(fx, fy, fo, scheduled.planned, alive, ids)
+                    rewards = scan_team(z_before, entered, area, eta)[2]
+                    estimator.learn(observation(ctx_q, moves_q, entered, rewards), rng)
             log.add(t + 1, z, scheduled, fx, fy, fo, alive, visit, in_box, off_plan, flown,
                     ordered)
             if progress is not None:

@@ -279,7 +279,7 @@ def run_search(
         if len(pending) > q:
             ctx, moves = pending.popleft()
             if estimator is not None:
-                estimator.learn(_observation(ctx, moves, state, info), rng)
+                estimator.learn(observation(ctx, moves, state, info.rewards), rng)
         if params.reset_after_visits is not None:
             visits = visits + info.counts
             z, visits = reset_visited(z, visits, params.reset_after_visits)
@@ -294,13 +294,16 @@ def reset_visited(
     return np.where(full, 1.0, z), np.where(full, 0, visits)
 
 
-def _observation(
+def observation(
     ctx: DecisionContext,
     moves: NDArray[np.int64],
     state: TeamState,
-    info: StepInfo,
+    rewards: NDArray[np.float64],
 ) -> Observation:
-    """Observation of ``ctx``'s decision, now that its cells were entered (``state``)."""
+    """Observation of ``ctx``'s decision, now that its cells were entered (``state``).
+
+    ``rewards``: (n,) the Eq. 7 rewards of the step that entered them (``StepInfo.rewards``).
+    """
     fr = frame_of(ctx.area)
     alive = state.alive
     occ = np.bincount(fr.flat(state.x[alive], state.y[alive]), minlength=fr.size)
@@ -310,7 +313,7 @@ def _observation(
         ctx=ctx,
         moves=moves,
         nu2_true=nu2.astype(np.int64),
-        reward=np.where(alive, info.rewards, 0.0),
+        reward=np.where(alive, rewards, 0.0),
         x=state.x.copy(),
         y=state.y.copy(),
         alive=alive.copy(),

@@ -144,6 +144,44 @@ def test_flown_run_matches_grid_only_twin_when_every_visit_is_flown(
     np.testing.assert_allclose(rec.certainty, grid, atol=1e-12)
 
 
+def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Cooperative DL learns online from the cells really flown, as the grid-only twin does.
+
+    Its networks move from their seeded start, and with every visit flown it makes the twin's
+    decisions.
+    """
+    sc = _scenario(tmp_path, steps=12, count=3)
+    data = sc.model_dump()
+    data["strategy"] = {"kind": "cooperative", "estimator": "learned"}
+    data["learning"] = {"mode": "dl", "hidden": 3, "lm": {"window": 8, "iterations": 2}}
+    import torch
+
+    from bridge.scenario import scenario_from_dict
+    from planner.learning import LearnedEstimator
+
+    learned = scenario_from_dict(data)
+    rec = fly_search(learned)
+    assert rec.visit_share == 1.0 and not rec.replans.any()
+    np.testing.assert_allclose(rec.certainty, grid_only_certainty(learned), atol=1e-12)
+    seen: list[LearnedEstimator] = []
+    real = LearnedEstimator.learn
+
+    def counting(self: LearnedEstimator, obs: Any, rng: np.random.Generator) -> None:
+        seen.append(self)
+        real(self, obs, rng)
+
+    monkeypatch.setattr(LearnedEstimator, "learn", counting)
+    fly_search(learned)
+    assert len(seen) == learned.steps - 1  # one observation per step once its cells are entered
+    from bridge.closed_loop import planner_parts
+
+    start = planner_parts(learned)[3]  # the same seeded initial networks
+    assert isinstance(start, LearnedEstimator)
+    assert not torch.equal(seen[-1].nets.params, start.nets.params)  # it learned
+
+
 def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
     sc = _scenario(tmp_path, steps=9, extra="[[flight.failures]]\nvehicle = 0\nstep = 2\n"
                                             'kind = "guidance"\n')
