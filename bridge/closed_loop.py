@@ -28,7 +28,6 @@ carry on.
 from __future__ import annotations
 
 import math
-import re
 import time
 from collections import deque
 from collections.abc import Callable
@@ -39,7 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.fleet import Fault, Fleet, StepOrder, StepResult, VehicleSetup, Wind
-from bridge.flight_outputs import FlightRecord, LossRecord, TrackBuffer
+from bridge.flight_log import FlightLog, StepFlown
+from bridge.flight_outputs import FlightRecord, LossRecord
 from bridge.flight_spec import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
 from bridge.frames import GridFrame, heading_to_radians, radians_to_heading, track_heading
 from bridge.scenario import Scenario, ScenarioError
@@ -387,7 +387,7 @@ class SensedStep:
     (n,) the flown cells and headings (the scheduled ones for vehicles not flying).
     """
 
-    flown: _StepFlown
+    flown: StepFlown
     alive: NDArray[np.bool_]
     east: NDArray[np.float64]
     north: NDArray[np.float64]
@@ -403,7 +403,7 @@ def sense_step(
     """Turn the fleet's results of step ``t`` into flown states and losses (tracks cut there)."""
     n = scheduled.n
     out = SensedStep(
-        _StepFlown(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
+        StepFlown(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
         scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy(),
     )
     for i in range(n):
@@ -451,16 +451,6 @@ def _faults_at(faults: dict[int, tuple[int, Fault]], vid: int, step: int) -> tup
     return (f[1],) if f is not None and f[0] == step else ()
 
 
-def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.float64], ...]:
-    """Flown columns in TrackBuffer order; steps after the first drop their shared first sample."""
-    s = slice(1, None) if t > 0 and f["t"].size > 1 else slice(None)
-    return tuple(f[k][s] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
-
-
-def _ref_columns(r: dict[str, NDArray[np.float64]]) -> tuple[NDArray[np.float64], ...]:
-    return tuple(r[k] for k in ("t", "east", "north", "up", "heading", "bank", "airspeed"))
-
-
 def _until(r: StepResult, t_loss: float) -> StepResult:
     """``r`` with its flown samples cut after ``t_loss`` (s); at least one sample is kept."""
     import dataclasses
@@ -483,198 +473,3 @@ def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None,
     if f["t"].size == 0 or f["t"][-1] < t_end - 0.5:
         return "stopped early", float(f["t"][-1]) if f["t"].size else t_end
     return None, t_end
-
-
-def _reason_kind(reason: str) -> str:
-    """Drop the measured figure from a fallback reason, so the summary counts group by kind.
-
-    ``"box missed by 3.1 m"`` -> ``"box missed"``, ``"over budget: 12.3 ms"`` -> ``"over
-    budget"``; a solver status (``"solver: Maximum_Iterations_Exceeded"``) is kept whole.
-    """
-    return re.sub(r"(:| by) -?[\d.]+ m?s?$", "", reason) or "fallback"
-
-
-def _fallback_summary(
-    count: int, reasons: dict[str, int], stats: dict[int, dict[str, float]]
-) -> dict[str, Any]:
-    solves = sum(s.get("solves", 0.0) for s in stats.values())
-    times = [s.get("median_s", 0.0) for s in stats.values()]
-    return {
-        "solves": int(solves),
-        "fallbacks": int(count),
-        "share": float(count / solves) if solves else 0.0,
-        "reasons": reasons,
-        "median_solve_s": float(np.median(times)) if times else 0.0,
-        "max_solve_s": float(max((s.get("max_s", 0.0) for s in stats.values()), default=0.0)),
-    }
-
-
-def _envelope_summary(
-    reports: list[dict[str, float]], setup: FlightSetup
-) -> dict[str, dict[str, float]]:
-    """Realised maxima over every step and vehicle, beside the tightest limits."""
-    env = min(setup.envelopes, key=lambda e: e.usable_bank_rad)
-
-    def worst(key: str, fn: Callable[[list[float]], float]) -> float:
-        vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
-        return float(fn(vals)) if vals else float("nan")
-
-    return {
-        "realised": {
-            "max_bank_deg": math.degrees(worst("max_bank_rad", max)),
-            "max_load_factor": worst("max_load_factor", max),
-            "max_turn_rate_deg_s": math.degrees(worst("max_turn_rate_rad_s", max)),
-            "min_airspeed_margin_mps": worst("min_airspeed_margin_mps", min),
-        },
-        "limits": {
-            "bank_deg": math.degrees(env.usable_bank_rad),
-            "load_factor": env.load_factor_max,
-            "stall_mps": min(e.v_min_mps for e in setup.envelopes),
-        },
-    }
-
-
-def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
-    """Cross-track error (m): worst per-step p50/p95/max over every step and vehicle."""
-    out: dict[str, float] = {}
-    for key in ("cross_track_p50_m", "cross_track_p95_m", "cross_track_max_m"):
-        vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
-        if vals:
-            short = key.removeprefix("cross_track_").removesuffix("_m")
-            out[f"median_of_{short}"] = float(np.median(vals))
-            out[f"worst_{short}"] = float(np.max(vals))
-    return out
-
-
-class _StepFlown:
-    """What the aircraft flew in one step, gathered before the step is committed to the log."""
-
-    def __init__(self, frame: GridFrame, n: int) -> None:
-        self.frame = frame
-        self.flown = TrackBuffer()
-        self.planned = TrackBuffer()
-        self.fallback = np.zeros(n, bool)
-        self.reasons: list[str] = []
-        self.solve_s = 0.0
-        self.fly_s = 0.0
-        self.reports: list[dict[str, float]] = []
-        self.lost: dict[int, LossRecord] = {}
-
-    def add(self, i: int, r: StepResult, t: int) -> None:
-        """Take vehicle ``i``'s result ``r`` of step ``t`` (cut at its loss, if lost)."""
-        self.flown.add(self.frame, r.vehicle_id, *_skip_first(r.flown, t))
-        self.planned.add(self.frame, r.vehicle_id, *_ref_columns(r.reference))
-        if r.fallback:
-            self.fallback[i] = True
-            self.reasons.append(_reason_kind(r.fallback_reason))
-        self.solve_s += r.solve_time_s
-        self.fly_s += r.fly_time_s
-        if r.report:
-            self.reports.append(r.report)
-
-
-class FlightLog:
-    """The record of a flown run being flown; :meth:`record` gives the steps finished so far.
-
-    :func:`fly_search` fills it (:meth:`begin` once, then :meth:`add` per finished step, each
-    step whole), so a caller that passed one in keeps the finished steps when the flight is
-    interrupted or fails.
-    """
-
-    def __init__(self) -> None:
-        self.started = False
-        self.steps = 0
-        self.lost: dict[int, LossRecord] = {}
-        self.solver_stats: dict[int, dict[str, float]] = {}
-        self.flying_start: float | None = None
-        self.flying_end: float | None = None
-
-    def begin(
-        self, setup: FlightSetup, scenario: Scenario, ids: NDArray[np.int64], n_steps: int,
-        z: NDArray[np.float64], z0_total: float, state: TeamState, wall_start: float,
-    ) -> None:
-        """Start the log at ``t = 0``: map ``z`` after the start scan, team ``state``."""
-        n = state.n
-        shape = (n_steps + 1, n)
-        self.setup, self.ids, self.wall_start = setup, ids, wall_start
-        self.eta, self.C = float(scenario.sensor.eta), float(scenario.sensor.C)
-        self.z = [z.copy()]
-        self.z0 = z0_total
-        self.certainty: list[float] = [1.0 - total_uncertainty(z) / z0_total]
-        self.sx, self.sy, self.so = (np.zeros(shape, np.int64) for _ in range(3))
-        self.fx, self.fy, self.fo = (np.zeros(shape, np.int64) for _ in range(3))
-        for a, b in ((self.sx, state.x), (self.sy, state.y), (self.so, state.o),
-                     (self.fx, state.x), (self.fy, state.y), (self.fo, state.o)):
-            a[0] = b
-        self.alive = np.zeros(shape, bool)
-        self.alive[0] = state.alive
-        self.visit = np.zeros((n_steps, n), bool)
-        self.ordered = np.zeros((n_steps, n), bool)
-        self.box = np.zeros((n_steps, n), bool)
-        self.replan = np.zeros((n_steps, n), bool)
-        self.fb_steps = np.zeros((n_steps, n), bool)
-        self.flown_buf, self.planned_buf = TrackBuffer(), TrackBuffer()
-        self.reports: list[dict[str, float]] = []
-        self.fallback_reasons: dict[str, int] = {}
-        self.solve_s = self.fly_s = 0.0
-        self.steps = 0
-        self.started = True
-
-    def add(
-        self, t1: int, z: NDArray[np.float64], sched: TeamState, fx: NDArray[np.int64],
-        fy: NDArray[np.int64], fo: NDArray[np.int64], alive: NDArray[np.bool_],
-        visit: NDArray[np.bool_], box: NDArray[np.bool_], replan: NDArray[np.bool_],
-        flown: _StepFlown, ordered: NDArray[np.bool_],
-    ) -> None:
-        """Commit finished step ``t1`` (``t1 - 1 -> t1``); the step counts once this returns."""
-        self.z.append(z.copy())
-        self.certainty.append(1.0 - total_uncertainty(z) / self.z0)
-        self.sx[t1], self.sy[t1], self.so[t1] = sched.x, sched.y, sched.o
-        self.fx[t1], self.fy[t1], self.fo[t1] = fx, fy, fo
-        self.alive[t1] = alive
-        self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
-        self.ordered[t1 - 1] = ordered
-        self.fb_steps[t1 - 1] = flown.fallback
-        self.flown_buf.extend(flown.flown)
-        self.planned_buf.extend(flown.planned)
-        for key in flown.reasons:
-            self.fallback_reasons[key] = self.fallback_reasons.get(key, 0) + 1
-        self.solve_s += flown.solve_s
-        self.fly_s += flown.fly_s
-        self.reports.extend(flown.reports)
-        self.lost.update(flown.lost)
-        self.steps = t1
-
-    def record(self) -> FlightRecord:
-        """Build the :class:`FlightRecord` of steps ``0 .. self.steps`` (raises before begin)."""
-        if not self.started:
-            raise RuntimeError("FlightLog.record: the flight never started (nothing flown)")
-        k, setup = self.steps, self.setup
-        end = self.flying_end if self.flying_end is not None else time.perf_counter()
-        start = self.flying_start if self.flying_start is not None else end
-        return FlightRecord(
-            frame=setup.frame, ids=self.ids, models=setup.models, dt_step_s=setup.dt_step_s,
-            eta=self.eta, C=self.C,
-            z=np.stack(self.z[: k + 1]), certainty=np.array(self.certainty[: k + 1]),
-            scheduled_x=self.sx[: k + 1], scheduled_y=self.sy[: k + 1],
-            scheduled_o=self.so[: k + 1], flown_x=self.fx[: k + 1],
-            flown_y=self.fy[: k + 1], flown_o=self.fo[: k + 1],
-            alive=self.alive[: k + 1], visit_flown=self.visit[:k],
-            in_box=self.box[:k], replans=self.replan[:k],
-            planned=self.planned_buf.table(), flown=self.flown_buf.table(),
-            losses=sorted(self.lost.values(), key=lambda x: (x.time_s, x.vehicle_id)),
-            fallbacks=_fallback_summary(int(self.fb_steps[:k].sum()), self.fallback_reasons,
-                                        self.solver_stats),
-            envelope=_envelope_summary(self.reports, setup),
-            cross_track_m=_cross_track_summary(self.reports),
-            fallback_steps=self.fb_steps[:k],
-            ordered=self.ordered[:k],
-            timing={
-                "wall_s": time.perf_counter() - self.wall_start,
-                "flying_wall_s": end - start,
-                "solve_s": self.solve_s,
-                "fly_s": self.fly_s,
-                "workers": float(setup.workers),
-                "aircraft_seconds": float(self.alive[1 : k + 1].sum() * setup.dt_step_s),
-            },
-        )

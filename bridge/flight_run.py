@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.closed_loop import FlightLog, StepEvent, fly_search, grid_only_certainty
+from bridge.closed_loop import StepEvent, fly_search, grid_only_certainty
+from bridge.flight_log import FlightLog
 from bridge.flight_outputs import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.run_folder import RunFolder
 from bridge.scenario import Scenario

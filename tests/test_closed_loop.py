@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.closed_loop import _reason_kind, fly_search, grid_only_certainty
+from bridge.closed_loop import fly_search, grid_only_certainty
+from bridge.flight_log import _reason_kind
 from bridge.flight_outputs import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
 from bridge.flight_run import run_flight
 from bridge.scenario import Scenario, ScenarioError, load_scenario
