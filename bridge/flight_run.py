@@ -81,14 +81,14 @@ def run_flight(
                     bar.close()
                     bar = None
                 if log.started:  # write what finished, then let the exception carry on
-                    _write_flight_outputs(folder, log.record(), None, scenario.name,
+                    _write_flight_outputs(folder, log.record(), None, _plot_label(scenario),
                                           plots=plots, recording=recording, partial=True)
                 raise
             if bar is not None:
                 bar.close()
                 bar = None
             grid = grid_only_certainty(scenario) if compare_grid else None
-            _write_flight_outputs(folder, record, grid, scenario.name, plots=plots,
+            _write_flight_outputs(folder, record, grid, _plot_label(scenario), plots=plots,
                                   recording=recording, partial=False)
     except BaseException:
         if bar is not None:
@@ -102,6 +102,16 @@ def run_flight(
         plot_run(out)
     summary = folder.summary("complete")
     return FlightRunResult(out, summary, record)
+
+
+def _plot_label(scenario: Scenario) -> str:
+    """Name the scenario in plot titles, with its steady wind when it has one."""
+    wind = scenario.flight.wind if scenario.flight is not None else None
+    if wind is None or float(wind.speed_mps) == 0.0:
+        return scenario.name
+    turb = "" if wind.turbulence == "none" else f", {wind.turbulence} turbulence"
+    speed, origin = float(wind.speed_mps), float(wind.from_deg)
+    return f"{scenario.name} (wind {speed:g} m/s from {origin:g} deg{turb})"
 
 
 def _write_flight_outputs(
