@@ -7,7 +7,9 @@ Measured side by side in one run (``scenarios/paper-flight.toml``: 15 c172x, 20 
 * **closed-loop overhead** over bare JSBSim stepping of the same aircraft-seconds (the same
   model at the same integration rate, trimmed, controls fixed, no guidance, no trajectory
   generation, one process; its rate measured in CPU time over ``--bare-seconds``
-  aircraft-seconds and scaled), target <= 1.5, at equal parallelism: by CPU time (all the
+  aircraft-seconds before and after each run, and again interleaved with the run itself,
+  ``--interleave-seconds`` after every step, which sees the same machine state as the run),
+  target <= 1.5, at equal parallelism: by CPU time (all the
   run's processes' CPU seconds / bare CPU seconds: equal work, independent of other load) and
   by wall time (the run's wall time on W processes over the bare time spread ideally over the
   same W processes). The wall time over one-process bare time is printed too, labelled as not
@@ -56,6 +58,42 @@ def bare_jsbsim_rate(model: str, rate_hz: float, seconds: float, airspeed: float
     return seconds / (time.process_time() - t0)
 
 
+class InterleavedBare:
+    """Bare JSBSim stepping between the flown run's steps, so both see the same machine.
+
+    Called after every flown step (``fly_search``'s progress hook), it steps one trimmed
+    aircraft ``seconds_per_step`` aircraft-seconds with fixed controls and keeps the CPU and
+    wall time that took; the benchmark subtracts both from the run's. The machine's speed
+    drifts by 15 % and more within a run here, so before/after measurements alone mislead.
+    """
+
+    def __init__(self, model: str, rate_hz: float, airspeed: float, seconds_per_step: float):
+        self.fdm = make_fdm(model, None, rate_hz)
+        frame = LocalFrame(47.3977, 8.5456, 0.0)
+        lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
+        trim_level(self.fdm, lat, lon, alt, 0.0, 0.0, airspeed)
+        self.n = max(1, int(seconds_per_step * rate_hz))
+        self.dt = 1.0 / rate_hz
+        self.ac_s = 0.0
+        self.cpu_s = 0.0
+        self.wall_s = 0.0
+
+    def __call__(self, _event: object) -> None:
+        """Step the bare aircraft once more (one flown step has finished)."""
+        run = self.fdm.run
+        w0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(self.n):
+            run()
+        self.cpu_s += time.process_time() - c0
+        self.wall_s += time.perf_counter() - w0
+        self.ac_s += self.n * self.dt
+
+    @property
+    def rate(self) -> float:
+        """Aircraft-seconds per CPU second of the interleaved bare stepping."""
+        return self.ac_s / self.cpu_s if self.cpu_s > 0 else float("nan")
+
+
 def cpu_seconds() -> float:
     """CPU seconds used so far by this process and its finished children (user + system)."""
     t = os.times()
@@ -68,6 +106,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None, help="fewer steps than the scenario")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--bare-seconds", type=float, default=600.0)
+    parser.add_argument("--interleave-seconds", type=float, default=10.0,
+                        help="bare aircraft-seconds stepped after every flown step")
     args = parser.parse_args()
 
     sc = load_scenario(args.scenario, steps=args.steps)
@@ -99,13 +139,18 @@ def main() -> None:
     rows = []
     records = []
     rates = [bare()]
+    interleaved = []
     for w in args.workers:
+        side = InterleavedBare(spec.model_names[0], rate_hz, spec.nominal_airspeed,
+                               args.interleave_seconds)  # fmt: skip
         t0, c0 = time.perf_counter(), cpu_seconds()
-        rec = fly_search(sc, workers=w)
-        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+        rec = fly_search(sc, workers=w, progress=side)
+        wall = time.perf_counter() - t0 - side.wall_s
+        cpu = cpu_seconds() - c0 - side.cpu_s
         rates.append(bare())
         records.append(rec)
         rows.append((w, wall, cpu, rec, 0.5 * (rates[-2] + rates[-1])))
+        interleaved.append(side)
 
     print()
     print(f"bare JSBSim ({', '.join(spec.model_names)} at {rate_hz:g} Hz, best of 3 x "
@@ -131,6 +176,14 @@ def main() -> None:
         print(f"{w:7d} {wall:8.1f} {cpu:7.1f} {mission:9.0f} {mission / wall:9.1f} "
               f"{ac_s / wall:7.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} {wall * w / bare_s:8.2f} "
               f"{wall / bare_s:10.2f} {rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
+    print()
+    print(f"the same, against bare stepping interleaved with the run ({args.interleave_seconds:g} "
+          "aircraft-s after every step, in the parent process; its time is left out of the run's):")
+    print(f"{'workers':>7} {'bare ac-s/CPU s':>15} {'bare s':>7} {'ovh CPU':>8} {'ovh wall':>8}")
+    for (w, wall, cpu, rec, _), side in zip(rows, interleaved, strict=True):
+        bare_s = rec.timing["aircraft_seconds"] / side.rate
+        print(f"{w:7d} {side.rate:15.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} "
+              f"{wall * w / bare_s:8.2f}")
     stats = [r[3].fallbacks for r in rows]
     print("replan solve time (generator's median / max over vehicles, wall ms): "
           + ", ".join(f"{w} workers {1e3 * s['median_solve_s']:.2f} / {1e3 * s['max_solve_s']:.1f}"
