@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from planner.decision import DecisionContext, frame_of
 from planner.estimators import OccupancyEstimator
 from planner.headings import apply_move
-from planner.rewards import cooperative_reward, greedy_reward
-from planner.strategies import TieBreak, check_tie_break, choose_best
+from planner.rewards import greedy_reward
+from planner.strategies import TieBreak, check_tie_break, choose_best, estimated_rewards
 from planner.team import TeamState
 from planner.uncertainty import check_eta
 
@@ -66,8 +66,7 @@ class LookaheadStrategy:
         """Score of the first cell of each candidate, (n, 3): greedy or Eq. 8."""
         if self.estimator is None:
             return greedy_reward(ctx.z_k, self.eta)
-        nu2 = np.maximum(self.estimator.predict(ctx), 1.0)
-        return cooperative_reward(ctx.z_k, ctx.nu1, nu2, self.eta)
+        return estimated_rewards(ctx, self.estimator, self.eta)
 
     def sequence_values(self, ctx: DecisionContext) -> NDArray[np.float64]:
         """Best sequence value per first move, (n, 3); ``-inf`` where no allowed sequence starts."""

@@ -93,14 +93,21 @@ class CooperativeStrategy:
 
     def rewards(self, ctx: DecisionContext) -> NDArray[np.float64]:
         """Estimated two-step reward of each candidate, (n, 3) (Eq. 8)."""
-        nu2 = np.maximum(self.estimator.predict(ctx), 1.0)
-        return cooperative_reward(ctx.z_k, ctx.nu1, nu2, self.eta)
+        return estimated_rewards(ctx, self.estimator, self.eta)
 
     def decide(
         self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
     ) -> NDArray[np.int64]:
         """Best estimated cooperative reward among allowed moves (Eq. 9)."""
         return choose_best(self.rewards(ctx), ctx.allowed, self.tie_break, rng)
+
+
+def estimated_rewards(
+    ctx: DecisionContext, estimator: OccupancyEstimator, eta: float
+) -> NDArray[np.float64]:
+    """Eq. 8 for every candidate, (n, 3), with ``estimator``'s occupancies (at least 1)."""
+    nu2 = np.maximum(estimator.predict(ctx), 1.0)
+    return cooperative_reward(ctx.z_k, ctx.nu1, nu2, eta)
 
 
 class RandomStrategy:
