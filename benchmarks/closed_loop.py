@@ -29,6 +29,7 @@ import argparse
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,15 +42,21 @@ from flight.models import make_fdm, trim_level
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def trimmed_fdm(model: str, rate_hz: float, airspeed: float) -> Any:
+    """Make a bare JSBSim instance trimmed level at ``airspeed`` 300 m up (controls fixed)."""
+    fdm = make_fdm(model, None, rate_hz)
+    frame = LocalFrame(47.3977, 8.5456, 0.0)
+    lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
+    trim_level(fdm, lat, lon, alt, 0.0, 0.0, airspeed)
+    return fdm
+
+
 def bare_jsbsim_rate(model: str, rate_hz: float, seconds: float, airspeed: float) -> float:
     """Aircraft-seconds of bare JSBSim stepping per CPU second (trimmed, fixed controls).
 
     CPU time, not wall time, so other load on the machine does not enter the rate.
     """
-    fdm = make_fdm(model, None, rate_hz)
-    frame = LocalFrame(47.3977, 8.5456, 0.0)
-    lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
-    trim_level(fdm, lat, lon, alt, 0.0, 0.0, airspeed)
+    fdm = trimmed_fdm(model, rate_hz, airspeed)
     n = int(seconds * rate_hz)
     run = fdm.run
     t0 = time.process_time()
@@ -68,10 +75,7 @@ class InterleavedBare:
     """
 
     def __init__(self, model: str, rate_hz: float, airspeed: float, seconds_per_step: float):
-        self.fdm = make_fdm(model, None, rate_hz)
-        frame = LocalFrame(47.3977, 8.5456, 0.0)
-        lat, lon, alt = frame.to_geodetic(0.0, 0.0, 300.0)
-        trim_level(self.fdm, lat, lon, alt, 0.0, 0.0, airspeed)
+        self.fdm = trimmed_fdm(model, rate_hz, airspeed)
         self.n = max(1, int(seconds_per_step * rate_hz))
         self.dt = 1.0 / rate_hz
         self.ac_s = 0.0

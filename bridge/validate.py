@@ -232,11 +232,11 @@ def format_checks(checks: list[ModelCheck]) -> str:
         )
     wind = max(c.wind_mps for c in checks)
     if wind > 0.0:
+        slow = min(c.airspeed_mps for c in checks) - wind
+        fast = max(c.diagonal_airspeed_mps for c in checks) + wind
         lines.append(
-            f"in the {wind:g} m/s steady wind (planned for by the trajectory generator) steps "
-            f"are flown at {min(c.airspeed_mps for c in checks) - wind:.1f} (straight, "
-            f"downwind) to {max(c.diagonal_airspeed_mps for c in checks) + wind:.1f} m/s "
-            "(diagonal, upwind) through the air"
+            f"in the {wind:g} m/s steady wind steps are flown at {slow:.1f} (straight, downwind) "
+            f"to {fast:.1f} m/s (diagonal, upwind) through the air"
         )
     worst = max(c.min_cell_m for c in checks)
     lines.append(

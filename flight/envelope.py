@@ -198,10 +198,9 @@ def highest_level_altitude(
 
     0 when it trims at none of them even near the ground (bisection on :func:`trims_level_at`).
     """
-    lo, hi = 0.0, below_m
     if not all(trims_level_at(model, aircraft_dir, 10.0, v) for v in airspeeds):
         return 0.0
-    lo = 10.0
+    lo, hi = 10.0, below_m
     while hi - lo > 0.01 * hi:
         mid = 0.5 * (lo + hi)
         if all(trims_level_at(model, aircraft_dir, mid, v) for v in airspeeds):
