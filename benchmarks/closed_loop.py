@@ -33,9 +33,9 @@ from typing import Any
 
 import numpy as np
 
-from bridge.closed_loop import fly_search, grid_only_certainty
-from bridge.flight_outputs import steps_to
-from bridge.scenario import load_scenario
+from bridge.config.scenario import load_scenario
+from bridge.loop.closed_loop import fly_search, grid_only_certainty
+from bridge.outputs.flight_records import steps_to
 from flight.frame import LocalFrame
 from flight.models import make_fdm, trim_level
 

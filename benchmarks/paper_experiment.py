@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bridge.experiment import expand, load_experiment, run_experiment
+from bridge.studies.experiment import expand, load_experiment, run_experiment
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "paper.toml"
 

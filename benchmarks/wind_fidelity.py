@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from bridge.closed_loop import fly_search, grid_only_certainty
-from bridge.flight_outputs import steps_to
-from bridge.scenario import scenario_from_dict
+from bridge.config.scenario import scenario_from_dict
+from bridge.loop.closed_loop import fly_search, grid_only_certainty
+from bridge.outputs.flight_records import steps_to
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,6 @@
-"""Couples the cellular planner to the flying aircraft.
+"""Couples the cellular planner to the flying aircraft; the only package that knows both.
 
-Frames, the closed loop, sensing, scenarios, outputs and the CLI live here.
+Subpackages, each with one job (an arrow is "may import"; nothing imports upwards):
+``frames`` (conventions) <- ``config`` <- ``outputs`` <- ``build`` <- ``loop`` <- ``views``
+<- ``runners`` <- ``studies`` <- ``cli``.
 """

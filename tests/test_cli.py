@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.cli import COMMANDS, main
-from bridge.grid_run import default_run_dir, run_grid
-from bridge.run_folder import read_metrics, read_paths
-from bridge.scenario import load_scenario
+from bridge.cli.main import COMMANDS, main
+from bridge.config.scenario import load_scenario
+from bridge.outputs.run_folder import read_metrics, read_paths
+from bridge.runners.grid import default_run_dir, run_grid
 from planner.headings import DELTAS
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import bridge.flight_run as flight_run
-from bridge import cli
-from bridge.closed_loop import StepEvent
-from bridge.run_folder import read_metrics, read_paths
+import bridge.cli.main as cli
+import bridge.runners.flown as flight_run
+from bridge.loop.closed_loop import StepEvent
+from bridge.outputs.run_folder import read_metrics, read_paths
 
 K = 2
 """Steps finished before the mid-run failure."""
@@ -169,7 +169,7 @@ def test_grid_run_failure_is_one_line_too(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    import bridge.grid_run as grid_run
+    import bridge.runners.grid as grid_run
 
     real = grid_run.run_search
 

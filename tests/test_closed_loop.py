@@ -8,11 +8,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.closed_loop import fly_search, grid_only_certainty
-from bridge.flight_log import _reason_kind
-from bridge.flight_outputs import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
-from bridge.flight_run import run_flight
-from bridge.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.loop.closed_loop import fly_search, grid_only_certainty
+from bridge.loop.flight_log import _reason_kind
+from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
+from bridge.runners.flown import run_flight
 
 BASE = """
 name = "tiny"
@@ -159,7 +159,7 @@ def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
     data["learning"] = {"mode": "dl", "hidden": 3, "lm": {"window": 8, "iterations": 2}}
     import torch
 
-    from bridge.scenario import scenario_from_dict
+    from bridge.config.scenario import scenario_from_dict
     from planner.learning import LearnedEstimator
 
     learned = scenario_from_dict(data)
@@ -176,7 +176,7 @@ def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
     monkeypatch.setattr(LearnedEstimator, "learn", counting)
     fly_search(learned)
     assert len(seen) == learned.steps - 1  # one observation per step once its cells are entered
-    from bridge.closed_loop import planner_parts
+    from bridge.loop.closed_loop import planner_parts
 
     start = planner_parts(learned)[3]  # the same seeded initial networks
     assert isinstance(start, LearnedEstimator)
@@ -206,7 +206,7 @@ def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
     sc = _scenario(tmp_path, steps=4, count=2, extra="")
     data = sc.model_dump()
     data["losses"] = [{"vehicle": 1, "step": 2}]
-    from bridge.scenario import scenario_from_dict
+    from bridge.config.scenario import scenario_from_dict
 
     rec = fly_search(scenario_from_dict(data))
     assert [(x.vehicle_id, x.step, x.reason) for x in rec.losses] == [(1, 2, "scheduled loss")]
@@ -256,7 +256,7 @@ def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> 
 
 
 def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from bridge.cli import main
+    from bridge.cli.main import main
 
     good = tmp_path / "good.toml"
     good.write_text(BASE.format(steps=3, count=2, extra="", lx=4, ly=4), encoding="utf-8")
@@ -286,8 +286,8 @@ def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
 
 
 def test_the_calling_process_flies_the_smallest_share(tmp_path: Path) -> None:
-    from bridge.closed_loop import flight_setup, planner_parts, vehicle_setups
-    from bridge.fleet import Fleet
+    from bridge.loop.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from flight.fleet import Fleet
 
     sc = _scenario(tmp_path, steps=1, count=3)
     fleet = Fleet(vehicle_setups(flight_setup(sc), planner_parts(sc)[0]), workers=2)

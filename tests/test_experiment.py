@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from bridge.experiment import (
+from bridge.studies.experiment import (
     ExperimentError,
     expand,
     load_experiment,
     run_experiment,
 )
-from bridge.report import write_report
+from bridge.studies.report import write_report
 
 SMOKE = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "smoke.toml"
 

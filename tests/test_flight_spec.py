@@ -9,16 +9,16 @@ from typing import Any
 
 import pytest
 
-from bridge.cli import main
-from bridge.closed_loop import TRAJECTORY_SETTINGS
-from bridge.flight_spec import (
+from bridge.cli.main import main
+from bridge.config.flight import (
     FlightSpec,
     planning_bank_rad,
     schedule_cell,
     smallest_cell,
 )
-from bridge.scenario import ScenarioError, scenario_from_dict
-from bridge.validate import check_scenario
+from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.loop.closed_loop import TRAJECTORY_SETTINGS
+from bridge.loop.validate import check_scenario
 from flight.envelope import envelope_for
 from flight.trajectory import FlightLimits, TrajectorySettings
 

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import bridge.flight_run as flight_run
-from bridge.closed_loop import StepEvent
-from bridge.flight_outputs import FLIGHT_FILES, read_tracks
-from bridge.run_folder import read_metrics
-from bridge.scenario import Scenario, load_scenario
+import bridge.runners.flown as flight_run
+from bridge.config.scenario import Scenario, load_scenario
+from bridge.loop.closed_loop import StepEvent
+from bridge.outputs.flight_records import FLIGHT_FILES, read_tracks
+from bridge.outputs.run_folder import read_metrics
 
 K = 2
 """Steps finished before the run is stopped."""

@@ -111,7 +111,7 @@ def differences(expected: Path, actual: Path) -> str | None:
 
 
 def golden_files(case: str, folder: Path) -> list[Path]:
-    """The compared files of ``case`` under ``folder``, relative to it, sorted."""
+    """List the compared files of ``case`` under ``folder``, relative to it, sorted."""
     found = {p.relative_to(folder) for pattern in FILES[case] for p in folder.glob(pattern)}
     return sorted(found)
 

@@ -6,16 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.closed_loop import fly_search
-from bridge.flight_outputs import FlightRecord
-from bridge.plots3d import plot_tracks_3d
-from bridge.recording import (
+from bridge.config.scenario import load_scenario
+from bridge.loop.closed_loop import fly_search
+from bridge.outputs.flight_records import FlightRecord
+from bridge.views.plots3d import plot_tracks_3d
+from bridge.views.recording import (
     recording_entities,
     recording_rows,
     uncertainty_colours,
     write_recording,
 )
-from bridge.scenario import load_scenario
 
 FAILING_GUIDANCE = """
 [[flight.failures]]
@@ -74,7 +74,7 @@ def test_3d_png_explains_its_colours_and_marks_lost_aircraft(
     import matplotlib.pyplot as plt
     from matplotlib.legend import Legend
 
-    from bridge.plots3d import tracks_3d_figure
+    from bridge.views.plots3d import tracks_3d_figure
 
     assert [x.vehicle_id for x in record.losses] == [1]
     fig = tracks_3d_figure(record)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from bridge.frames import GridFrame
-from bridge.sensing import scan_counts
+from bridge.loop.sensing import scan_counts
 from planner.viability import Area
 
 AREA = Area(6, 4, margin=1)

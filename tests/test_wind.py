@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.closed_loop import fly_search
-from bridge.fleet import Wind, wind_vector
-from bridge.scenario import Scenario, load_scenario, scenario_from_dict
+from bridge.config.scenario import Scenario, load_scenario, scenario_from_dict
+from bridge.loop.closed_loop import fly_search
 from flight.envelope import Envelope
+from flight.fleet import Wind, wind_vector
 from flight.reference import TimedWaypoints
 from flight.routes import turn_route
 from flight.trajectory import TrajectoryGenerator, TrajectorySettings, pursuit_rollout
@@ -180,8 +180,8 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
 def test_wind_planned_false_leaves_the_generator_in_still_air(
     windy: Callable[..., Scenario], planned: bool
 ) -> None:
-    from bridge.closed_loop import flight_setup, planner_parts, vehicle_setups
-    from bridge.fleet import VehicleStack
+    from bridge.loop.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from flight.fleet import VehicleStack
 
     wind = f"[flight.wind]\nspeed_mps = 6.0\nfrom_deg = 90.0\nplanned = {str(planned).lower()}\n"
     scenario = windy(wind)
@@ -193,7 +193,7 @@ def test_wind_planned_false_leaves_the_generator_in_still_air(
     # the aircraft flies in the wind either way (JSBSim's atmosphere)
     assert stack.aircraft.fdm["atmosphere/wind-east-fps"] == pytest.approx(-6.0 / 0.3048)
     # references are kept KEEP_IN_M inside area-plus-margin, where aircraft are lost
-    from bridge.closed_loop import KEEP_IN_M
+    from bridge.loop.closed_loop import KEEP_IN_M
 
     e0, e1, n0, n1 = setup.frame.flyable_bounds()
     assert stack.generator.keep_in == pytest.approx(

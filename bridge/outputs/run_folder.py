@@ -28,7 +28,7 @@ from typing import Any, Self, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.scenario import CERTAINTY_LEVELS
+from bridge.config.scenario import CERTAINTY_LEVELS
 
 METRICS_COLUMNS = (
     "step",

@@ -2,7 +2,7 @@
 
 Validated once when the scenario is read (pydantic v2, unknown keys refused); problems raise
 the schema's one-line error naming the field, the value and what is accepted. The section is
-declared in :mod:`bridge.scenario` as ``Scenario.flight``.
+declared in :mod:`bridge.config.scenario` as ``Scenario.flight``.
 
 Flight time (decision, SPEC "Time"): one planner step lasts ``dt_step_s`` seconds, by default
 ``cell_size_m / airspeed_mps``, so a straight step is flown at the nominal airspeed ``V``. A
@@ -46,6 +46,7 @@ from pydantic import (
     model_validator,
 )
 
+from bridge.config.errors import FieldProblem, check_vehicle_events
 from flight.envelope import Envelope
 
 STALL_MARGIN = 0.2
@@ -81,10 +82,8 @@ Number = StrictFloat | StrictInt
 
 
 def _problem(path: str, value: Any, accepted: str) -> ValueError:
-    """Build the scenario schema's field error (imported late: the schema imports this one)."""
-    from bridge.scenario import _FieldProblem
-
-    return _FieldProblem(path, value, accepted)
+    """Build the scenario schema's field error."""
+    return FieldProblem(path, value, accepted)
 
 
 class _Section(BaseModel):
@@ -263,8 +262,6 @@ class FlightSpec(_Section):
                 "flight.aircraft", list(self.aircraft),
                 f"one model name, or a list of {n} names (one per vehicle)",
             )
-        from bridge.scenario import check_vehicle_events
-
         check_vehicle_events(self.failures, "flight.failures", n, steps, "one failure per vehicle")
         self._check_layers(n)
 

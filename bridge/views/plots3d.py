@@ -2,7 +2,7 @@
 
 Fed from the :class:`FlightRecord` only; matplotlib (Agg backend) is imported lazily. The
 ground shows the final uncertainty of each searched cell on the log colour scale of the paths
-map (:func:`bridge.plots.plot_paths`: ``C**2`` to 1, the full-search threshold ``C`` marked on
+map (:func:`bridge.views.plots.plot_paths`: ``C**2`` to 1, the full-search threshold ``C`` marked on
 the colour bar); flown tracks are solid, planned (reference) tracks dotted, each vehicle in
 its colour; lost aircraft are red crosses, with a drop line to the ground and their reason.
 """
@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from bridge.flight_outputs import FlightRecord
-from bridge.recording import PALETTE
+from bridge.outputs.flight_records import FlightRecord
+from bridge.views.recording import PALETTE
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -12,7 +12,7 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
    cell); each vehicle's generator plans a receding-horizon reference through them;
 3. **fly**: each aircraft flies its reference from ``t dt`` to ``(t+1) dt`` under its autopilot;
 4. **sense**: the flown positions at the scan instant ``(t+1) dt`` give the scans
-   (:mod:`bridge.sensing`); lost aircraft scan nothing;
+   (:mod:`bridge.loop.sensing`); lost aircraft scan nothing;
 5. **update**: the map takes those scans only, and the team's state at ``t+1`` becomes each
    aircraft's *flown* cell and heading (see :func:`flown_state`: on plan the scheduled move's
    heading, off plan the flown ground course snapped to the nearest of 8); an aircraft off
@@ -20,7 +20,7 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
    the edge, and its queued moves become the allowed move nearest to straight on).
 
 Time: one planner step is ``dt_step`` seconds (default ``cell / airspeed``); see
-:mod:`bridge.flight_spec` for how diagonal steps are kept on schedule. Aircraft that crash,
+:mod:`bridge.config.flight` for how diagonal steps are kept on schedule. Aircraft that crash,
 stall, return NaN or leave area-plus-margin leave the team with their reason and time; the rest
 carry on.
 """
@@ -32,19 +32,19 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.fleet import Fault, Fleet, StepOrder, StepResult, VehicleSetup, Wind
-from bridge.flight_log import FlightLog, StepFlown
-from bridge.flight_outputs import FlightRecord, LossRecord
-from bridge.flight_spec import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
-from bridge.frames import GridFrame, heading_to_radians, radians_to_heading, track_heading
-from bridge.scenario import Scenario, ScenarioError
-from bridge.sensing import scan_counts
-from flight.envelope import Envelope
+from bridge.config.flight import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
+from bridge.config.scenario import Scenario
+from bridge.frames import GridFrame, radians_to_heading, track_heading
+from bridge.loop.flight_log import FlightLog, StepFlown
+from bridge.loop.sensing import scan_counts
+from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
+from bridge.loop.setup import flight_setup, vehicle_setups
+from bridge.outputs.flight_records import FlightRecord, LossRecord
+from flight.fleet import Fault, Fleet, StepOrder, StepResult
 from flight.reference import TimedWaypoints
 from planner.decision import DecisionContext
 from planner.estimators import OccupancyEstimator
@@ -74,70 +74,8 @@ class StepEvent:
 MARGIN_PULL = 0.15
 """Share of a cell by which waypoints in margin cells are moved towards the searched area."""
 
-KEEP_IN_M = 20.0
-"""Distance (m) inside area-plus-margin's edge that references are kept to (the generator's
-``keep_in``): an aircraft is lost for leaving that region, and tracking errors are a few m."""
-
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
-
-
-@dataclass(frozen=True)
-class FlightSetup:
-    """A scenario's ``[flight]`` section resolved for ``n`` vehicles (SI units).
-
-    ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
-    step}`` scheduled removals (the grid model's ``[[losses]]``).
-    """
-
-    frame: GridFrame
-    models: tuple[str, ...]
-    envelopes: tuple[Envelope, ...]
-    aircraft_dir: str | None
-    airspeed_mps: float
-    dt_step_s: float
-    tolerance_m: float
-    footprint_radius_m: float | None
-    wind: Wind | None
-    workers: int
-    faults: dict[int, tuple[int, Fault]]
-    losses: dict[int, int]
-    trajectory: dict[str, Any]
-
-
-def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSetup:
-    """Resolve ``scenario.flight`` (raises ScenarioError when the scenario has none)."""
-    spec = scenario.flight
-    if spec is None:
-        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
-    # the model list and the failures were checked against the team when the scenario was read
-    models = spec.models_for(scenario.team.n_vehicles)
-    faults: dict[int, tuple[int, Fault]] = {f.vehicle: (f.step, f.kind) for f in spec.failures}
-    frame = GridFrame(
-        scenario.grid, float(spec.cell_size_m), origin_lat_deg=float(spec.origin_lat),
-        origin_lon_deg=float(spec.origin_lon), base_altitude_m=float(spec.base_altitude_m),
-        layer_spacing_m=float(spec.layer_spacing_m),
-    )
-    wind = None
-    if spec.wind is not None:
-        wind = Wind(float(spec.wind.speed_mps), math.radians(float(spec.wind.from_deg)),
-                    spec.wind.turbulence, bool(spec.wind.planned))
-    return FlightSetup(
-        frame=frame,
-        models=models,
-        envelopes=tuple(spec.envelope(m) for m in models),
-        aircraft_dir=spec.aircraft_dir,
-        airspeed_mps=spec.nominal_airspeed,
-        dt_step_s=spec.dt_step,
-        tolerance_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
-        footprint_radius_m=None if spec.footprint_radius_m is None else float(
-            spec.footprint_radius_m),
-        wind=wind,
-        workers=int(workers if workers is not None else spec.workers),
-        faults=faults,
-        losses=dict(scenario.loss_schedule),
-        trajectory=dict(TRAJECTORY_SETTINGS),
-    )
 
 
 def planner_parts(
@@ -166,27 +104,6 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     rows = run_search(team, scenario.initial_map(), strategy, scenario.search_params, rng,
                       n_steps, estimator=estimator, losses=scenario.planner_losses)
     return np.array([r.certainty for r in rows])
-
-
-def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
-    """Trimmed start of each vehicle: its start cell's centre, its layer, its heading."""
-    fr = setup.frame
-    e, n = fr.cell_centre(state.x, state.y)
-    up = fr.layer_altitude(np.arange(state.n))
-    psi = heading_to_radians(state.o)
-    e_lo, e_hi, n_lo, n_hi = fr.flyable_bounds()
-    keep_in = (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
-    return [
-        VehicleSetup(
-            vehicle_id=int(state.ids[i]), model=setup.models[i],
-            aircraft_dir=setup.aircraft_dir, envelope=setup.envelopes[i],
-            origin=(fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m),
-            start=(float(e[i]), float(n[i]), float(up[i])), heading_rad=float(psi[i]),
-            airspeed_mps=setup.airspeed_mps, wind=setup.wind, trajectory=setup.trajectory,
-            keep_in=keep_in,
-        )
-        for i in range(state.n)
-    ]
 
 
 def cell_waypoints(

@@ -1,6 +1,6 @@
 """Run a grid-only scenario (no flight): the planner's ``run_search`` driving a run folder.
 
-Everything is built from the validated :class:`~bridge.scenario.Scenario`; one generator
+Everything is built from the validated :class:`~bridge.config.scenario.Scenario`; one generator
 seeded with ``scenario.seed`` makes every planner draw (tie breaks, random moves), and a
 second stream spawned from the same seed draws the target sensor readings, so adding
 targets to a scenario does not change the vehicles' paths.
@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from bridge.run_folder import RunFolder
-from bridge.scenario import Scenario
+from bridge.config.scenario import Scenario
+from bridge.outputs.run_folder import RunFolder
 from planner.simulation import run_search
 from planner.targets import TargetTracker
 
@@ -109,7 +109,7 @@ def run_grid(
                 folder.extra["targets"] = _write_targets(folder.path, tracker)
     summary = folder.summary("complete")
     if plots:
-        from bridge.plots import plot_run
+        from bridge.views.plots import plot_run
 
         plot_run(folder.path)
     return GridRunResult(folder.path, summary)

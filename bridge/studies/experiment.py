@@ -60,7 +60,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
-from bridge.scenario import (
+from bridge.config.scenario import (
     CERTAINTY_LEVELS,
     Scenario,
     ScenarioError,
@@ -628,7 +628,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         seeds=args.seeds,
     )
     if not args.no_report:
-        from bridge.report import write_report
+        from bridge.studies.report import write_report
 
         write_report(out)
     sys.stdout.write(f"{out}\n")

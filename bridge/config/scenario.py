@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import json
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
 from types import UnionType
-from typing import Annotated, Any, Literal, Protocol, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +39,14 @@ from pydantic import (
 )
 from pydantic.fields import FieldInfo
 
-from bridge.flight_spec import FlightSpec
+from bridge.config.errors import (
+    FieldProblem,
+    ScenarioError,
+    VehicleEvent,
+    check_vehicle_events,
+    show,
+)
+from bridge.config.flight import FlightSpec
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
@@ -70,55 +77,6 @@ the vehicles evenly along the southern row (``y = 0``) heading north (the paper'
 
 CERTAINTY_LEVELS = (50, 75, 90, 98)
 """Certainty levels (percent) whose first step every run reports."""
-
-
-class ScenarioError(ValueError):
-    """A scenario the schema refuses; one-line message naming field, value and what is accepted."""
-
-
-class _FieldProblem(ValueError):
-    """A check that failed: ``path`` relative to where pydantic raised it ("" = that field)."""
-
-    def __init__(self, path: str, value: Any, accepted: str) -> None:
-        super().__init__(f"{path} = {_show(value)}: expected {accepted}")
-        self.path = path
-        self.value = value
-        self.accepted = accepted
-
-
-class VehicleEvent(Protocol):
-    """A scheduled event of one vehicle (a ``[[losses]]`` or ``[[flight.failures]]`` entry)."""
-
-    @property
-    def vehicle(self) -> int:
-        """The vehicle's id."""
-        ...
-
-    @property
-    def step(self) -> int:
-        """The step (>= 1) at which it happens."""
-        ...
-
-
-def check_vehicle_events(
-    events: Sequence[VehicleEvent], where: str, n: int, steps: int, once: str
-) -> None:
-    """Check scheduled events against the team and run: ids ``0..n-1``, one per vehicle, steps.
-
-    ``where`` names the list in messages (``losses``, ``flight.failures``); ``once`` is what
-    is accepted when a vehicle appears twice. Raises the schema's field error for the first.
-    """
-    seen: set[int] = set()
-    for i, event in enumerate(events):
-        if event.vehicle >= n:
-            raise _FieldProblem(
-                f"{where}[{i}].vehicle", event.vehicle, f"a vehicle id 0..{n - 1}"
-            )
-        if event.vehicle in seen:
-            raise _FieldProblem(f"{where}[{i}].vehicle", event.vehicle, once)
-        if event.step > steps:
-            raise _FieldProblem(f"{where}[{i}].step", event.step, f"a step 1..{steps} (steps)")
-        seen.add(event.vehicle)
 
 
 class _Model(BaseModel):
@@ -171,9 +129,9 @@ class AreaSpec(_Model):
         base = Path((info.context or {}).get("base_dir", "."))
         path = (base / value).resolve()
         if not path.is_file():
-            raise _FieldProblem("", value, f"an existing file (looked for {path})")
+            raise FieldProblem("", value, f"an existing file (looked for {path})")
         if path.suffix.lower() not in (".csv", ".npy"):
-            raise _FieldProblem("", value, "a file ending in .csv or .npy")
+            raise FieldProblem("", value, "a file ending in .csv or .npy")
         return str(path)
 
     @model_validator(mode="after")
@@ -181,7 +139,7 @@ class AreaSpec(_Model):
         """Rectangles lie inside the area; the mask has the area's shape and holds only 0/1."""
         for i, r in enumerate(self.prior):
             if not (0 <= r.x_min <= r.x_max < self.lx and 0 <= r.y_min <= r.y_max < self.ly):
-                raise _FieldProblem(
+                raise FieldProblem(
                     f"prior[{i}]",
                     r.model_dump(exclude_none=True),
                     f"0 <= x_min <= x_max < {self.lx} and 0 <= y_min <= y_max < {self.ly} "
@@ -190,13 +148,13 @@ class AreaSpec(_Model):
         if self.prior_mask is not None:
             mask = read_mask(Path(self.prior_mask))
             if mask.shape != (self.ly, self.lx):
-                raise _FieldProblem(
+                raise FieldProblem(
                     "prior_mask",
                     f"table of shape {mask.shape}",
                     f"shape (ly, lx) = {(self.ly, self.lx)}",
                 )
             if not np.isin(mask, (0, 1)).all():
-                raise _FieldProblem(
+                raise FieldProblem(
                     "prior_mask", "values other than 0/1", "a table of 0 and 1 only"
                 )
         return self
@@ -249,18 +207,18 @@ class TeamSpec(_Model):
     def _layout_or_starts(self) -> TeamSpec:
         """Exactly one of ``layout`` and ``starts``; ``count`` agrees with ``starts``."""
         if (self.layout is None) == (self.starts is None):
-            raise _FieldProblem(
+            raise FieldProblem(
                 "layout/starts",
                 "both" if self.layout is not None else "neither",
                 "exactly one of team.layout and team.starts",
             )
         if self.layout is not None and self.count is None:
-            raise _FieldProblem("count", None, "an integer number of vehicles >= 1 with a layout")
+            raise FieldProblem("count", None, "an integer number of vehicles >= 1 with a layout")
         if self.starts is not None:
             if len(self.starts) == 0:
-                raise _FieldProblem("starts", [], "at least one start state")
+                raise FieldProblem("starts", [], "at least one start state")
             if self.count is not None and self.count != len(self.starts):
-                raise _FieldProblem(
+                raise FieldProblem(
                     "count",
                     self.count,
                     f"the number of starts given ({len(self.starts)}) or no count",
@@ -299,7 +257,7 @@ class StrategySpec(_Model):
     def _estimator_only_cooperative(self) -> StrategySpec:
         """Refuse an estimator unless the strategy is cooperative (the only one that uses it)."""
         if self.estimator is not None and self.kind != "cooperative":
-            raise _FieldProblem(
+            raise FieldProblem(
                 "estimator", self.estimator, 'no estimator unless kind = "cooperative"'
             )
         return self
@@ -331,7 +289,7 @@ class LMSpec(_Model):
     def _ordered(self) -> LMSpec:
         """Require ``mu_min <= mu_init <= mu_max``."""
         if not self.mu_min <= self.mu_init <= self.mu_max:
-            raise _FieldProblem(
+            raise FieldProblem(
                 "mu_init",
                 self.mu_init,
                 f"mu_min <= mu_init <= mu_max = [{self.mu_min}, {self.mu_max}]",
@@ -409,7 +367,7 @@ class TargetsSpec(_Model):
     def _detect_beats_false_alarm(self) -> TargetsSpec:
         """Require a detection to be evidence for a target: ``p_detect > p_false_alarm``."""
         if self.p_detect <= self.p_false_alarm:
-            raise _FieldProblem(
+            raise FieldProblem(
                 "p_detect", self.p_detect, f"a value > p_false_alarm ({self.p_false_alarm})"
             )
         return self
@@ -447,30 +405,30 @@ class Scenario(_Model):
         for i in range(len(x)):
             state = {"x": int(x[i]), "y": int(y[i]), "heading": HEADING_NAMES[int(o[i])]}
             if not inside[i]:
-                raise _FieldProblem(
+                raise FieldProblem(
                     f"{where}[{i}]",
                     state,
                     f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly} (inside the area)",
                 )
             if not viable[i]:
-                raise _FieldProblem(
+                raise FieldProblem(
                     f"{where}[{i}]",
                     state,
                     f"a viable state (one that can keep flying inside the area plus a margin of "
                     f"{area.margin}); turn the heading towards the area",
                 )
             if not first[i]:
-                raise _FieldProblem(
+                raise FieldProblem(
                     "team.first_move",
                     self.team.first_move,
-                    f"a move that keeps vehicle {i} at {_show(state)} viable",
+                    f"a move that keeps vehicle {i} at {show(state)} viable",
                 )
         try:  # with q > 1 the first queue is the first move, then straight moves
             make_team(
                 area, x, y, o, first_moves=self.first_moves, plan_ahead=self.strategy.plan_ahead
             )
         except ValueError as err:
-            raise _FieldProblem(
+            raise FieldProblem(
                 "team.first_move",
                 self.team.first_move,
                 f"a first queue of {self.strategy.plan_ahead} moves (first move, then straight) "
@@ -480,7 +438,7 @@ class Scenario(_Model):
         check_vehicle_events(self.losses, "losses", n, self.steps, "each vehicle lost at most once")
         for i, rect in enumerate(self.area.prior):
             if rect.value is not None and not self.sensor.C <= rect.value <= 1:
-                raise _FieldProblem(
+                raise FieldProblem(
                     f"area.prior[{i}].value",
                     rect.value,
                     f"a start uncertainty in [C, 1] = [{self.sensor.C}, 1]",
@@ -488,13 +446,13 @@ class Scenario(_Model):
         if self.flight is not None:
             self.flight.check_team(n, self.steps)
         if self.strategy.estimator == "learned" and self.learning is None:
-            raise _FieldProblem(
+            raise FieldProblem(
                 "strategy.estimator", "learned", "a [learning] section with it (mode, pi, ...)"
             )
         if self.targets is not None:
             for i, (tx, ty) in enumerate(self.targets.cells):
                 if not (0 <= tx < area.lx and 0 <= ty < area.ly):
-                    raise _FieldProblem(
+                    raise FieldProblem(
                         f"targets.cells[{i}]",
                         [tx, ty],
                         f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly}",
@@ -601,7 +559,7 @@ class Scenario(_Model):
                 lm=LMSettings(**learning.lm.model_dump()),
             )
             return LearnedEstimator(self.team.n_vehicles, settings, rng)
-        raise ScenarioError(f"strategy.estimator = {_show(kind)}: no estimator of that kind")
+        raise ScenarioError(f"strategy.estimator = {show(kind)}: no estimator of that kind")
 
     def build_strategy(
         self, rng: np.random.Generator, estimator: OccupancyEstimator | None = None
@@ -678,14 +636,14 @@ def read_mask(path: Path) -> NDArray[np.int64]:
         else:
             table = np.loadtxt(path, delimiter=",", ndmin=2)
     except (OSError, ValueError) as err:
-        raise _FieldProblem("prior_mask", str(path), f"a readable table of 0/1 ({err})") from err
+        raise FieldProblem("prior_mask", str(path), f"a readable table of 0/1 ({err})") from err
     table = np.asarray(table)
     if table.ndim != 2:
-        raise _FieldProblem(
+        raise FieldProblem(
             "prior_mask", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)"
         )
     if not np.isfinite(table).all() or not np.array_equal(table, np.round(table)):
-        raise _FieldProblem("prior_mask", "non-integer values", "a table of 0 and 1 only")
+        raise FieldProblem("prior_mask", "non-integer values", "a table of 0 and 1 only")
     return table.astype(np.int64)
 
 
@@ -755,7 +713,7 @@ def scenario_from_dict(
         return Scenario.model_validate(dict(data), context={"base_dir": str(base_dir)})
     except ValidationError as err:
         raise ScenarioError(f"{source}: {describe_validation_error(err)}") from None
-    except _FieldProblem as err:  # raised outside pydantic's wrapping (defensive)
+    except FieldProblem as err:  # raised outside pydantic's wrapping (defensive)
         raise ScenarioError(f"{source}: {err}") from None
 
 
@@ -794,19 +752,19 @@ def _describe(error: Mapping[str, Any], loc: tuple[Any, ...]) -> str:
     kind = error["type"]
     ctx = error.get("ctx") or {}
     problem = ctx.get("error")
-    if isinstance(problem, _FieldProblem):
+    if isinstance(problem, FieldProblem):
         prefix = _path(loc)
         path = ".".join(part for part in (prefix, problem.path) if part)
-        return f"{path} = {_show(problem.value)}: expected {problem.accepted}"
+        return f"{path} = {show(problem.value)}: expected {problem.accepted}"
     path = _path(loc)
     if kind == "extra_forbidden":
         parent = _model_at(loc[:-1])
         keys = ", ".join(parent.model_fields) if parent is not None else "?"
-        return f"{path} = {_show(error['input'])}: unknown key; accepted keys here: {keys}"
+        return f"{path} = {show(error['input'])}: unknown key; accepted keys here: {keys}"
     accepted = _accepted(loc) or error["msg"]
     if kind == "missing":
         return f"{path}: required key missing; expected {accepted}"
-    return f"{path} = {_show(error['input'])}: expected {accepted}"
+    return f"{path} = {show(error['input'])}: expected {accepted}"
 
 
 def _path(loc: tuple[Any, ...]) -> str:
@@ -867,15 +825,6 @@ def _inner_model(annotation: Any) -> type[BaseModel] | None:
             if found is not None:
                 return found
     return None
-
-
-def _show(value: Any) -> str:
-    """Render a value given in a scenario shortly, TOML-like."""
-    try:
-        text = json.dumps(value, default=str)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
 
 
 __all__ = [

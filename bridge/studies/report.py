@@ -1,6 +1,7 @@
 """Figures, tables and ``report.md`` of the paper experiment (Sec. 8, Figs. 5-9), from its output.
 
-Reads what ``bridge.experiment`` wrote (``runs.csv``, ``certainty.csv``, the run folders) and
+Reads what :mod:`bridge.studies.experiment` wrote
+ (``runs.csv``, ``certainty.csv``, the run folders) and
 writes, into the same folder, PNGs with mean and spread over seeds, CSV tables and
 ``report.md``, which checks the paper's findings one by one with our numbers. What it groups:
 
@@ -31,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.scenario import CERTAINTY_LEVELS
+from bridge.config.scenario import CERTAINTY_LEVELS
 
 PATHS_PREFIX = "paths-"
 TIE_BREAKS = ("random", "first")

@@ -1,6 +1,6 @@
 """The flight side of the ``uavsearch`` command line: flown ``run``, ``validate`` and ``view``.
 
-:mod:`bridge.cli` registers these; heavy modules (JSBSim, CasADi, rerun) are imported inside
+:mod:`bridge.cli.main` registers these; heavy modules (JSBSim, CasADi, rerun) are imported inside
 the command functions, so ``uavsearch --help`` stays fast.
 """
 
@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from bridge.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 
 VIEW_HINT = "rerun {path}"
 """How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
@@ -21,9 +21,9 @@ VIEW_HINT = "rerun {path}"
 
 def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
     """Fly a scenario that has ``[flight]`` and write its run folder; print what it wrote."""
-    from bridge.cli import EXIT_INTERRUPTED
-    from bridge.flight_outputs import FLIGHT_FILES
-    from bridge.flight_run import run_flight
+    from bridge.cli.exits import EXIT_INTERRUPTED
+    from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.runners.flown import run_flight
 
     try:
         result = run_flight(
@@ -63,7 +63,7 @@ def add_validate(parser: argparse.ArgumentParser) -> None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
-    from bridge.validate import check_scenario, fly_check, format_checks, format_fly_checks
+    from bridge.loop.validate import check_scenario, fly_check, format_checks, format_fly_checks
 
     scenario = load_scenario(args.scenario)
     checks = check_scenario(scenario)
@@ -101,7 +101,7 @@ def has_display() -> bool:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """Open a run's recording in the rerun viewer, or say exactly how to."""
-    from bridge.flight_outputs import FLIGHT_FILES
+    from bridge.outputs.flight_records import FLIGHT_FILES
 
     path = Path(args.run_dir)
     rrd = path if path.suffix == ".rrd" else path / FLIGHT_FILES["recording"]

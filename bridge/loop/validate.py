@@ -2,11 +2,11 @@
 
 :func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
 ``V`` and the bank the trajectory generator plans references to
-(:func:`bridge.flight_spec.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
+(:func:`bridge.config.flight.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
 left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
 45-degree turn per cell is flyable when each cell edge holds the two tangent lengths
 ``R tan(22.5 deg)`` (straight edges flown at ``V``, diagonal edges at ``sqrt(2) V``), and the
-smallest such cell is reported (:func:`bridge.flight_spec.smallest_cell`).
+smallest such cell is reported (:func:`bridge.config.flight.smallest_cell`).
 
 :func:`fly_check` then flies it: one aircraft of each model flies a route of the worst turns the
 planner can order (a full circle of 45-degree turns, left-right reversals every cell, a long
@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.flight_spec import DIAGONAL, planning_bank_rad, schedule_lag, smallest_cell
-from bridge.scenario import Scenario, ScenarioError
+from bridge.config.flight import DIAGONAL, planning_bank_rad, schedule_lag, smallest_cell
+from bridge.config.scenario import Scenario, ScenarioError
 from flight.envelope import G0, turn_radius
 
 WORST_TURNS = np.array(
@@ -80,7 +80,7 @@ class ModelCheck:
 
 def check_scenario(scenario: Scenario) -> list[ModelCheck]:
     """Geometric check of every model in ``scenario.flight`` (ScenarioError without one)."""
-    from bridge.flight_spec import STALL_MARGIN
+    from bridge.config.flight import STALL_MARGIN
 
     spec = scenario.flight
     if spec is None:
@@ -146,8 +146,8 @@ class FlyCheck:
 
 def fly_check(scenario: Scenario, turns: NDArray[np.int64] | None = None) -> list[FlyCheck]:
     """Fly the worst-case route once per model of ``scenario.flight`` and report the figures."""
-    from bridge.closed_loop import flight_setup
-    from bridge.fleet import StepOrder, VehicleSetup, VehicleStack
+    from bridge.loop.closed_loop import flight_setup
+    from flight.fleet import StepOrder, VehicleSetup, VehicleStack
     from flight.reference import TimedWaypoints
     from flight.routes import turn_route
 

@@ -2,9 +2,10 @@
 
 Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv`` and
 ``paths.csv`` flushed per step, ``final_map.npy``, ``summary.json``, ``certainty.png``,
-``paths.png``; see :mod:`bridge.run_folder`), where ``paths.csv`` holds the *flown* cells and
+``paths.png``; see :mod:`bridge.outputs.run_folder`), where ``paths.csv`` holds the *flown*
+cells and
 headings, a flown run writes ``planned_tracks.parquet`` and ``flown_tracks.parquet``
-(:data:`bridge.flight_outputs.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
+(:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
 ``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C or an
 error writes all of these for the steps it finished (``flight.partial``, ``flight.steps_flown``).
 """
@@ -20,11 +21,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.closed_loop import StepEvent, fly_search, grid_only_certainty
-from bridge.flight_log import FlightLog
-from bridge.flight_outputs import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
-from bridge.run_folder import RunFolder
-from bridge.scenario import Scenario
+from bridge.config.scenario import Scenario
+from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
+from bridge.loop.flight_log import FlightLog
+from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
+from bridge.outputs.run_folder import RunFolder
 
 
 @dataclass(frozen=True)
@@ -97,7 +98,7 @@ def run_flight(
             _plot_run_quietly(out)
         raise
     if plots:
-        from bridge.plots import plot_run
+        from bridge.views.plots import plot_run
 
         plot_run(out)
     summary = folder.summary("complete")
@@ -141,12 +142,12 @@ def _write_flight_outputs(
         write_tracks(record, out)
 
     def rrd() -> None:
-        from bridge.recording import write_recording
+        from bridge.views.recording import write_recording
 
         write_recording(record, out / FLIGHT_FILES["recording"], application_id="uavsearch")
 
     def png() -> None:
-        from bridge.plots3d import plot_tracks_3d
+        from bridge.views.plots3d import plot_tracks_3d
 
         what = "flown tracks" if not partial else f"flown tracks ({record.steps} steps, partial)"
         plot_tracks_3d(record, out / FLIGHT_FILES["tracks_png"],
@@ -174,7 +175,7 @@ def _plot_run_quietly(out: Path) -> None:
 
     The run is already ending with its own error; a plot of too few rows must not replace it.
     """
-    from bridge.plots import plot_run
+    from bridge.views.plots import plot_run
 
     with contextlib.suppress(Exception):
         plot_run(out)

@@ -5,7 +5,7 @@ modules inside ``cmd_<name>`` so ``--help`` stays fast) and append one :class:`C
 :data:`COMMANDS`.
 
 Errors reach the user as one line on stderr, never a traceback: a
-:class:`~bridge.scenario.ScenarioError` (bad input) prints ``error: <message>`` and exits 2; a
+:class:`~bridge.config.errors.ScenarioError` (bad input) prints ``error: <message>`` and exits 2; a
 run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the finished
 steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status": "failed"`` and
 the error text; Ctrl-C exits 130; any other exception (a bug) prints ``error: <type>: <message>``
@@ -23,16 +23,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from bridge.scenario import ScenarioError, load_scenario
-
-EXIT_USAGE = 2
-"""Exit status for a bad scenario or bad arguments (argparse uses 2 as well)."""
-
-EXIT_FAILED = 1
-"""Exit status for a run that failed part way (or any unexpected error)."""
-
-EXIT_INTERRUPTED = 130
-"""Exit status after Ctrl-C (128 + SIGINT), the shell convention."""
+from bridge.cli.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
+from bridge.config.scenario import ScenarioError, load_scenario
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
 """Environment variable that, set to anything but ``""`` or ``0``, shows errors' tracebacks."""
@@ -115,13 +107,13 @@ def _worker_count(text: str) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario (flown when it has ``[flight]``), write its run folder, say where."""
-    from bridge.grid_run import default_run_dir, run_grid
+    from bridge.runners.grid import default_run_dir, run_grid
 
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
     out = args.out if args.out is not None else default_run_dir(scenario)
     try:
-        if scenario.flight is not None:  # a [flight] section: fly it (bridge.flight_cli)
-            from bridge.flight_cli import run_flown
+        if scenario.flight is not None:  # a [flight] section: fly it (bridge.cli.flight)
+            from bridge.cli.flight import run_flown
 
             return run_flown(args, scenario, out)
         result = run_grid(scenario, out, progress=not args.quiet, plots=not args.no_plots)
@@ -183,46 +175,46 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 
 
 def add_experiment(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``uavsearch experiment`` (defined in ``bridge.experiment``)."""
-    from bridge.experiment import add_experiment_arguments
+    """Add the arguments of ``uavsearch experiment`` (defined in ``bridge.studies.experiment``)."""
+    from bridge.studies.experiment import add_experiment_arguments
 
     add_experiment_arguments(parser)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """Run ``uavsearch experiment``: every unfinished run, the tables, the report."""
-    from bridge.experiment import cmd_experiment as run_it
+    from bridge.studies.experiment import cmd_experiment as run_it
 
     return run_it(args)
 
 
-# ----- validate, view (flight; bridge.flight_cli) ---------------------------------------------
+# ----- validate, view (flight; bridge.cli.flight) ---------------------------------------------
 
 
 def add_validate(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``uavsearch validate``."""
-    from bridge.flight_cli import add_validate as add
+    from bridge.cli.flight import add_validate as add
 
     add(parser)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Run ``uavsearch validate`` (bridge.flight_cli)."""
-    from bridge.flight_cli import cmd_validate as run_it
+    """Run ``uavsearch validate`` (bridge.cli.flight)."""
+    from bridge.cli.flight import cmd_validate as run_it
 
     return run_it(args)
 
 
 def add_view(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``uavsearch view``."""
-    from bridge.flight_cli import add_view as add
+    from bridge.cli.flight import add_view as add
 
     add(parser)
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    """Run ``uavsearch view`` (bridge.flight_cli)."""
-    from bridge.flight_cli import cmd_view as run_it
+    """Run ``uavsearch view`` (bridge.cli.flight)."""
+    from bridge.cli.flight import cmd_view as run_it
 
     return run_it(args)
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.flight_outputs import FlightRecord
+from bridge.outputs.flight_records import FlightRecord
 
 PALETTE = np.array(
     [[230, 57, 70], [29, 53, 87], [69, 123, 157], [244, 162, 97], [42, 157, 143],

@@ -1,9 +1,10 @@
 """The record of a flown run as it is flown: each finished step committed whole, summaries.
 
-:func:`bridge.closed_loop.fly_search` fills a :class:`FlightLog` step by step (one
+:func:`bridge.loop.closed_loop.fly_search` fills a :class:`FlightLog` step by step (one
 :class:`StepFlown` per step, gathered while the step's results come in), so a caller holding the
 log keeps the finished steps when a flight is interrupted or fails; :meth:`FlightLog.record`
-builds the :class:`bridge.flight_outputs.FlightRecord` with the summary figures (fallbacks by
+builds the :class:`~bridge.outputs.flight_records.FlightRecord`
+with the summary figures (fallbacks by
 kind, realised envelope maxima, cross-track percentiles, timing).
 """
 
@@ -18,15 +19,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.fleet import StepResult
-from bridge.flight_outputs import FlightRecord, LossRecord, TrackBuffer
+from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
-from bridge.scenario import Scenario
+from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
+from flight.fleet import StepResult
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty
 
 if TYPE_CHECKING:
-    from bridge.closed_loop import FlightSetup
+    from bridge.loop.setup import FlightSetup
 
 
 def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.float64], ...]:

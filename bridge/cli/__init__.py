@@ -1,0 +1,1 @@
+"""The ``uavsearch`` command line: argument parsing and one-line messages, nothing else."""

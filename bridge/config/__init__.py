@@ -1,0 +1,1 @@
+"""Scenario files: the schema and loading only (pydantic; no JSBSim, CasADi or torch)."""

@@ -1,0 +1,99 @@
+"""A scenario's ``[flight]`` section resolved for the loop: frame, models, timing, fleet start."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bridge.config.errors import ScenarioError
+from bridge.config.flight import TRAJECTORY_SETTINGS
+from bridge.config.scenario import Scenario
+from bridge.frames import GridFrame, heading_to_radians
+from flight.envelope import Envelope
+from flight.fleet import Fault, VehicleSetup, Wind
+from planner.team import TeamState
+
+KEEP_IN_M = 20.0
+"""Distance (m) inside area-plus-margin's edge that references are kept to (the generator's
+``keep_in``): an aircraft is lost for leaving that region, and tracking errors are a few m."""
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """A scenario's ``[flight]`` section resolved for ``n`` vehicles (SI units).
+
+    ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
+    step}`` scheduled removals (the grid model's ``[[losses]]``).
+    """
+
+    frame: GridFrame
+    models: tuple[str, ...]
+    envelopes: tuple[Envelope, ...]
+    aircraft_dir: str | None
+    airspeed_mps: float
+    dt_step_s: float
+    tolerance_m: float
+    footprint_radius_m: float | None
+    wind: Wind | None
+    workers: int
+    faults: dict[int, tuple[int, Fault]]
+    losses: dict[int, int]
+    trajectory: dict[str, Any]
+
+
+def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSetup:
+    """Resolve ``scenario.flight`` (raises ScenarioError when the scenario has none)."""
+    spec = scenario.flight
+    if spec is None:
+        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+    # the model list and the failures were checked against the team when the scenario was read
+    models = spec.models_for(scenario.team.n_vehicles)
+    faults: dict[int, tuple[int, Fault]] = {f.vehicle: (f.step, f.kind) for f in spec.failures}
+    frame = GridFrame(
+        scenario.grid, float(spec.cell_size_m), origin_lat_deg=float(spec.origin_lat),
+        origin_lon_deg=float(spec.origin_lon), base_altitude_m=float(spec.base_altitude_m),
+        layer_spacing_m=float(spec.layer_spacing_m),
+    )
+    wind = None
+    if spec.wind is not None:
+        wind = Wind(float(spec.wind.speed_mps), math.radians(float(spec.wind.from_deg)),
+                    spec.wind.turbulence, bool(spec.wind.planned))
+    return FlightSetup(
+        frame=frame,
+        models=models,
+        envelopes=tuple(spec.envelope(m) for m in models),
+        aircraft_dir=spec.aircraft_dir,
+        airspeed_mps=spec.nominal_airspeed,
+        dt_step_s=spec.dt_step,
+        tolerance_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
+        footprint_radius_m=None if spec.footprint_radius_m is None else float(
+            spec.footprint_radius_m),
+        wind=wind,
+        workers=int(workers if workers is not None else spec.workers),
+        faults=faults,
+        losses=dict(scenario.loss_schedule),
+        trajectory=dict(TRAJECTORY_SETTINGS),
+    )
+
+
+def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
+    """Trimmed start of each vehicle: its start cell's centre, its layer, its heading."""
+    fr = setup.frame
+    e, n = fr.cell_centre(state.x, state.y)
+    up = fr.layer_altitude(np.arange(state.n))
+    psi = heading_to_radians(state.o)
+    e_lo, e_hi, n_lo, n_hi = fr.flyable_bounds()
+    keep_in = (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
+    return [
+        VehicleSetup(
+            vehicle_id=int(state.ids[i]), model=setup.models[i],
+            aircraft_dir=setup.aircraft_dir, envelope=setup.envelopes[i],
+            origin=(fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m),
+            start=(float(e[i]), float(n[i]), float(up[i])), heading_rad=float(psi[i]),
+            airspeed_mps=setup.airspeed_mps, wind=setup.wind, trajectory=setup.trajectory,
+            keep_in=keep_in,
+        )
+        for i in range(state.n)
+    ]

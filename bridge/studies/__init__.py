@@ -1,0 +1,1 @@
+"""Experiments (scenarios x variants x grid x seeds on processes or Ray) and their reports."""
