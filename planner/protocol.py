@@ -14,6 +14,7 @@ estimator it would use; greedy is scored as assuming ``nu = 1`` (alone).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -181,6 +182,35 @@ def _scans(record: StepRecord, seen: NDArray[np.bool_]) -> tuple[int, int]:
     return total, total - fresh
 
 
+def train(
+    state: TeamState,
+    z_prior: NDArray[np.float64],
+    strategy: Strategy,
+    params: SearchParams,
+    rng: np.random.Generator,
+    settings: ProtocolSettings,
+    estimator: OccupancyEstimator | None,
+) -> list[TrainStep]:
+    """Run the training phase (learning on, the reset rule), then freeze the estimator.
+
+    Only an estimator with a ``learning`` switch (``planner.learning.LearnedEstimator``) is
+    trained; for any other (or ``n_train = 0``) the phase is empty and draws nothing.
+    """
+    steps: list[TrainStep] = []
+    learnable = estimator is not None and hasattr(estimator, "learning")
+    if learnable and settings.n_train > 0:
+        estimator.learning = True  # type: ignore[union-attr]
+        train_params = replace(params, reset_after_visits=settings.reset_after_visits)
+        for rec in run_search(
+            state.copy(), z_prior, strategy, train_params, rng, settings.n_train,
+            estimator=estimator,
+        ):
+            steps.append(TrainStep(rec.step, rec.certainty, int(getattr(estimator, "copies", 0))))
+    if learnable:
+        estimator.learning = False  # type: ignore[union-attr]
+    return steps
+
+
 def run_protocol(
     state: TeamState,
     z_prior: NDArray[np.float64],
@@ -190,31 +220,16 @@ def run_protocol(
     settings: ProtocolSettings,
     estimator: OccupancyEstimator | None = None,
     losses: tuple[Loss, ...] = (),
+    observe: Callable[[StepRecord], None] | None = None,
 ) -> ProtocolResult:
     """Run the training then the evaluation phase; ``estimator`` is the strategy's, if any.
 
     An estimator with a ``learning`` attribute (``planner.learning.LearnedEstimator``) is
     trained in the first phase and frozen for the second; scheduled ``losses`` apply to the
-    evaluation phase.
+    evaluation phase, and ``observe`` (e.g. a targets' tracker) sees each evaluation record.
     """
     result = ProtocolResult()
-    learnable = estimator is not None and hasattr(estimator, "learning")
-    if learnable and settings.n_train > 0:
-        estimator.learning = True  # type: ignore[union-attr]
-        train_params = replace(params, reset_after_visits=settings.reset_after_visits)
-        for rec in run_search(
-            state.copy(),
-            z_prior,
-            strategy,
-            train_params,
-            rng,
-            settings.n_train,
-            estimator=estimator,
-        ):
-            copies = int(getattr(estimator, "copies", 0))
-            result.train.append(TrainStep(rec.step, rec.certainty, copies))
-    if learnable:
-        estimator.learning = False  # type: ignore[union-attr]
+    result.train.extend(train(state, z_prior, strategy, params, rng, settings, estimator))
     meter = ErrorMeter(estimator if estimator is not None else AloneEstimator())
     eval_params = replace(params, reset_after_visits=None)
     seen = np.zeros((params.area.lx, params.area.ly), dtype=bool)
@@ -229,6 +244,8 @@ def run_protocol(
         estimator=meter,
         losses=losses,
     ):
+        if observe is not None:
+            observe(rec)
         scans, repeats = _scans(rec, seen)
         errs = meter.abs_error_sum[delivered:]
         preds = meter.n_predictions[delivered:]

@@ -267,23 +267,40 @@ def run_search(
     if params.reset_after_visits is not None:
         z, visits = reset_visited(z, visits, params.reset_after_visits)
     yield _record(0, state, z, None, counts, z0_total, params, tuple(loss_at.get(0, ())))
-    pending: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()
-    q = state.plan_ahead
+    pending = PendingDecisions(state.plan_ahead)
     for t in range(steps):
         lost_now = tuple(loss_at.get(t + 1, ()))
         if lost_now:
             state = lose(state, lost_now)
         state, z_new, info = team_step(state, z, strategy, params, rng)
         z = z_new
-        pending.append((info.ctx, info.moves))
-        if len(pending) > q:
-            ctx, moves = pending.popleft()
-            if estimator is not None:
-                estimator.learn(observation(ctx, moves, state, info.rewards), rng)
+        due = pending.push(info.ctx, info.moves)
+        if due is not None and estimator is not None:
+            estimator.learn(observation(*due, state, info.rewards), rng)
         if params.reset_after_visits is not None:
             visits = visits + info.counts
             z, visits = reset_visited(z, visits, params.reset_after_visits)
         yield _record(t + 1, state, z, info, info.counts, z0_total, params, lost_now)
+
+
+class PendingDecisions:
+    """Decisions awaiting their observation, shared by the grid and the flown drivers.
+
+    The decision of step ``t`` (its context and moves) can be learnt from once its cells have
+    been entered, after step ``t + q``: :meth:`push` queues a decision and returns the one that
+    is now due, or None while fewer than ``q + 1`` are queued.
+    """
+
+    def __init__(self, q: int) -> None:
+        self.q = q
+        self._queue: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()
+
+    def push(
+        self, ctx: DecisionContext, moves: NDArray[np.int64]
+    ) -> tuple[DecisionContext, NDArray[np.int64]] | None:
+        """Queue the decision just made; return the decision whose cells were just entered."""
+        self._queue.append((ctx, moves))
+        return self._queue.popleft() if len(self._queue) > self.q else None
 
 
 def reset_visited(

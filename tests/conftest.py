@@ -3,6 +3,9 @@
 from collections.abc import Callable
 
 import pytest
+import torch
+
+torch.set_num_threads(1)  # tests check behaviour; one thread each avoids contention on 2 cores
 
 TINY_FLIGHT = """
 name = "{name}"

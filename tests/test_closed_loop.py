@@ -145,42 +145,38 @@ def test_flown_run_matches_grid_only_twin_when_every_visit_is_flown(
     np.testing.assert_allclose(rec.certainty, grid, atol=1e-12)
 
 
-def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+def test_learned_estimator_trains_on_the_grid_then_flies_frozen_as_its_grid_twin(
+    tmp_path: Path,
 ) -> None:
-    """Cooperative DL learns online from the cells really flown, as the grid-only twin does.
+    """With [learning] a flown run is the protocol's evaluation phase, as in every runner.
 
-    Its networks move from their seeded start, and with every visit flown it makes the twin's
-    decisions.
+    The networks are trained on the grid first (they leave their seeded start), then fly
+    frozen; with every visit flown the flight makes the grid twin's decisions, for
+    ``learning.n_eval`` steps.
     """
     sc = _scenario(tmp_path, steps=12, count=3)
     data = sc.model_dump()
     data["strategy"] = {"kind": "cooperative", "estimator": "learned"}
-    data["learning"] = {"mode": "dl", "hidden": 3, "lm": {"window": 8, "iterations": 2}}
+    data["learning"] = {"mode": "dl", "hidden": 3, "n_train": 15, "n_eval": 10,
+                        "lm": {"window": 8, "iterations": 2}}
     import torch
 
+    from bridge.build import build_search
     from bridge.config.scenario import scenario_from_dict
     from planner.learning import LearnedEstimator
 
     learned = scenario_from_dict(data)
-    rec = fly_search(learned)
-    assert rec.visit_share == 1.0 and not rec.replans.any()
-    np.testing.assert_allclose(rec.certainty, grid_only_certainty(learned), atol=1e-12)
-    seen: list[LearnedEstimator] = []
-    real = LearnedEstimator.learn
-
-    def counting(self: LearnedEstimator, obs: Any, rng: np.random.Generator) -> None:
-        seen.append(self)
-        real(self, obs, rng)
-
-    monkeypatch.setattr(LearnedEstimator, "learn", counting)
-    fly_search(learned)
-    assert len(seen) == learned.steps - 1  # one observation per step once its cells are entered
-    from bridge.loop.closed_loop import planner_parts
-
-    start = planner_parts(learned)[3]  # the same seeded initial networks
+    parts = build_search(learned)
+    start = parts.estimator
     assert isinstance(start, LearnedEstimator)
-    assert not torch.equal(seen[-1].nets.params, start.nets.params)  # it learned
+    weights0 = start.nets.params.clone()
+    assert len(parts.train()) == 16 and not start.learning  # trained (steps 0..15), then frozen
+    trained = start.nets.params.clone()
+    assert not torch.equal(trained, weights0)  # it learned in the training phase
+    rec = fly_search(learned, parts=parts)
+    assert rec.steps == 10 and rec.visit_share == 1.0 and not rec.replans.any()
+    assert torch.equal(start.nets.params, trained)  # and not while flying
+    np.testing.assert_allclose(rec.certainty, grid_only_certainty(learned), atol=1e-12)
 
 
 def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
@@ -202,16 +198,31 @@ def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
     assert rec.visit_share == pytest.approx(rec.visit_flown[rec.scheduled].mean())
 
 
-def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=4, count=2, extra="")
-    data = sc.model_dump()
-    data["losses"] = [{"vehicle": 1, "step": 2}]
-    from bridge.config.scenario import scenario_from_dict
+@pytest.mark.parametrize("step", [1, 2, 4])
+def test_scheduled_loss_takes_effect_at_the_same_step_as_on_the_grid(
+    tmp_path: Path, step: int
+) -> None:
+    """A loss at step s removes the vehicle before the step reaching s, flown as on the grid.
 
-    rec = fly_search(scenario_from_dict(data))
-    assert [(x.vehicle_id, x.step, x.reason) for x in rec.losses] == [(1, 2, "scheduled loss")]
-    # as in run_search: lost at the start of step 2, so it still scanned its step-2 cell
-    assert rec.alive[2, 1] and not rec.alive[3:, 1].any() and rec.alive[:, 0].all()
+    At the first, a middle and the last step: the flown team's alive flags and certainty
+    equal the grid run's, and the loss is recorded at step s, at the start of that step.
+    """
+    from bridge.build import build_search
+    from bridge.config.scenario import scenario_from_dict
+    from planner.simulation import run_search
+
+    data = _scenario(tmp_path, steps=4, count=2, extra="").model_dump()
+    data["losses"] = [{"vehicle": 1, "step": step}]
+    sc = scenario_from_dict(data)
+    rec = fly_search(sc)
+    parts = build_search(sc)
+    grid = list(run_search(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
+                           parts.steps, losses=parts.losses))
+    assert [(x.vehicle_id, x.step, x.reason) for x in rec.losses] == [(1, step, "scheduled loss")]
+    assert rec.losses[0].time_s == pytest.approx((step - 1) * rec.dt_step_s)
+    np.testing.assert_array_equal(rec.alive, np.stack([r.state.alive for r in grid]))
+    assert not rec.alive[step:, 1].any() and rec.alive[:step, 1].all()
+    np.testing.assert_allclose(rec.certainty, [r.certainty for r in grid], atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -286,11 +297,12 @@ def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
 
 
 def test_the_calling_process_flies_the_smallest_share(tmp_path: Path) -> None:
-    from bridge.loop.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from bridge.build import build_team
+    from bridge.loop.setup import flight_setup, vehicle_setups
     from flight.fleet import Fleet
 
     sc = _scenario(tmp_path, steps=1, count=3)
-    fleet = Fleet(vehicle_setups(flight_setup(sc), planner_parts(sc)[0]), workers=2)
+    fleet = Fleet(vehicle_setups(flight_setup(sc), build_team(sc)), workers=2)
     try:
         assert len(fleet._stacks) == 1 and len(fleet._procs) == 1  # 3 on 2: here 1, worker 2
     finally:

@@ -319,7 +319,9 @@ def test_first_queue_of_plan_ahead_must_stay_viable() -> None:
     with pytest.raises(ScenarioError, match=r"team\.first_move = \"f\": .*first queue of 2"):
         scenario_from_dict(data)
     data["team"]["first_move"] = "r"
-    assert scenario_from_dict(data).build_team().planned.tolist() == [[2, 1]]
+    from bridge.build import build_team
+
+    assert build_team(scenario_from_dict(data)).planned.tolist() == [[2, 1]]
 
 
 @pytest.mark.parametrize(
@@ -336,19 +338,20 @@ def test_first_queue_of_plan_ahead_must_stay_viable() -> None:
 def test_build_strategy_follows_the_strategy_section(
     strategy: dict[str, Any], expected: str
 ) -> None:
-    s = scenario_from_dict(_with(lambda d: d.update(strategy=strategy)))
-    rng = np.random.default_rng(0)
-    estimator = s.build_estimator(rng)
-    assert (estimator is None) == (strategy["kind"] != "cooperative")
-    assert type(s.build_strategy(rng, estimator)).__name__ == expected
-    team = s.build_team()
-    assert team.plan_ahead == strategy.get("plan_ahead", 1) and team.n == 4
+    from bridge.build import build_search
+
+    parts = build_search(scenario_from_dict(_with(lambda d: d.update(strategy=strategy))))
+    assert (parts.estimator is None) == (strategy["kind"] != "cooperative")
+    assert type(parts.strategy).__name__ == expected
+    assert parts.team.plan_ahead == strategy.get("plan_ahead", 1) and parts.team.n == 4
 
 
 def test_targets_build_a_tracker_with_the_sensor_bpa() -> None:
+    from bridge.build import build_targets
+
     s = scenario_from_dict(_with(lambda d: d.update(targets={"cells": [[1, 2], [11, 7]]})))
-    tracker = s.build_targets()
+    tracker = build_targets(s)
     assert tracker is not None
     assert tracker.tx.tolist() == [1, 11] and tracker.ty.tolist() == [2, 7]
     assert tracker.bpa.m_e == pytest.approx(0.5) and tracker.bpa.m_f == pytest.approx(0.5)
-    assert scenario_from_dict(BASE).build_targets() is None
+    assert build_targets(scenario_from_dict(BASE)) is None

@@ -180,14 +180,15 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
 def test_wind_planned_false_leaves_the_generator_in_still_air(
     windy: Callable[..., Scenario], planned: bool
 ) -> None:
-    from bridge.loop.closed_loop import flight_setup, planner_parts, vehicle_setups
+    from bridge.build import build_team
+    from bridge.loop.setup import flight_setup, vehicle_setups
     from flight.fleet import VehicleStack
 
     wind = f"[flight.wind]\nspeed_mps = 6.0\nfrom_deg = 90.0\nplanned = {str(planned).lower()}\n"
     scenario = windy(wind)
     setup = flight_setup(scenario)
     assert setup.wind is not None and setup.wind.planned is planned
-    stack = VehicleStack(vehicle_setups(setup, planner_parts(scenario)[0])[0])
+    stack = VehicleStack(vehicle_setups(setup, build_team(scenario))[0])
     expected = (-6.0, 0.0) if planned else (0.0, 0.0)
     assert stack.generator.wind == pytest.approx(expected, abs=1e-9)
     # the aircraft flies in the wind either way (JSBSim's atmosphere)

@@ -47,21 +47,10 @@ from bridge.config.errors import (
     show,
 )
 from bridge.config.flight import FlightSpec
-from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
-from planner.evidential import SensorBPA
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
 from planner.layouts import south_edge_layout
-from planner.lookahead import LookaheadStrategy
-from planner.simulation import Loss, SearchParams
-from planner.strategies import (
-    CooperativeStrategy,
-    GreedyStrategy,
-    LawnMowerStrategy,
-    RandomStrategy,
-    Strategy,
-)
-from planner.targets import DEFAULT_CONFIRM_BELIEF, DetectionModel, TargetTracker
-from planner.team import TeamState, make_team
+from planner.targets import DEFAULT_CONFIRM_BELIEF
+from planner.team import make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area
 
@@ -381,7 +370,10 @@ class Scenario(_Model):
     )
     description: StrictStr = Field(default="", description="a free text")
     seed: StrictInt = Field(default=0, ge=0, description="an integer seed >= 0")
-    steps: PositiveInt = Field(description="an integer number of steps >= 1")
+    steps: PositiveInt = Field(
+        description="an integer number of steps >= 1 (with [learning], learning.n_eval is the "
+        "search's length)"
+    )
     area: AreaSpec
     sensor: SensorSpec
     team: TeamSpec
@@ -511,97 +503,9 @@ class Scenario(_Model):
         """Scheduled losses as ``{vehicle id: step}``."""
         return {loss.vehicle: loss.step for loss in self.losses}
 
-    @property
-    def planner_losses(self) -> list[Loss]:
-        """Scheduled losses for :func:`planner.simulation.run_search`."""
-        return [Loss(loss.vehicle, loss.step) for loss in self.losses]
-
-    @property
-    def search_params(self) -> SearchParams:
-        """The planner's search settings (area, ``eta``, ``C``)."""
-        return SearchParams(self.grid, self.sensor.eta, self.sensor.C)
-
     def initial_map(self) -> NDArray[np.float64]:
         """Build the a priori map ``z`` before the start scan, (lx, ly) float64 in [C, 1]."""
         return initial_map(self.grid, self.sensor.C, self.prior)
-
-    def build_team(self) -> TeamState:
-        """Build the team at ``t = 0``: start states, first moves, a queue of ``plan_ahead``."""
-        x, y, o = self.start_states
-        return make_team(
-            self.grid, x, y, o, first_moves=self.first_moves, plan_ahead=self.strategy.plan_ahead
-        )
-
-    def build_estimator(self, rng: np.random.Generator) -> OccupancyEstimator | None:
-        """Build the occupancy estimator of a cooperative strategy (None for the others).
-
-        ``"learned"`` builds a ``planner.learning.LearnedEstimator`` from ``[learning]`` (mode,
-        hidden units, pi, alpha, LM settings), its initial weights drawn from ``rng``; it then
-        learns online from every observation ``run_search`` delivers.
-        """
-        kind = self.strategy.estimator_kind
-        if kind is None:
-            return None
-        if kind == "alone":
-            return AloneEstimator()
-        if kind == "uniform":
-            return UniformCompetitorEstimator()
-        if kind == "learned" and self.learning is not None:
-            from planner.learning import LearnedEstimator, LearningSettings  # imports torch
-            from planner.levenberg_marquardt import LMSettings
-
-            learning = self.learning
-            settings = LearningSettings(
-                mode=learning.mode,
-                hidden=learning.hidden,
-                pi=learning.pi,
-                alpha=learning.alpha,
-                lm=LMSettings(**learning.lm.model_dump()),
-            )
-            return LearnedEstimator(self.team.n_vehicles, settings, rng)
-        raise ScenarioError(f"strategy.estimator = {show(kind)}: no estimator of that kind")
-
-    def build_strategy(
-        self, rng: np.random.Generator, estimator: OccupancyEstimator | None = None
-    ) -> Strategy:
-        """Build the ``[strategy]`` as a planner strategy, one fresh instance per run.
-
-        Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
-        (:class:`~planner.lookahead.LookaheadStrategy`). A cooperative strategy uses
-        ``estimator``, or a new one from :meth:`build_estimator` when None.
-        """
-        st, eta = self.strategy, self.sensor.eta
-        if st.kind == "cooperative" and estimator is None:
-            estimator = self.build_estimator(rng)
-        if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
-            est = estimator if st.kind == "cooperative" else None
-            return LookaheadStrategy(eta, st.plan_ahead, est, st.tie_break)
-        if st.kind == "greedy":
-            return GreedyStrategy(eta, st.tie_break)
-        if st.kind == "cooperative":
-            if estimator is None:  # excluded: cooperative always has an estimator kind
-                raise ScenarioError("strategy.estimator: missing")
-            return CooperativeStrategy(eta, estimator, st.tie_break)
-        if st.kind == "random":
-            return RandomStrategy()
-        return LawnMowerStrategy(self.grid)
-
-    def build_targets(self) -> TargetTracker | None:
-        """Build the ground-truth targets' tracker (evidential map, confirmations), or None."""
-        t = self.targets
-        if t is None:
-            return None
-        cells = np.array(t.cells, dtype=np.int64).reshape(-1, 2)
-        m_e = 1.0 - self.sensor.eta if t.m_e is None else t.m_e
-        return TargetTracker(
-            area=self.grid,
-            tx=cells[:, 0],
-            ty=cells[:, 1],
-            model=DetectionModel(t.p_detect, t.p_false_alarm),
-            bpa=SensorBPA.of(t.m_f, m_e),
-            confirm_belief=t.confirm_belief,
-            z0=self.prior,
-        )
 
     def with_overrides(self, *, seed: int | None = None, steps: int | None = None) -> Scenario:
         """Return a copy with ``seed`` and/or ``steps`` replaced, validated again."""
@@ -684,8 +588,15 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
 
 
 def _with_steps(data: dict[str, Any], steps: int) -> dict[str, Any]:
-    """Set ``steps``, dropping scheduled events (losses, flight failures) after the new end."""
+    """Set the search's length, dropping scheduled events (losses, failures) after the new end.
+
+    With ``[learning]`` the search is the protocol's evaluation phase, so ``learning.n_eval``
+    is set as well.
+    """
     out = dict(data, steps=steps)
+    learning = out.get("learning")
+    if isinstance(learning, dict):
+        out["learning"] = dict(learning, n_eval=steps)
 
     def keep(events: Any) -> Any:
         if not isinstance(events, list | tuple) or not isinstance(steps, int):

@@ -14,20 +14,19 @@ import math
 import re
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
+from bridge.loop.setup import FlightSetup
 from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
 from flight.fleet import StepResult
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty
-
-if TYPE_CHECKING:
-    from bridge.loop.setup import FlightSetup
 
 
 def _skip_first(f: dict[str, NDArray[np.float64]], t: int) -> tuple[NDArray[np.float64], ...]:
@@ -99,6 +98,42 @@ def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
             out[f"median_of_{short}"] = float(np.median(vals))
             out[f"worst_{short}"] = float(np.max(vals))
     return out
+
+
+@dataclass(frozen=True)
+class StepEvent:
+    """The map and team after a step, for callers writing rows as the run goes.
+
+    ``step``: ``t+1`` (0: the start); ``z``: (lx, ly) map after the step's scans; ``certainty``;
+    ``x, y, o``: (n,) the flown cells and headings (the state the next decision starts from);
+    ``alive``: (n,); ``counts``: (lx, ly) the step's scans (targets are sensed from them).
+    """
+
+    step: int
+    z: NDArray[np.float64]
+    certainty: float
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+    alive: NDArray[np.bool_]
+    counts: NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class FlownStep(StepEvent):
+    """One finished flown step, the loop's record of it: scheduled, flown, scanned, adhered.
+
+    ``scheduled``: the team at ``t+1`` as planned; ``visit`` / ``in_box`` / ``off_plan``: (n,)
+    scheduled cell flown, inside its waypoint box, re-planned from the flown state;
+    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures.
+    """
+
+    scheduled: TeamState
+    visit: NDArray[np.bool_]
+    in_box: NDArray[np.bool_]
+    off_plan: NDArray[np.bool_]
+    ordered: NDArray[np.bool_]
+    flown: StepFlown
 
 
 class StepFlown:
@@ -175,20 +210,16 @@ class FlightLog:
         self.steps = 0
         self.started = True
 
-    def add(
-        self, t1: int, z: NDArray[np.float64], sched: TeamState, fx: NDArray[np.int64],
-        fy: NDArray[np.int64], fo: NDArray[np.int64], alive: NDArray[np.bool_],
-        visit: NDArray[np.bool_], box: NDArray[np.bool_], replan: NDArray[np.bool_],
-        flown: StepFlown, ordered: NDArray[np.bool_],
-    ) -> None:
-        """Commit finished step ``t1`` (``t1 - 1 -> t1``); the step counts once this returns."""
-        self.z.append(z.copy())
-        self.certainty.append(1.0 - total_uncertainty(z) / self.z0)
+    def add(self, step: FlownStep) -> None:
+        """Commit a finished step (``step.step - 1 -> step.step``); it counts once this returns."""
+        t1, sched, flown = step.step, step.scheduled, step.flown
+        self.z.append(step.z.copy())
+        self.certainty.append(step.certainty)
         self.sx[t1], self.sy[t1], self.so[t1] = sched.x, sched.y, sched.o
-        self.fx[t1], self.fy[t1], self.fo[t1] = fx, fy, fo
-        self.alive[t1] = alive
-        self.visit[t1 - 1], self.box[t1 - 1], self.replan[t1 - 1] = visit, box, replan
-        self.ordered[t1 - 1] = ordered
+        self.fx[t1], self.fy[t1], self.fo[t1] = step.x, step.y, step.o
+        self.alive[t1] = step.alive
+        self.visit[t1 - 1], self.box[t1 - 1] = step.visit, step.in_box
+        self.replan[t1 - 1], self.ordered[t1 - 1] = step.off_plan, step.ordered
         self.fb_steps[t1 - 1] = flown.fallback
         self.flown_buf.extend(flown.flown)
         self.planned_buf.extend(flown.planned)

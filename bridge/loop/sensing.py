@@ -1,4 +1,4 @@
-"""Scans from flown positions: which searched cells each aircraft really looked at in a step.
+"""The sense verb: flown states, losses and scans from what each aircraft really flew in a step.
 
 The map is updated only from these counts (Eqs. 2-3, ``z <- z * eta**count``), so a cell the
 plan scheduled but no aircraft flew over keeps its uncertainty.
@@ -18,12 +18,18 @@ Margin cells are never scanned; lost aircraft and non-finite positions scan noth
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bridge.frames import GridFrame
+from bridge.frames import GridFrame, radians_to_heading, track_heading
+from bridge.loop.flight_log import StepFlown
+from bridge.outputs.flight_records import LossRecord
+from flight.fleet import StepResult
+from planner.team import TeamState
 
 
 def scan_counts(
@@ -79,3 +85,107 @@ def scan_counts(
     looked = np.zeros((n, area.lx, area.ly), dtype=bool)
     looked[v[inside], x[inside], y[inside]] = True
     return np.asarray(looked.sum(axis=0, dtype=np.int64))
+
+
+@dataclass
+class SensedStep:
+    """What a flown step left for the map and the team: tracks, who is alive, where each is.
+
+    ``east``/``north``: (n,) m at the scan instant (NaN for vehicles not flying); ``x, y, o``:
+    (n,) the flown cells and headings (the scheduled ones for vehicles not flying).
+    """
+
+    flown: StepFlown
+    alive: NDArray[np.bool_]
+    east: NDArray[np.float64]
+    north: NDArray[np.float64]
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+
+
+def sense_step(
+    frame: GridFrame, results: dict[int, StepResult], scheduled: TeamState,
+    ids: NDArray[np.int64], t: int, dt: float,
+) -> SensedStep:
+    """Turn the fleet's results of step ``t`` into flown states and losses (tracks cut there)."""
+    n = scheduled.n
+    out = SensedStep(
+        StepFlown(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
+        scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy(),
+    )
+    for i in range(n):
+        vid = int(ids[i])
+        if vid not in results:
+            continue
+        r = results[vid]
+        reason, when = _loss_of(frame, r, (t + 1) * dt)
+        if reason is not None:  # keep the track up to the loss only
+            r = _until(r, when)
+        out.flown.add(i, r, t)
+        if reason is None:
+            cx, cy, co, e1, n1, _ = flown_state(
+                frame, r, (int(scheduled.x[i]), int(scheduled.y[i]), int(scheduled.o[i]))
+            )
+            out.x[i], out.y[i], out.o[i], out.east[i], out.north[i] = cx, cy, co, e1, n1
+        else:
+            out.alive[i] = False
+            f = r.flown
+            out.flown.lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
+                                             float(f["north"][-1]), float(f["up"][-1]))
+    return out
+
+
+def flown_state(
+    frame: GridFrame, result: StepResult, scheduled: tuple[int, int, int]
+) -> tuple[int, int, int, float, float, float]:
+    """Cell, heading and position (m) of a vehicle at the end of its flown step.
+
+    The cell is the one under the last flown sample (the scan instant). The heading is the
+    cellular one, the direction of the last move. On plan (the flown cell is the scheduled
+    ``(x, y, o)``'s cell) the flown cell step is the scheduled move, so it is the scheduled
+    heading. Off plan it is the aircraft's ground course at the scan instant (over its last
+    second of flight) snapped to the nearest of 8, so the re-planned moves start the way the
+    aircraft is really going.
+    """
+    f = result.flown
+    e1, n1, u1 = float(f["east"][-1]), float(f["north"][-1]), float(f["up"][-1])
+    cx, cy = (int(c) for c in frame.cell_of(e1, n1))
+    if (cx, cy) == scheduled[:2]:
+        return cx, cy, scheduled[2], e1, n1, u1
+    back = np.flatnonzero(f["t"] <= f["t"][-1] - 1.0)
+    k = int(back[-1]) if back.size else 0
+    de, dn = e1 - float(f["east"][k]), n1 - float(f["north"][k])
+    o = int(radians_to_heading(track_heading(de, dn))) if math.hypot(de, dn) > 1.0 else int(
+        radians_to_heading(f["heading"][-1]))
+    return cx, cy, o, e1, n1, u1
+
+
+def _left_area(frame: GridFrame, f: dict[str, NDArray[np.float64]]) -> float | None:
+    """Time (s) of the first flown sample outside area-plus-margin (or non-finite), or None."""
+    out = ~frame.in_flyable(f["east"], f["north"])
+    if not out.any():
+        return None
+    return float(f["t"][int(np.flatnonzero(out)[0])])
+
+
+def _until(r: StepResult, t_loss: float) -> StepResult:
+    """``r`` with its flown samples cut after ``t_loss`` (s); at least one sample is kept."""
+    keep = r.flown["t"] <= t_loss + 1e-9
+    keep[0] = True
+    return dataclasses.replace(r, flown={k: v[keep] for k, v in r.flown.items()})
+
+
+def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None, float]:
+    """Why (and when, s) a vehicle was lost in its step, or ``(None, t_end)``."""
+    if r.lost is not None:
+        return r.lost[0], r.lost[1]
+    f = r.flown
+    if not all(np.all(np.isfinite(f[k])) for k in ("east", "north", "up")):
+        return "nan", float(f["t"][-1])
+    left = _left_area(frame, f)
+    if left is not None:
+        return "left area-plus-margin", left
+    if f["t"].size == 0 or f["t"][-1] < t_end - 0.5:
+        return "stopped early", float(f["t"][-1]) if f["t"].size else t_end
+    return None, t_end

@@ -146,7 +146,7 @@ class FlyCheck:
 
 def fly_check(scenario: Scenario, turns: NDArray[np.int64] | None = None) -> list[FlyCheck]:
     """Fly the worst-case route once per model of ``scenario.flight`` and report the figures."""
-    from bridge.loop.closed_loop import flight_setup
+    from bridge.loop.setup import flight_setup
     from flight.fleet import StepOrder, VehicleSetup, VehicleStack
     from flight.reference import TimedWaypoints
     from flight.routes import turn_route

@@ -21,11 +21,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bridge.build import build_search
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.outputs.run_folder import RunFolder
+from bridge.outputs.targets import write_targets
+from bridge.outputs.training import write_training
 
 
 @dataclass(frozen=True)
@@ -57,11 +60,16 @@ def run_flight(
     """
     out = Path(out)
     area, C = scenario.grid, float(scenario.sensor.C)
-    bar = _progress_bar(scenario.steps) if progress else None
+    parts = build_search(scenario)
+    tracker = parts.targets
+    bar = _progress_bar(parts.steps) if progress else None
     log = FlightLog()
     try:
         with RunFolder(out, scenario.resolved()) as folder:
             ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+            if parts.protocol is not None:
+                folder.extra["protocol"] = write_training(
+                    folder.path, parts.train(), parts.protocol, parts.copies)
 
             def on_step(ev: StepEvent) -> None:
                 folder.record_step(
@@ -71,12 +79,15 @@ def run_flight(
                     alive=ev.alive,
                 )
                 folder.set_final_map(ev.z)
+                if tracker is not None:  # targets are sensed from the flown scans
+                    tracker.observe(ev.counts, ev.step, parts.sense_rng)
                 if bar is not None and ev.step > 0:
                     bar.update(1)
                     bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
 
             try:
-                record = fly_search(scenario, workers=workers, progress=on_step, log=log)
+                record = fly_search(scenario, workers=workers, progress=on_step, log=log,
+                                    parts=parts)
             except BaseException:
                 if bar is not None:
                     bar.close()
@@ -84,10 +95,14 @@ def run_flight(
                 if log.started:  # write what finished, then let the exception carry on
                     _write_flight_outputs(folder, log.record(), None, _plot_label(scenario),
                                           plots=plots, recording=recording, partial=True)
+                if tracker is not None:
+                    folder.extra["targets"] = write_targets(folder.path, tracker)
                 raise
             if bar is not None:
                 bar.close()
                 bar = None
+            if tracker is not None:
+                folder.extra["targets"] = write_targets(folder.path, tracker)
             grid = grid_only_certainty(scenario) if compare_grid else None
             _write_flight_outputs(folder, record, grid, _plot_label(scenario), plots=plots,
                                   recording=recording, partial=False)

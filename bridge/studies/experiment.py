@@ -57,7 +57,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
 from bridge.config.scenario import (
@@ -69,7 +68,6 @@ from bridge.config.scenario import (
 )
 
 if TYPE_CHECKING:
-    from planner.estimators import OccupancyEstimator
     from planner.protocol import ProtocolResult
 
 EXECUTORS = ("local", "ray")
@@ -263,89 +261,29 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
 def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str, Any]]:
     """Run a scenario through the Sec. 8 protocol; returns the result and its summary fields.
 
-    The strategy comes from ``[strategy]`` (``estimator = "learned"``: a
-    ``planner.learning.LearnedEstimator`` set up from ``[learning]``); one numpy generator
-    seeded from ``scenario.seed`` feeds the networks' initial weights, then every decision.
-    Without ``[learning]`` there is no training and ``steps`` evaluation steps.
+    Built by :func:`bridge.build.build_search`, as ``uavsearch run`` builds it (look-ahead,
+    estimator, losses, targets). Without ``[learning]`` there is no training and ``steps``
+    evaluation steps.
     """
-    from planner.estimators import AloneEstimator, UniformCompetitorEstimator
-    from planner.learning import LearnedEstimator, LearningSettings
-    from planner.levenberg_marquardt import LMSettings
+    from bridge.build import build_search, strategy_label
     from planner.protocol import ProtocolSettings, run_protocol
-    from planner.simulation import Loss, SearchParams
-    from planner.strategies import (
-        CooperativeStrategy,
-        GreedyStrategy,
-        LawnMowerStrategy,
-        RandomStrategy,
-        Strategy,
-    )
-    from planner.team import make_team
-    from planner.uncertainty import initial_map
 
-    rng = np.random.default_rng(scenario.seed)
-    area = scenario.grid
-    eta, tie = scenario.sensor.eta, scenario.strategy.tie_break
-    n = scenario.team.n_vehicles
+    parts = build_search(scenario)
+    protocol = parts.protocol or ProtocolSettings(n_train=0, n_eval=parts.steps)
+    tracker, sense_rng = parts.targets, parts.sense_rng
+    observe = None if tracker is None else (
+        lambda rec: tracker.observe(rec.counts, rec.step, sense_rng))
+    result = run_protocol(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
+                          protocol, parts.estimator, parts.losses, observe)
     learning = scenario.learning
-    kind = scenario.strategy.kind
-    estimator: OccupancyEstimator | None = None
-    mode: str = kind
-    pi: float | None = None
-    if kind == "cooperative":
-        est_kind = scenario.strategy.estimator_kind
-        if est_kind == "learned" and learning is not None:
-            lm = LMSettings(**learning.lm.model_dump())
-            settings = LearningSettings(
-                mode=learning.mode,
-                hidden=learning.hidden,
-                pi=learning.pi,
-                alpha=learning.alpha,
-                lm=lm,
-            )
-            estimator = LearnedEstimator(n, settings, rng)
-            mode = learning.mode
-            pi = learning.pi if learning.mode == "ocl" else None
-        elif est_kind == "alone":
-            estimator, mode = AloneEstimator(), "cooperative-alone"
-        else:
-            estimator, mode = UniformCompetitorEstimator(), "cooperative-uniform"
-    strategy: Strategy
-    if kind == "greedy":
-        strategy = GreedyStrategy(eta, tie)
-    elif kind == "cooperative":
-        if estimator is None:  # excluded above
-            raise ScenarioError("strategy.estimator: no estimator built")
-        strategy = CooperativeStrategy(eta, estimator, tie)
-    elif kind == "random":
-        strategy = RandomStrategy()
-    else:
-        strategy = LawnMowerStrategy(area)
-    if learning is not None:
-        protocol = ProtocolSettings(
-            n_train=learning.n_train
-            if estimator is not None and mode in ("cl", "dl", "ocl")
-            else 0,
-            n_eval=learning.n_eval,
-            reset_after_visits=learning.reset_after_visits,
-        )
-    else:
-        protocol = ProtocolSettings(n_train=0, n_eval=scenario.steps)
-    x, y, o = scenario.start_states
-    state = make_team(
-        area, x, y, o, first_moves=scenario.first_moves, plan_ahead=scenario.strategy.plan_ahead
-    )
-    params = SearchParams(area=area, eta=eta, C=scenario.sensor.C)
-    losses = tuple(Loss(vehicle_id=v, step=s) for v, s in scenario.loss_schedule.items())
-    z_prior = initial_map(area, scenario.sensor.C, scenario.prior)
-    result = run_protocol(state, z_prior, strategy, params, rng, protocol, estimator, losses)
+    learned = scenario.strategy.estimator_kind == "learned" and learning is not None
     summary = {
-        "n_vehicles": n,
-        "lx": area.lx,
-        "ly": area.ly,
-        "mode": mode,
-        "pi": pi,
-        "tie_break": tie,
+        "n_vehicles": scenario.team.n_vehicles,
+        "lx": scenario.grid.lx,
+        "ly": scenario.grid.ly,
+        "mode": strategy_label(scenario),
+        "pi": learning.pi if learned and learning is not None and learning.mode == "ocl" else None,
+        "tie_break": scenario.strategy.tie_break,
         "n_train": protocol.n_train,
         "n_eval": protocol.n_eval,
         "steps_to_certainty": {str(p): result.steps_to(p / 100.0) for p in CERTAINTY_LEVELS},
@@ -355,8 +293,12 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
         "mae_packed": result.mae_split()[0],
         "mae_unpacked": result.mae_split()[1],
         "overlap_50": result.overlap_until(0.5),
-        "copies": int(getattr(estimator, "copies", 0)),
+        "copies": int(getattr(parts.estimator, "copies", 0)),
     }
+    if tracker is not None:
+        from bridge.outputs.targets import targets_summary
+
+        summary["targets"] = targets_summary(tracker)
     return result, summary
 
 

@@ -1,0 +1,194 @@
+"""The one scenario -> planner factory: every runner builds its search here, so none can drift.
+
+Grid runs, flown runs and experiments all call :func:`build_search`, which returns the team at
+``t = 0``, the a priori map, the strategy (the look-ahead when ``plan_ahead > 1``), its occupancy
+estimator, the scheduled losses, the targets' tracker and the Sec. 8 protocol.
+
+Random streams (reproducible from ``scenario.seed`` alone): one generator makes every planner
+draw, in this order: a learned estimator's initial weights, then the training phase (if any),
+then every decision's tie breaks and random moves; a second stream, spawned from the same seed,
+draws the targets' sensor readings, so adding targets leaves the vehicles' paths unchanged.
+
+``[learning]`` means the Sec. 8 protocol in every runner: a training phase of ``n_train`` steps
+on the grid (learning on, the reset rule; skipped when the strategy has nothing to learn), then
+the search itself, ``n_eval`` steps from the same start states on a fresh map with learning off.
+The training phase is grid-only in flown runs too: the networks learn the planner's occupancy
+statistics, which do not need flying (and flying them would cost minutes per run).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bridge.config.scenario import Scenario
+from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
+from planner.evidential import SensorBPA
+from planner.lookahead import LookaheadStrategy
+from planner.protocol import ProtocolSettings, TrainStep, train
+from planner.simulation import Loss, SearchParams
+from planner.strategies import (
+    CooperativeStrategy,
+    GreedyStrategy,
+    LawnMowerStrategy,
+    RandomStrategy,
+    Strategy,
+)
+from planner.targets import DetectionModel, TargetTracker
+from planner.team import TeamState, make_team
+
+
+@dataclass
+class SearchParts:
+    """Everything a runner needs to drive one search of a scenario (fresh objects per call).
+
+    ``team``: the team at ``t = 0`` with its first queue; ``z_prior``: (lx, ly) a priori map
+    before the start scan; ``steps``: the search's length (``learning.n_eval`` with a protocol);
+    ``protocol``: the Sec. 8 phases, None without ``[learning]``; ``rng`` the planner's
+    generator and ``sense_rng`` the targets' sensor stream.
+    """
+
+    team: TeamState
+    z_prior: NDArray[np.float64]
+    params: SearchParams
+    strategy: Strategy
+    estimator: OccupancyEstimator | None
+    losses: tuple[Loss, ...]
+    targets: TargetTracker | None
+    protocol: ProtocolSettings | None
+    steps: int
+    rng: np.random.Generator
+    sense_rng: np.random.Generator
+    trained: list[TrainStep] | None = None
+
+    def train(self) -> list[TrainStep]:
+        """Run the protocol's training phase once (if any), freezing a learned estimator.
+
+        Later calls return the same steps without training again.
+        """
+        if self.trained is None:
+            self.trained = [] if self.protocol is None else train(
+                self.team.copy(), self.z_prior, self.strategy, self.params, self.rng,
+                self.protocol, self.estimator)
+        return self.trained
+
+    @property
+    def copies(self) -> int:
+        """OCL network copies made so far (0 for any other estimator)."""
+        return int(getattr(self.estimator, "copies", 0))
+
+
+def build_search(scenario: Scenario) -> SearchParts:
+    """Build the search of ``scenario``: team, map, strategy, estimator, losses, targets, phases."""
+    seeds = np.random.SeedSequence(scenario.seed)
+    rng = np.random.default_rng(seeds)
+    sense_rng = np.random.default_rng(seeds.spawn(1)[0])
+    estimator = build_estimator(scenario, rng)
+    protocol = build_protocol(scenario, estimator)
+    return SearchParts(
+        team=build_team(scenario),
+        z_prior=scenario.initial_map(),
+        params=SearchParams(scenario.grid, scenario.sensor.eta, scenario.sensor.C),
+        strategy=build_strategy(scenario, estimator),
+        estimator=estimator,
+        losses=tuple(Loss(loss.vehicle, loss.step) for loss in scenario.losses),
+        targets=build_targets(scenario),
+        protocol=protocol,
+        steps=scenario.steps if protocol is None else protocol.n_eval,
+        rng=rng,
+        sense_rng=sense_rng,
+    )
+
+
+def build_team(scenario: Scenario) -> TeamState:
+    """Build the team at ``t = 0``: start states, first moves, a queue of ``plan_ahead``."""
+    x, y, o = scenario.start_states
+    return make_team(scenario.grid, x, y, o, first_moves=scenario.first_moves,
+                     plan_ahead=scenario.strategy.plan_ahead)
+
+
+def build_estimator(scenario: Scenario, rng: np.random.Generator) -> OccupancyEstimator | None:
+    """Build the occupancy estimator of a cooperative strategy (None for the others).
+
+    ``"learned"`` builds a :class:`planner.learning.LearnedEstimator` from ``[learning]`` (mode,
+    hidden units, pi, alpha, LM settings), its initial weights drawn from ``rng``.
+    """
+    kind = scenario.strategy.estimator_kind
+    if kind is None:
+        return None
+    if kind == "alone":
+        return AloneEstimator()
+    if kind == "uniform":
+        return UniformCompetitorEstimator()
+    from planner.learning import LearnedEstimator, LearningSettings  # imports torch
+    from planner.levenberg_marquardt import LMSettings
+
+    learning = scenario.learning
+    if learning is None:  # refused by the schema: "learned" needs [learning]
+        raise ValueError("strategy.estimator = learned needs a [learning] section")
+    settings = LearningSettings(
+        mode=learning.mode, hidden=learning.hidden, pi=learning.pi, alpha=learning.alpha,
+        lm=LMSettings(**learning.lm.model_dump()),
+    )
+    return LearnedEstimator(scenario.team.n_vehicles, settings, rng)
+
+
+def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
+    """Build ``[strategy]`` as a planner strategy (``estimator`` from :func:`build_estimator`).
+
+    Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
+    (:class:`~planner.lookahead.LookaheadStrategy`).
+    """
+    st, eta = scenario.strategy, scenario.sensor.eta
+    if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
+        return LookaheadStrategy(eta, st.plan_ahead, estimator, st.tie_break)
+    if st.kind == "greedy":
+        return GreedyStrategy(eta, st.tie_break)
+    if st.kind == "cooperative":
+        if estimator is None:  # excluded: cooperative always has an estimator kind
+            raise ValueError("a cooperative strategy needs an estimator")
+        return CooperativeStrategy(eta, estimator, st.tie_break)
+    if st.kind == "random":
+        return RandomStrategy()
+    return LawnMowerStrategy(scenario.grid)
+
+
+def build_targets(scenario: Scenario) -> TargetTracker | None:
+    """Build the ground-truth targets' tracker (evidential map, confirmations), or None."""
+    t = scenario.targets
+    if t is None:
+        return None
+    cells = np.array(t.cells, dtype=np.int64).reshape(-1, 2)
+    m_e = 1.0 - scenario.sensor.eta if t.m_e is None else t.m_e
+    return TargetTracker(
+        area=scenario.grid, tx=cells[:, 0], ty=cells[:, 1],
+        model=DetectionModel(t.p_detect, t.p_false_alarm), bpa=SensorBPA.of(t.m_f, m_e),
+        confirm_belief=t.confirm_belief, z0=scenario.prior,
+    )
+
+
+def build_protocol(
+    scenario: Scenario, estimator: OccupancyEstimator | None
+) -> ProtocolSettings | None:
+    """Build the Sec. 8 phases of a scenario with ``[learning]`` (None without one).
+
+    A strategy with nothing to learn (no learned estimator) skips the training phase.
+    """
+    learning = scenario.learning
+    if learning is None:
+        return None
+    learns = estimator is not None and hasattr(estimator, "learning")
+    return ProtocolSettings(n_train=learning.n_train if learns else 0, n_eval=learning.n_eval,
+                            reset_after_visits=learning.reset_after_visits)
+
+
+def strategy_label(scenario: Scenario) -> str:
+    """Short name of the strategy for tables: the learning mode, or kind and estimator."""
+    st = scenario.strategy
+    kind = st.estimator_kind
+    if kind == "learned" and scenario.learning is not None:
+        return scenario.learning.mode
+    label = st.kind if kind is None else f"{st.kind}-{kind}"
+    return label if st.plan_ahead == 1 else f"{label}-q{st.plan_ahead}"
