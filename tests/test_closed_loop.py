@@ -335,3 +335,25 @@ def test_footprint_sensor_scans_every_covered_cell(tmp_path: Path) -> None:
 ])
 def test_fallback_reasons_group_by_kind_not_by_measured_figure(reason: str, kind: str) -> None:
     assert _reason_kind(reason) == kind
+
+
+def test_flown_run_senses_targets_from_flown_scans_as_its_grid_twin(tmp_path: Path) -> None:
+    """``[targets]`` in a flown run: detected from the flown scans, written as on the grid.
+
+    With every visit flown the flown scans are the grid's, so the targets' table and the
+    summary's targets section equal the grid run's, draw for draw.
+    """
+    from bridge.runners.grid import run_grid
+
+    sc = _scenario(tmp_path, steps=10, count=2,
+                   extra="[targets]\ncells = [[1, 1], [3, 2]]\np_detect = 0.9\n")
+    flown = run_flight(sc, tmp_path / "flown", progress=False, plots=False, recording=False)
+    assert flown.record.visit_share == 1.0
+    grid_sc = sc.model_copy(update={"flight": None})
+    grid = run_grid(grid_sc, tmp_path / "grid", progress=False, plots=False)
+    assert flown.summary["targets"] == grid.summary["targets"]
+    assert flown.summary["targets"]["count"] == 2
+    for name in ("targets.csv",):
+        assert (tmp_path / "flown" / name).read_text() == (tmp_path / "grid" / name).read_text()
+    np.testing.assert_array_equal(np.load(tmp_path / "flown" / "final_belief.npy"),
+                                  np.load(tmp_path / "grid" / "final_belief.npy"))

@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from bridge.cli.messages import protocol_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 
 VIEW_HINT = "rerun {path}"
@@ -37,6 +38,8 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
     f = s["flight"]
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
     print(f"wrote {out}")
+    if (line := protocol_line(s)) is not None:
+        print(line)
     print(
         f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps "
         f"({f['flight_time_s']:.0f} s of flight); steps to certainty {reached}"

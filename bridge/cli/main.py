@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bridge.cli.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
+from bridge.cli.messages import protocol_line
 from bridge.config.scenario import ScenarioError, load_scenario
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
@@ -127,6 +128,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = result.summary
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
     print(f"wrote {out}")
+    if (line := protocol_line(s)) is not None:
+        print(line)
     print(
         f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps; "
         f"steps to certainty {reached}"
