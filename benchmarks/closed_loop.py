@@ -35,6 +35,7 @@ import numpy as np
 
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
+from bridge.loop.preflight import preflight
 from bridge.outputs.flight_records import steps_to
 from flight.frame import LocalFrame
 from flight.models import make_fdm, trim_level
@@ -118,10 +119,11 @@ def main() -> None:
     spec = sc.flight
     if spec is None:
         raise SystemExit(f"{args.scenario} has no [flight] section")
+    profile = preflight(sc)  # measured once, outside the timed runs
     n = sc.team.n_vehicles
     print(f"scenario {sc.name}: {n} x {spec.model_names}, {sc.area.lx} x {sc.area.ly} cells of "
-          f"{spec.cell_size_m:g} m, {sc.steps} steps of {spec.dt_step:.2f} s "
-          f"({sc.steps * spec.dt_step:.0f} s of mission), strategy {sc.strategy.kind}, "
+          f"{spec.cell_size_m:g} m, {sc.steps} steps of {profile.dt_step_s:.2f} s "
+          f"({sc.steps * profile.dt_step_s:.0f} s of mission), strategy {sc.strategy.kind}, "
           f"seed {sc.seed}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
 
     t0 = time.perf_counter()
@@ -133,7 +135,7 @@ def main() -> None:
     def bare() -> float:
         """Mean over the team's models of the best of three short bare measurements."""
         return float(np.mean([
-            max(bare_jsbsim_rate(m, rate_hz, args.bare_seconds / 3, spec.nominal_airspeed)
+            max(bare_jsbsim_rate(m, rate_hz, args.bare_seconds / 3, profile.airspeed_mps)
                 for _ in range(3))
             for m in spec.model_names
         ]))
@@ -145,10 +147,10 @@ def main() -> None:
     rates = [bare()]
     interleaved = []
     for w in args.workers:
-        side = InterleavedBare(spec.model_names[0], rate_hz, spec.nominal_airspeed,
+        side = InterleavedBare(spec.model_names[0], rate_hz, profile.airspeed_mps,
                                args.interleave_seconds)  # fmt: skip
         t0, c0 = time.perf_counter(), cpu_seconds()
-        rec = fly_search(sc, workers=w, progress=side)
+        rec = fly_search(sc, workers=w, progress=side, profile=profile)
         wall = time.perf_counter() - t0 - side.wall_s
         cpu = cpu_seconds() - c0 - side.cpu_s
         rates.append(bare())

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+
+import numpy as np
 
 G0 = 9.80665
 """Standard gravity, m/s^2."""
@@ -164,14 +166,6 @@ def measure_trim_range(model: str, aircraft_dir: str | None = None) -> TrimRange
     return TrimRange(model, lo_ok, lo_alpha, hi_ok, MEASURE_ALTITUDE_M)
 
 
-@functools.lru_cache(maxsize=8)
-def _trim_fdm(model: str, aircraft_dir: str | None) -> object:
-    """One JSBSim instance per model for the trim checks below (re-trimmed for each check)."""
-    from flight.models import make_fdm
-
-    return make_fdm(model, aircraft_dir)
-
-
 @functools.lru_cache(maxsize=512)
 def trims_level_at(
     model: str, aircraft_dir: str | None, altitude_m: float, airspeed_mps: float
@@ -179,35 +173,78 @@ def trims_level_at(
     """Whether ``model`` trims level at ``airspeed_mps`` (true) ``altitude_m`` above sea level.
 
     The speed range of ``measure_trim_range`` holds at its altitude only: thin air raises the
-    stall speed and lowers a piston engine's top speed.
+    stall speed and lowers a piston engine's top speed. Each answer trims a freshly loaded
+    model, so it does not depend on what was trimmed before (JSBSim's trim starts from the
+    state the previous one left).
     """
-    from flight.models import TrimError, trim_level
+    from flight.models import TrimError, make_fdm, trim_level
 
+    fdm = make_fdm(model, aircraft_dir)
     try:
-        fdm: Any = _trim_fdm(model, aircraft_dir)
         trim_level(fdm, 45.0, 8.0, altitude_m, 0.0, 0.0, airspeed_mps)
     except TrimError:
         return False
     return True
 
 
-def highest_level_altitude(
-    model: str, aircraft_dir: str | None, airspeeds: tuple[float, ...], below_m: float
-) -> float:
-    """Highest altitude (m, to 1 %) below ``below_m`` where ``model`` trims at all ``airspeeds``.
+def flies_level_at(
+    models: tuple[str, ...], aircraft_dir: str | None, altitude_m: float,
+    airspeeds: tuple[float, ...],
+) -> bool:
+    """Whether every one of ``models`` trims level at all ``airspeeds`` at ``altitude_m``."""
+    return all(trims_level_at(m, aircraft_dir, altitude_m, v) for m in models for v in airspeeds)
 
-    0 when it trims at none of them even near the ground (bisection on :func:`trims_level_at`).
+
+LEVEL_FLOOR_M = 10.0
+"""Lowest altitude (m) searched for level flight."""
+
+LEVEL_CEILING_M = 12000.0
+"""Highest altitude (m) searched for level flight."""
+
+
+def level_band(
+    models: tuple[str, ...], aircraft_dir: str | None, airspeeds: tuple[float, ...],
+    near_m: float, step_m: float = 100.0,
+) -> tuple[int, int] | None:
+    """Altitudes (m, whole metres) near ``near_m`` between which all ``models`` fly level.
+
+    Probes ``near_m``, then ever farther on either side (``step_m`` times 1, 2, 4, ...), then
+    :data:`MEASURE_ALTITUDE_M` and every ``step_m`` from the floor up, within
+    ``[LEVEL_FLOOR_M, LEVEL_CEILING_M]``, for an altitude where :func:`flies_level_at` holds;
+    then bisects each edge of that band to 1 m. Both edges returned fly; None when no probe does.
     """
-    if not all(trims_level_at(model, aircraft_dir, 10.0, v) for v in airspeeds):
-        return 0.0
-    lo, hi = 10.0, below_m
-    while hi - lo > 0.01 * hi:
-        mid = 0.5 * (lo + hi)
-        if all(trims_level_at(model, aircraft_dir, mid, v) for v in airspeeds):
-            lo = mid
+    def flies(alt: float) -> bool:
+        return flies_level_at(models, aircraft_dir, float(alt), airspeeds)
+
+    probes = [near_m] + [near_m + s * step_m * 2.0**k for k in range(8) for s in (-1, 1)]
+    probes += [MEASURE_ALTITUDE_M, *np.arange(LEVEL_FLOOR_M, LEVEL_CEILING_M, step_m)]
+    found = next((round(a) for a in probes
+                  if LEVEL_FLOOR_M <= a <= LEVEL_CEILING_M and flies(round(a))), None)
+    if found is None:
+        return None
+    return _edge(flies, found, -step_m), _edge(flies, found, step_m)
+
+
+def _edge(flies: Callable[[float], bool], ok: int, step_m: float) -> int:
+    """Last altitude (m, whole metres) that flies going from ``ok`` in ``step_m``'s direction."""
+    bound = LEVEL_CEILING_M if step_m > 0 else LEVEL_FLOOR_M
+    bad: int | None = None
+    k = 0
+    while bad is None:
+        nxt = round(ok + step_m * 2.0**k)
+        if (nxt - bound) * step_m >= 0:
+            nxt = round(bound)
+            if nxt == ok or flies(nxt):
+                return nxt
+            bad = nxt
+        elif flies(nxt):
+            ok, k = nxt, k + 1
         else:
-            hi = mid
-    return lo
+            bad = nxt
+    while abs(bad - ok) > 1:
+        mid = (ok + bad) // 2
+        ok, bad = (mid, bad) if flies(mid) else (ok, mid)
+    return ok
 
 
 @functools.lru_cache(maxsize=32)

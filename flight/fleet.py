@@ -16,18 +16,19 @@ import signal
 import threading
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from flight.envelope import Envelope, TrimRange, measure_trim_range
+from flight.envelope import Envelope, TrimRange
 from flight.reference import Reference, TimedWaypoints
 
 if TYPE_CHECKING:
     from flight.guidance import Authority, FlownTrack
+    from flight.trajectory import TrajectorySettings
 
 FT = 0.3048
 """Metres per foot."""
@@ -57,6 +58,8 @@ class VehicleSetup:
     ``start``: ``(east, north, up)`` m and ``heading`` rad of the trimmed start, at
     ``airspeed_mps``. ``origin``: ``(lat deg, lon deg, alt m)`` of the local frame.
     ``keep_in``: the rectangle (m) the trajectory generator keeps its references in.
+    ``trim_range`` and ``authority``: the model's, measured once by the caller (a worker
+    process would otherwise measure them again); ``trajectory``: the generator's settings.
     """
 
     vehicle_id: int
@@ -67,11 +70,11 @@ class VehicleSetup:
     start: tuple[float, float, float]
     heading_rad: float
     airspeed_mps: float
+    trim_range: TrimRange
+    authority: Authority
+    trajectory: TrajectorySettings
     wind: Wind | None = None
-    trajectory: dict[str, Any] = field(default_factory=dict)
     rate_hz: float = 120.0
-    trim_range: TrimRange | None = None
-    authority: Authority | None = None
     keep_in: tuple[float, float, float, float] | None = None
 
 
@@ -120,7 +123,7 @@ class VehicleStack:
         from flight.aircraft import Aircraft
         from flight.frame import LocalFrame
         from flight.guidance import Autopilot, AutopilotGains
-        from flight.trajectory import TrajectoryGenerator, TrajectorySettings
+        from flight.trajectory import TrajectoryGenerator
 
         self.setup = setup
         frame = LocalFrame(*setup.origin)
@@ -132,14 +135,12 @@ class VehicleStack:
         self.aircraft.trim(e, n, u, setup.heading_rad, setup.airspeed_mps)
         if setup.wind is not None:
             set_wind(self.aircraft.fdm, setup.wind)
-        gains = None
-        if setup.authority is not None:
-            gains = AutopilotGains.derive(
-                setup.envelope, setup.authority, max(self.aircraft.trim_controls.throttle, 0.1)
-            )
+        gains = AutopilotGains.derive(
+            setup.envelope, setup.authority, max(self.aircraft.trim_controls.throttle, 0.1)
+        )
         self.autopilot = Autopilot(self.aircraft, setup.envelope, gains=gains)
         self.generator = TrajectoryGenerator(
-            setup.envelope, TrajectorySettings(**setup.trajectory),
+            setup.envelope, setup.trajectory,
             wind_en=(wind_vector(setup.wind) if setup.wind is not None and setup.wind.planned
                      else (0.0, 0.0)),
             keep_in=setup.keep_in,
@@ -302,26 +303,6 @@ def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
             conn.send(("error", f"{type(err).__name__}: {err}"))
 
 
-def _with_measurements(setups: list[VehicleSetup]) -> list[VehicleSetup]:
-    """``setups`` carrying each model's trim range and authority, measured once here (cached).
-
-    Worker processes start with empty caches: without this each would re-measure both by
-    trimming and flying its models (about 2 CPU s per model and worker).
-    """
-    import dataclasses
-
-    from flight.guidance import measure_authority
-
-    return [
-        dataclasses.replace(
-            s,
-            trim_range=s.trim_range or measure_trim_range(s.model, s.aircraft_dir),
-            authority=s.authority or measure_authority(s.model, s.aircraft_dir),
-        )
-        for s in setups
-    ]
-
-
 class Fleet:
     """All vehicles' stacks; ``workers > 1`` spreads them over that many processes.
 
@@ -342,7 +323,6 @@ class Fleet:
         if self.workers == 1:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
             return
-        setups = _with_measurements(setups)
         ctx = mp.get_context("spawn")
         groups = [setups[k :: self.workers] for k in range(self.workers)]
         own = groups.pop()  # the smallest group stays here (the slices are largest first)

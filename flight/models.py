@@ -20,6 +20,8 @@ from pathlib import Path
 
 import jsbsim
 
+from flight.catalog import available_models
+
 FT = 0.3048
 """Metres per foot."""
 
@@ -35,19 +37,6 @@ class UnknownModelError(ValueError):
 
 class TrimError(RuntimeError):
     """JSBSim could not trim the aircraft in level flight at the requested condition."""
-
-
-def bundled_aircraft_dir() -> Path:
-    """Folder of the aircraft models shipped with the ``jsbsim`` package."""
-    return Path(jsbsim.get_default_root_dir()) / "aircraft"
-
-
-def available_models(aircraft_dir: str | os.PathLike[str] | None = None) -> list[str]:
-    """Model names (``<name>/<name>.xml``) in ``aircraft_dir``, or bundled if None; sorted."""
-    root = Path(aircraft_dir) if aircraft_dir is not None else bundled_aircraft_dir()
-    if not root.is_dir():
-        return []
-    return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").is_file())
 
 
 @contextlib.contextmanager

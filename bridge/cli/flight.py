@@ -22,13 +22,15 @@ VIEW_HINT = "rerun {path}"
 def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
     """Fly a scenario that has ``[flight]`` and write its run folder; print what it wrote."""
     from bridge.cli.exits import EXIT_INTERRUPTED
+    from bridge.loop.preflight import preflight
     from bridge.outputs.flight_records import FLIGHT_FILES
     from bridge.runners.flown import run_flight
 
+    profile = preflight(scenario, source=str(args.scenario))
     try:
         result = run_flight(
             scenario, out, progress=not args.quiet, plots=not args.no_plots,
-            workers=getattr(args, "workers", None),
+            workers=getattr(args, "workers", None), profile=profile,
         )
     except KeyboardInterrupt:
         print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
@@ -63,19 +65,25 @@ def add_validate(parser: argparse.ArgumentParser) -> None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
-    from bridge.loop.validate import check_scenario, fly_check, format_checks, format_fly_checks
+    from bridge.loop.preflight import preflight
+    from bridge.loop.validate import (
+        check_scenario,
+        flight_to_validate,
+        fly_check,
+        format_checks,
+        format_fly_checks,
+    )
 
     scenario = load_scenario(args.scenario)
-    checks = check_scenario(scenario)
-    spec = scenario.flight
-    if spec is None:  # check_scenario raised already
-        raise ScenarioError(f"{args.scenario}: no [flight] section")
-    print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {spec.dt_step:.2f} s, "
+    spec = flight_to_validate(scenario)
+    profile = preflight(scenario, source=str(args.scenario))
+    checks = check_scenario(scenario, profile)
+    print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {profile.dt_step_s:.2f} s, "
           f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
     print(format_checks(checks))
     ok = all(c.flyable for c in checks)
     if args.fly:
-        flown = fly_check(scenario)
+        flown = fly_check(scenario, profile)
         print()
         print("flown: the worst turns the planner may order (circle, reversals, diagonal runs)")
         print(format_fly_checks(flown))

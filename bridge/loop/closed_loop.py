@@ -20,7 +20,7 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
    the edge, and its queued moves become the allowed move nearest to straight on).
 
 Time: one planner step is ``dt_step`` seconds (default ``cell / airspeed``); see
-:mod:`bridge.config.flight` for how diagonal steps are kept on schedule. Aircraft that crash,
+:mod:`flight.schedule` for how diagonal steps are kept on schedule. Aircraft that crash,
 stall, return NaN or leave area-plus-margin leave the team with their reason and time; the rest
 carry on.
 """
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.flight import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame, radians_to_heading, track_heading
 from bridge.loop.flight_log import FlightLog, StepFlown
+from bridge.loop.preflight import FlightProfile
 from bridge.loop.sensing import scan_counts
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import flight_setup, vehicle_setups
@@ -194,8 +194,11 @@ def fly_search(
     workers: int | None = None,
     progress: ProgressFn | None = None,
     log: FlightLog | None = None,
+    profile: FlightProfile | None = None,
 ) -> FlightRecord:
     """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record.
+
+    ``profile``: the scenario's :func:`bridge.loop.preflight.preflight` (run here if not given).
 
     ``log``: filled step by step (each step committed whole once flown), so a caller holding it
     can take :meth:`FlightLog.record` of the finished steps when this raises, e.g. on
@@ -206,7 +209,7 @@ def fly_search(
 
     log = FlightLog() if log is None else log
     wall_start = time.perf_counter()
-    setup = flight_setup(scenario, workers=workers)
+    setup = flight_setup(scenario, profile, workers=workers)
     frame, area, dt = setup.frame, scenario.grid, setup.dt_step_s
     n_steps = scenario.steps if steps is None else steps
     eta = float(scenario.sensor.eta)

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from bridge.config.errors import ScenarioError
-from bridge.config.flight import TRAJECTORY_SETTINGS
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame, heading_to_radians
+from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from flight.envelope import Envelope
 from flight.fleet import Fault, VehicleSetup, Wind
+from flight.trajectory import TrajectorySettings
 from planner.team import TeamState
 
 KEEP_IN_M = 20.0
@@ -25,12 +25,13 @@ class FlightSetup:
     """A scenario's ``[flight]`` section resolved for ``n`` vehicles (SI units).
 
     ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
-    step}`` scheduled removals (the grid model's ``[[losses]]``).
+    step}`` scheduled removals (the grid model's ``[[losses]]``). ``profiles``: each vehicle's
+    model as measured by :func:`bridge.loop.preflight.preflight`.
     """
 
     frame: GridFrame
     models: tuple[str, ...]
-    envelopes: tuple[Envelope, ...]
+    profiles: tuple[ModelProfile, ...]
     aircraft_dir: str | None
     airspeed_mps: float
     dt_step_s: float
@@ -40,14 +41,26 @@ class FlightSetup:
     workers: int
     faults: dict[int, tuple[int, Fault]]
     losses: dict[int, int]
-    trajectory: dict[str, Any]
+    trajectory: TrajectorySettings
+
+    @property
+    def envelopes(self) -> tuple[Envelope, ...]:
+        """Each vehicle's envelope (the scenario's bank limit and nominal speed applied)."""
+        return tuple(p.envelope for p in self.profiles)
 
 
-def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSetup:
-    """Resolve ``scenario.flight`` (raises ScenarioError when the scenario has none)."""
+def flight_setup(
+    scenario: Scenario, profile: FlightProfile | None = None, *, workers: int | None = None
+) -> FlightSetup:
+    """Resolve ``scenario.flight`` with its pre-flight ``profile`` (run here when not given).
+
+    Raises ScenarioError when the scenario has no ``[flight]`` or fails the pre-flight checks.
+    """
     spec = scenario.flight
     if spec is None:
         raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+    if profile is None:
+        profile = preflight(scenario)
     # the model list and the failures were checked against the team when the scenario was read
     models = spec.models_for(scenario.team.n_vehicles)
     faults: dict[int, tuple[int, Fault]] = {f.vehicle: (f.step, f.kind) for f in spec.failures}
@@ -63,10 +76,10 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
     return FlightSetup(
         frame=frame,
         models=models,
-        envelopes=tuple(spec.envelope(m) for m in models),
+        profiles=tuple(profile.of(m) for m in models),
         aircraft_dir=spec.aircraft_dir,
-        airspeed_mps=spec.nominal_airspeed,
-        dt_step_s=spec.dt_step,
+        airspeed_mps=profile.airspeed_mps,
+        dt_step_s=profile.dt_step_s,
         tolerance_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
         footprint_radius_m=None if spec.footprint_radius_m is None else float(
             spec.footprint_radius_m),
@@ -74,7 +87,7 @@ def flight_setup(scenario: Scenario, *, workers: int | None = None) -> FlightSet
         workers=int(workers if workers is not None else spec.workers),
         faults=faults,
         losses=dict(scenario.loss_schedule),
-        trajectory=dict(TRAJECTORY_SETTINGS),
+        trajectory=profile.trajectory,
     )
 
 
@@ -89,7 +102,8 @@ def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
     return [
         VehicleSetup(
             vehicle_id=int(state.ids[i]), model=setup.models[i],
-            aircraft_dir=setup.aircraft_dir, envelope=setup.envelopes[i],
+            aircraft_dir=setup.aircraft_dir, envelope=setup.profiles[i].envelope,
+            trim_range=setup.profiles[i].trim_range, authority=setup.profiles[i].authority,
             origin=(fr.origin_lat_deg, fr.origin_lon_deg, fr.origin_alt_m),
             start=(float(e[i]), float(n[i]), float(up[i])), heading_rad=float(psi[i]),
             airspeed_mps=setup.airspeed_mps, wind=setup.wind, trajectory=setup.trajectory,

@@ -2,11 +2,12 @@
 
 :func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
 ``V`` and the bank the trajectory generator plans references to
-(:func:`bridge.config.flight.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
+(:func:`flight.schedule.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
 left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
 45-degree turn per cell is flyable when each cell edge holds the two tangent lengths
 ``R tan(22.5 deg)`` (straight edges flown at ``V``, diagonal edges at ``sqrt(2) V``), and the
-smallest such cell is reported (:func:`bridge.config.flight.smallest_cell`).
+smallest such cell is reported (:func:`flight.schedule.smallest_cell`). Both read the models as
+:func:`bridge.loop.preflight.preflight` measured them.
 
 :func:`fly_check` then flies it: one aircraft of each model flies a route of the worst turns the
 planner can order (a full circle of 45-degree turns, left-right reversals every cell, a long
@@ -25,9 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.flight import DIAGONAL, planning_bank_rad, schedule_lag, smallest_cell
+from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario, ScenarioError
+from bridge.loop.preflight import FlightProfile, preflight
 from flight.envelope import G0, turn_radius
+from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
 
 WORST_TURNS = np.array(
     [0, 1, 0, 0, 0]            # straight, then a long diagonal run (speed up to sqrt(2) V)
@@ -78,22 +81,29 @@ class ModelCheck:
         )
 
 
-def check_scenario(scenario: Scenario) -> list[ModelCheck]:
-    """Geometric check of every model in ``scenario.flight`` (ScenarioError without one)."""
-    from bridge.config.flight import STALL_MARGIN
-
-    spec = scenario.flight
-    if spec is None:
+def flight_to_validate(scenario: Scenario) -> FlightSpec:
+    """Return ``scenario.flight``; a scenario without one is refused (ScenarioError)."""
+    if scenario.flight is None:
         raise ScenarioError(
             f"{scenario.name}: no [flight] section to validate; expected a scenario with one "
             "(validate checks that the aircraft can fly the planner's turns; grid-only runs "
             "need no check)"
         )
-    v = spec.nominal_airspeed
+    return scenario.flight
+
+
+def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> list[ModelCheck]:
+    """Geometric check of every model in ``scenario.flight`` with its pre-flight ``profile``.
+
+    Without a ``profile`` :func:`preflight` runs here (ScenarioError without ``[flight]``).
+    """
+    spec = flight_to_validate(scenario)
+    profile = preflight(scenario) if profile is None else profile
+    v = profile.airspeed_mps
     out = []
     for model in spec.model_names:
-        env = spec.envelope(model)
-        bank = planning_bank_rad(env)
+        m = profile.of(model)
+        env, bank = m.envelope, m.planning_bank_rad
         out.append(ModelCheck(
             model=model, airspeed_mps=v, diagonal_airspeed_mps=DIAGONAL * v,
             v_low_mps=env.v_min_mps * (1.0 + STALL_MARGIN), v_max_mps=env.v_max_mps,
@@ -102,8 +112,8 @@ def check_scenario(scenario: Scenario) -> list[ModelCheck]:
             turn_radius_diagonal_m=turn_radius(DIAGONAL * v, bank),
             turn_cell_m=smallest_cell(v, bank), schedule_lag_m=schedule_lag(v),
             box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
-            min_cell_m=spec.smallest_cell_for(model), cell_m=float(spec.cell_size_m),
-            wind_mps=spec.wind_speed,
+            min_cell_m=m.smallest_cell_m, cell_m=float(spec.cell_size_m),
+            wind_mps=profile.wind_mps,
         ))
     return out
 
@@ -144,17 +154,22 @@ class FlyCheck:
         )
 
 
-def fly_check(scenario: Scenario, turns: NDArray[np.int64] | None = None) -> list[FlyCheck]:
-    """Fly the worst-case route once per model of ``scenario.flight`` and report the figures."""
-    from bridge.loop.closed_loop import flight_setup
+def fly_check(
+    scenario: Scenario, profile: FlightProfile | None = None,
+    turns: NDArray[np.int64] | None = None,
+) -> list[FlyCheck]:
+    """Fly the worst-case route once per model of ``scenario.flight`` and report the figures.
+
+    ``profile``: the scenario's pre-flight profile (run here if not given).
+    """
+    from bridge.loop.setup import flight_setup
     from flight.fleet import StepOrder, VehicleSetup, VehicleStack
     from flight.reference import TimedWaypoints
     from flight.routes import turn_route
 
-    setup = flight_setup(scenario, workers=1)
-    spec = scenario.flight
-    if spec is None:  # flight_setup raised already
-        raise ScenarioError(f"{scenario.name}: no [flight] section")
+    spec = flight_to_validate(scenario)
+    profile = preflight(scenario) if profile is None else profile
+    setup = flight_setup(scenario, profile, workers=1)
     route = WORST_TURNS if turns is None else np.asarray(turns, dtype=np.int64)
     s, dt, v = setup.frame.cell_size_m, setup.dt_step_s, setup.airspeed_mps
     start = (0.5 * s, 0.5 * s)
@@ -163,12 +178,14 @@ def fly_check(scenario: Scenario, turns: NDArray[np.int64] | None = None) -> lis
     up = setup.frame.base_altitude_m
     out = []
     for model in spec.model_names:
-        env = spec.envelope(model)
+        m = profile.of(model)
+        env = m.envelope
         stack = VehicleStack(VehicleSetup(
             vehicle_id=0, model=model, aircraft_dir=setup.aircraft_dir, envelope=env,
             origin=(setup.frame.origin_lat_deg, setup.frame.origin_lon_deg, 0.0),
             start=(start[0], start[1], up), heading_rad=0.0, airspeed_mps=v,
-            wind=setup.wind, trajectory=setup.trajectory,
+            trim_range=m.trim_range, authority=m.authority, trajectory=setup.trajectory,
+            wind=setup.wind,
         ))
         reports: list[dict[str, float]] = []
         visits = boxes = fallbacks = 0

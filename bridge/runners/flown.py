@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
+from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.outputs.run_folder import RunFolder
 
@@ -46,6 +47,7 @@ def run_flight(
     recording: bool = True,
     compare_grid: bool = True,
     workers: int | None = None,
+    profile: FlightProfile | None = None,
 ) -> FlightRunResult:
     """Fly ``scenario`` and write its run folder ``out``; returns the result.
 
@@ -54,7 +56,11 @@ def run_flight(
     or failing part way still writes every output for the steps it finished, its ``flight``
     section marked ``"partial": true`` with ``steps_flown`` (no grid-only comparison), and
     the summary's status ``"interrupted"`` or ``"failed"``; then the exception carries on.
+    ``profile``: the scenario's pre-flight profile; without one :func:`preflight` runs first,
+    so a refused scenario writes no folder.
     """
+    if profile is None:
+        profile = preflight(scenario)
     out = Path(out)
     area, C = scenario.grid, float(scenario.sensor.C)
     bar = _progress_bar(scenario.steps) if progress else None
@@ -76,7 +82,9 @@ def run_flight(
                     bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
 
             try:
-                record = fly_search(scenario, workers=workers, progress=on_step, log=log)
+                record = fly_search(
+                    scenario, workers=workers, progress=on_step, log=log, profile=profile
+                )
             except BaseException:
                 if bar is not None:
                     bar.close()

@@ -1,0 +1,257 @@
+"""The pre-flight step: every check that needs the aircraft models, and what it measured.
+
+Reading a scenario checks only its schema (:mod:`bridge.config.flight`); before a flight,
+:func:`preflight` measures each model (envelope by trim sweeps, control authority) and checks
+the ``[flight]`` section against them: the speed band the team shares, the wind against that
+band, the airspeed in it, the bank limit against each model's, the cell against the smallest
+flyable one (:mod:`flight.schedule`), and level trim at the step airspeeds in the lowest and
+highest layer. A refusal raises :class:`ScenarioError` with one line naming the field, the value
+and what is accepted. The answer is a :class:`FlightProfile`, the one object the loop's set-up
+and the fleet read the measured quantities from (workers get it, they do not re-measure).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from bridge.config.errors import FieldProblem, ScenarioError
+from bridge.config.flight import FlightSpec
+from bridge.config.scenario import Scenario
+from flight.envelope import (
+    LEVEL_FLOOR_M,
+    Envelope,
+    TrimRange,
+    envelope_for,
+    flies_level_at,
+    level_band,
+    measure_trim_range,
+)
+from flight.guidance import Authority, measure_authority
+from flight.schedule import (
+    ACCEL_MPS2,
+    DIAGONAL,
+    FLOWN_TRAJECTORY,
+    derived_airspeed,
+    planning_bank_rad,
+    schedule_band,
+    schedule_cell,
+    schedule_lag,
+    smallest_cell,
+    smallest_cell_for,
+    speed_band,
+)
+from flight.trajectory import TrajectorySettings
+
+
+@dataclass(frozen=True)
+class ModelProfile:
+    """One model as measured for a scenario's flight (SI units, rad).
+
+    ``envelope``: the measured envelope with the scenario's bank limit and nominal speed
+    applied; ``planning_bank_rad``: the bank references are planned to; ``smallest_cell_m``:
+    the smallest cell this model flies the scenario's turns and schedule in.
+    """
+
+    model: str
+    envelope: Envelope
+    trim_range: TrimRange
+    authority: Authority
+    planning_bank_rad: float
+    smallest_cell_m: float
+
+
+@dataclass(frozen=True)
+class FlightProfile:
+    """A scenario's flight as checked before it flies: the measured models and the timing.
+
+    ``speed_band``: ``(lowest, highest)`` airspeed (m/s) every model holds, stall margin kept;
+    ``schedule_band``: the ground speeds the schedule may ask in the steady ``wind_mps``;
+    ``airspeed_mps``: the nominal straight-step ground speed; ``dt_step_s``: s per step.
+    """
+
+    models: tuple[ModelProfile, ...]
+    speed_band: tuple[float, float]
+    schedule_band: tuple[float, float]
+    wind_mps: float
+    airspeed_mps: float
+    dt_step_s: float
+    trajectory: TrajectorySettings
+
+    def of(self, model: str) -> ModelProfile:
+        """Return ``model``'s profile (one of the scenario's models)."""
+        return next(m for m in self.models if m.model == model)
+
+
+def preflight(scenario: Scenario, *, source: str = "scenario") -> FlightProfile:
+    """Measure ``scenario``'s models and check its ``[flight]`` against them.
+
+    Raises ScenarioError ``"<source>: flight.<field> = <value>: expected ..."`` for the first
+    problem (or when the scenario has no ``[flight]``).
+    """
+    spec = scenario.flight
+    if spec is None:
+        raise ScenarioError(f"{source}: no [flight] section, nothing to fly")
+    try:
+        return _profile(spec, scenario.team.n_vehicles)
+    except FieldProblem as err:
+        raise ScenarioError(f"{source}: {err}") from None
+
+
+def _profile(spec: FlightSpec, n: int) -> FlightProfile:
+    """Measure and check (raises FieldProblem with the field path under ``flight``)."""
+    names = spec.model_names
+    base = {m: envelope_for(m, spec.aircraft_dir) for m in names}
+    band = speed_band(list(base.values()))
+    w = spec.wind_speed
+    sched = schedule_band(band, w)
+    share, cell = float(spec.tolerance_share), float(spec.cell_size_m)
+    given = None if spec.airspeed_mps is None else float(spec.airspeed_mps)
+    v = given if given is not None else derived_airspeed(*sched, share, cell)
+    _check_speeds(spec, band, sched, v)
+    models = []
+    for name in names:
+        env = _scenario_envelope(base[name], spec, v)
+        most = base[name].usable_bank_rad
+        if spec.bank_limit_deg is not None and math.radians(spec.bank_limit_deg) > most + 1e-9:
+            raise FieldProblem(
+                "flight.bank_limit_deg", spec.bank_limit_deg,
+                f"at most {math.degrees(most):.1f} deg for {name}",
+            )
+        bank = planning_bank_rad(env, FLOWN_TRAJECTORY)
+        _check_cell(spec, name, env, bank, v)
+        models.append(ModelProfile(
+            model=name, envelope=env,
+            trim_range=measure_trim_range(name, spec.aircraft_dir),
+            authority=measure_authority(name, spec.aircraft_dir), planning_bank_rad=bank,
+            smallest_cell_m=smallest_cell_for(bank, sched, share, given),
+        ))
+    _check_layers(spec, n, v)
+    dt = float(spec.dt_step_s) if spec.dt_step_s is not None else cell / v
+    return FlightProfile(
+        models=tuple(models), speed_band=band, schedule_band=sched, wind_mps=w,
+        airspeed_mps=v, dt_step_s=dt, trajectory=FLOWN_TRAJECTORY,
+    )
+
+
+def _scenario_envelope(base: Envelope, spec: FlightSpec, v: float) -> Envelope:
+    """Apply the scenario's bank limit and nominal speed ``v`` (m/s, as cruise) to ``base``."""
+    bank = base.bank_max_rad
+    if spec.bank_limit_deg is not None:
+        bank = min(bank, math.radians(spec.bank_limit_deg))
+    cruise = min(max(v, base.v_min_mps * 1.0001), base.v_max_mps)
+    return dataclasses.replace(base, bank_max_rad=bank, v_cruise_mps=cruise)
+
+
+def _team(spec: FlightSpec) -> str:
+    return ", ".join(sorted(set(spec.model_names)))
+
+
+def _check_speeds(
+    spec: FlightSpec, band: tuple[float, float], sched: tuple[float, float], v: float
+) -> None:
+    """Check the wind leaves a schedule band, the airspeed is in it, the models' bands overlap."""
+    lo, hi = band
+    g_lo, g_hi = sched
+    w = spec.wind_speed
+    in_wind = f", in {w:g} m/s wind" if w > 0 else ""
+    if g_lo > g_hi / DIAGONAL and w > 0 and lo <= hi / DIAGONAL:
+        raise FieldProblem(
+            "flight.wind.speed_mps", w,
+            f"at most {(hi - DIAGONAL * lo) / (1 + DIAGONAL):.1f} m/s for {_team(spec)}: "
+            f"straight steps flown downwind need >= {lo:.1f} m/s through the air (stall "
+            f"margin) and diagonal steps flown upwind <= {hi:.1f} m/s",
+        )
+    if spec.airspeed_mps is not None and not (g_lo <= v and DIAGONAL * v <= g_hi):
+        raise FieldProblem(
+            "flight.airspeed_mps", spec.airspeed_mps,
+            f"a speed in [{g_lo:.1f}, {g_hi / DIAGONAL:.1f}] m/s for {_team(spec)}{in_wind}"
+            f" (straight steps >= {lo:.1f} m/s through the air, above stall; diagonal steps "
+            f"sqrt(2) faster <= {hi:.1f} m/s)",
+        )
+    if lo > hi / DIAGONAL:
+        raise FieldProblem(
+            "flight.aircraft", list(spec.model_names),
+            f"models whose speed bands overlap enough for one step duration: straight "
+            f"steps need >= {lo:.1f} m/s, diagonal steps sqrt(2) faster <= {hi:.1f} m/s",
+        )
+
+
+def _check_cell(spec: FlightSpec, name: str, env: Envelope, bank: float, v: float) -> None:
+    """Check the cell holds a 45-degree turn per cell at ``bank`` and the schedule lag at ``v``."""
+    turn = smallest_cell(v, bank)
+    keep = schedule_cell(v, float(spec.tolerance_share))
+    if spec.cell_size_m >= max(turn, keep) - 1e-6:
+        return
+    w = spec.wind_speed
+    why = (
+        f"one 45-degree turn per cell at {v:.1f} m/s (diagonals {DIAGONAL * v:.1f} m/s) with "
+        f"the {math.degrees(bank):.1f} deg bank references are planned to "
+        f"({math.degrees(env.usable_bank_rad):.1f} deg usable)"
+        if turn >= keep else
+        f"straight and diagonal steps on schedule at {v:.1f} m/s (speeding up to "
+        f"{DIAGONAL * v:.1f} m/s at {ACCEL_MPS2} m/s^2 lags {schedule_lag(v):.0f} m, more than "
+        "the waypoint box)"
+    )
+    raise FieldProblem(
+        "flight.cell_size_m", spec.cell_size_m,
+        f"at least {math.ceil(max(turn, keep) - 1e-6)} m: the smallest cell in which {name} "
+        f"can fly {why}" + (f", in {w:g} m/s wind" if w > 0 else ""),
+    )
+
+
+def _check_layers(spec: FlightSpec, n: int, v: float) -> None:
+    """Check every model trims level at the step airspeeds in the lowest and highest layer.
+
+    The speed band is measured at one altitude; the layers of ``n`` vehicles reach
+    ``base + (n - 1) * spacing``, where a model may no longer fly the slowest (straight,
+    downwind) or fastest (diagonal, upwind) step. A refusal names the nearest base at which
+    the whole team does (checked), when the search finds one.
+    """
+    speeds = (v - spec.wind_speed, DIAGONAL * v + spec.wind_speed)
+    base = float(spec.base_altitude_m)
+    span = (n - 1) * float(spec.layer_spacing_m)
+    top = base + span
+    names, folder = spec.model_names, spec.aircraft_dir
+    failing = [m for m in names
+               if not all(flies_level_at((m,), folder, alt, speeds) for alt in (base, top))]
+    if not failing:
+        return
+    raise FieldProblem(
+        "flight.base_altitude_m", spec.base_altitude_m,
+        f"a base altitude at which {failing[0]} flies level at the step airspeeds "
+        f"{speeds[0]:.1f}-{speeds[1]:.1f} m/s in every layer (up to {top:.0f} m for "
+        f"{n} vehicles); " + _flying_base(names, folder, speeds, failing[0], base, span),
+    )
+
+
+def _flying_base(
+    names: tuple[str, ...], folder: str | None, speeds: tuple[float, float], model: str,
+    base: float, span: float,
+) -> str:
+    """Say where the team flies level and which base (m, whole metres) flies, when one does."""
+    band = level_band(names, folder, speeds, base + 0.5 * span)
+    if band is None:
+        return f"{model} trims at both only up to about 0 m"
+    low, high = band
+    if base + span > high:
+        where = f"up to about {high} m" if low <= LEVEL_FLOOR_M else (
+            f"from about {low} m up to about {high} m")
+        named = math.floor(high - span)
+        say = f", so at most about {named} m"
+    else:
+        where, named = f"from about {low} m up to about {high} m", low
+        say = f", so at least about {named} m"
+    if not (named >= max(low, 1) and _flies(names, folder, speeds, named, span)):
+        say = ""
+    return f"{model} trims at both only {where}" + say
+
+
+def _flies(
+    names: tuple[str, ...], folder: str | None, speeds: tuple[float, float], base: float,
+    span: float,
+) -> bool:
+    """Whether every model trims level at ``speeds`` at ``base`` and ``base + span``."""
+    return all(flies_level_at(names, folder, float(alt), speeds) for alt in (base, base + span))
+
