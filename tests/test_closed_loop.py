@@ -11,6 +11,7 @@ import pytest
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import _reason_kind
+from bridge.loop.preflight import preflight
 from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
 from bridge.runners.flown import run_flight
 
@@ -237,22 +238,21 @@ def test_bad_flight_sections_are_refused_naming_the_field(
         text += extra + "\n"
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
-    with pytest.raises(ScenarioError) as err:
-        load_scenario(path)
+    with pytest.raises(ScenarioError) as err:  # refused when read, or else before flight
+        preflight(load_scenario(path))
     assert field in str(err.value) and accepted in str(err.value), str(err.value)
 
 
 def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> None:
-    spec = _scenario(tmp_path).flight
-    assert spec is not None
-    lo, hi = spec.speed_band
-    v = spec.nominal_airspeed
+    profile = preflight(_scenario(tmp_path))
+    lo, hi = profile.speed_band
+    v = profile.airspeed_mps
     assert lo < v and math.sqrt(2.0) * v < hi
     centred = (lo + hi) / (1.0 + math.sqrt(2.0))  # diagonal as far below hi as V above lo
     assert v <= centred
     # ... capped so a straight->diagonal switch lags at most one box half-width (0.6 * 150 m)
     assert v == pytest.approx(min(centred, math.sqrt(2.0 * 1.0 * 90.0) / (math.sqrt(2.0) - 1)))
-    assert spec.dt_step == pytest.approx(300.0 / v)
+    assert profile.dt_step_s == pytest.approx(300.0 / v)
 
 
 def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

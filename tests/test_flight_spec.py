@@ -10,16 +10,11 @@ from typing import Any
 import pytest
 
 from bridge.cli.main import main
-from bridge.config.flight import (
-    FlightSpec,
-    planning_bank_rad,
-    schedule_cell,
-    smallest_cell,
-)
 from bridge.config.scenario import ScenarioError, scenario_from_dict
-from bridge.loop.closed_loop import TRAJECTORY_SETTINGS
+from bridge.loop.preflight import preflight
 from bridge.loop.validate import check_scenario
 from flight.envelope import envelope_for
+from flight.schedule import FLOWN_TRAJECTORY, planning_bank_rad, schedule_cell, smallest_cell
 from flight.trajectory import FlightLimits, TrajectorySettings
 
 QUICKSTART = Path(__file__).resolve().parent.parent / "scenarios" / "quickstart.toml"
@@ -39,30 +34,26 @@ def _data(**flight: Any) -> dict[str, Any]:
     return data
 
 
-def _spec(**flight: Any) -> FlightSpec:
-    spec = scenario_from_dict(_data(**flight)).flight
-    assert spec is not None
-    return spec
-
-
 def test_planning_bank_is_the_generators_share_of_the_usable_bank() -> None:
     env = envelope_for("c172x")
-    limits = FlightLimits.from_envelope(env, TrajectorySettings(**TRAJECTORY_SETTINGS))
+    limits = FlightLimits.from_envelope(env, FLOWN_TRAJECTORY)
     assert planning_bank_rad(env) == pytest.approx(limits.bank_max_rad, rel=1e-12)
     assert planning_bank_rad(env) < env.usable_bank_rad
-    assert planning_bank_rad(env, {"bank_share": 1.0}) == pytest.approx(env.usable_bank_rad)
+    full = TrajectorySettings(bank_share=1.0)
+    assert planning_bank_rad(env, full) == pytest.approx(env.usable_bank_rad)
 
 
 def test_cells_are_sized_for_the_planning_bank_not_the_usable_one() -> None:
     # At 30 m/s and a 20-degree limit the turn (not the schedule lag) sets the cell size.
     v, bank = 30.0, math.radians(20.0)
-    spec = _spec(airspeed_mps=v, bank_limit_deg=20.0, cell_size_m=400.0)
-    env = spec.envelope("c172x")
-    plan = planning_bank_rad(env)
-    assert plan == pytest.approx(TrajectorySettings().bank_share * bank)
-    need = max(smallest_cell(v, plan), schedule_cell(v, float(spec.tolerance_share)))
+    scenario = scenario_from_dict(_data(airspeed_mps=v, bank_limit_deg=20.0, cell_size_m=400.0))
+    model = preflight(scenario).of("c172x")
+    plan = planning_bank_rad(model.envelope)
+    assert plan == pytest.approx(TrajectorySettings().bank_share * bank) == model.planning_bank_rad
+    assert scenario.flight is not None
+    need = max(smallest_cell(v, plan), schedule_cell(v, float(scenario.flight.tolerance_share)))
     assert need > smallest_cell(v, bank) + 20.0  # the planning bank matters here
-    assert spec.smallest_cell_for("c172x") == pytest.approx(need, rel=1e-6)
+    assert model.smallest_cell_m == pytest.approx(need, rel=1e-6)
     (check,) = check_scenario(scenario_from_dict(_data(
         airspeed_mps=v, bank_limit_deg=20.0, cell_size_m=400.0)))
     assert check.bank_deg == pytest.approx(math.degrees(plan))
@@ -73,7 +64,8 @@ def test_cells_are_sized_for_the_planning_bank_not_the_usable_one() -> None:
     between = math.ceil(smallest_cell(v, bank)) + 10
     with pytest.raises(ScenarioError, match=rf"flight.cell_size_m = {between}: expected at least "
                        rf"{math.ceil(need - 1e-6)} m") as err:
-        scenario_from_dict(_data(airspeed_mps=v, bank_limit_deg=20.0, cell_size_m=between))
+        preflight(scenario_from_dict(_data(airspeed_mps=v, bank_limit_deg=20.0,
+                                           cell_size_m=between)))
     assert f"{math.degrees(plan):.1f} deg bank references are planned to" in str(err.value)
 
 
@@ -173,3 +165,38 @@ def test_view_without_a_display_says_how_to_open_the_recording(
     assert main(["view", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no recording run.rrd here" in err
+
+
+def _layer_answer(**flight: Any) -> str:
+    """Run the pre-flight step on the quickstart with ``flight`` keys; "ok" or its message."""
+    try:
+        preflight(scenario_from_dict(_data(**flight)))
+    except ScenarioError as err:
+        return str(err)
+    return "ok"
+
+
+def test_level_trim_answers_do_not_depend_on_what_was_trimmed_before() -> None:
+    """c182 in 561 m cells at base 300 m: one answer, fresh or after trimming other altitudes."""
+    from flight.envelope import trims_level_at
+
+    c182 = {"aircraft": "c182", "cell_size_m": 561.0}
+    trims_level_at.cache_clear()
+    first = _layer_answer(**c182)
+    trims_level_at.cache_clear()
+    assert _layer_answer(**c182, base_altitude_m=500.0) == "ok"
+    assert _layer_answer(**c182, base_altitude_m=400.0) == "ok"
+    assert _layer_answer(**c182) == first
+    assert "flight.base_altitude_m = 300.0: expected a base altitude at which c182" in first
+
+
+@pytest.mark.parametrize(
+    ("flight", "says"),
+    [({"aircraft": "c182", "cell_size_m": 561.0}, "so at least about"),
+     ({"base_altitude_m": 9000.0}, "so at most about")],
+)
+def test_a_refused_base_altitude_names_a_base_that_flies(flight: dict[str, Any], says: str) -> None:
+    refused = _layer_answer(**flight)
+    assert says in refused, refused
+    named = float(refused.split(says)[1].split(" m")[0])
+    assert _layer_answer(**(flight | {"base_altitude_m": named})) == "ok"

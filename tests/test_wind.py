@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.config.scenario import Scenario, load_scenario, scenario_from_dict
+from bridge.config.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 from bridge.loop.closed_loop import fly_search
+from bridge.loop.preflight import preflight
 from flight.envelope import Envelope
 from flight.fleet import Wind, wind_vector
 from flight.reference import TimedWaypoints
@@ -120,12 +121,12 @@ def windy(tmp_path: Path, tiny_flight_toml: Callable[..., str]) -> Callable[...,
 def test_wind_narrows_the_schedule_band_the_airspeed_is_derived_in(
     windy: Callable[..., Scenario],
 ) -> None:
-    calm = windy("", cell=420.0).flight
-    spec = windy("[flight.wind]\nspeed_mps = 10.0\n", cell=420.0).flight
+    calm = preflight(windy("", cell=420.0))
+    spec = preflight(windy("[flight.wind]\nspeed_mps = 10.0\n", cell=420.0))
     lo, hi = spec.speed_band
     assert calm.speed_band == spec.speed_band
     assert spec.schedule_band == pytest.approx((lo + 10.0, hi - 10.0))
-    v = spec.nominal_airspeed
+    v = spec.airspeed_mps
     # straight downwind steps keep the stall margin, diagonal upwind ones stay below v_max
     assert v - 10.0 >= lo - 1e-9 and math.sqrt(2.0) * v + 10.0 <= hi + 1e-9
 
@@ -170,8 +171,8 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
         "sensor": {"eta": 0.5, "C": 0.02}, "team": {"count": 2, "layout": "south-edge"},
         "strategy": {"kind": "greedy"}, "flight": {"cell_size_m": 420.0} | flight,
     }
-    with pytest.raises(Exception) as err:
-        scenario_from_dict(data)
+    with pytest.raises(ScenarioError) as err:
+        preflight(scenario_from_dict(data))
     assert expected in str(err.value), str(err.value)
     assert "\n" not in str(err.value).strip()
 
