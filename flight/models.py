@@ -1,8 +1,8 @@
 """JSBSim plumbing shared by the aircraft wrapper and the envelope measurement.
 
 Loads a model (listed by :mod:`flight.catalog`: bundled with ``jsbsim`` or in a user folder)
-into a quiet ``FGFDMExec``, and trims it in wings-level, constant-altitude flight. JSBSim writes some
-messages (trim diagnostics, model warnings) straight to the C++ streams whatever its debug
+into a quiet ``FGFDMExec``, and trims it in wings-level, constant-altitude flight. JSBSim writes
+some messages (trim diagnostics, model warnings) straight to the C++ streams whatever its debug
 level, so loading and trimming run with the process's stdout/stderr file descriptors pointed
 at ``/dev/null``.
 """
