@@ -25,7 +25,7 @@ nor scans from ``s`` on. With ``[learning]`` the protocol's training phase runs 
 first (:mod:`bridge.build`), and the flight is its evaluation phase, learning off.
 
 Time: one planner step is ``dt_step`` seconds (default ``cell / airspeed``); see
-:mod:`bridge.config.flight` for how diagonal steps are kept on schedule. Aircraft that crash,
+:mod:`flight.schedule` for how diagonal steps are kept on schedule. Aircraft that crash,
 stall, return NaN or leave area-plus-margin leave the team with their reason and time; the rest
 carry on.
 """
@@ -41,11 +41,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.build import SearchParts, build_search
-from bridge.config.flight import TRAJECTORY_SETTINGS as TRAJECTORY_SETTINGS  # re-exported
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
 from bridge.loop.flight_log import FlightLog, FlownStep, StepEvent
+from bridge.loop.preflight import FlightProfile
 from bridge.loop.sensing import SensedStep, scan_counts, sense_step
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
@@ -66,7 +66,7 @@ from planner.simulation import (
 from planner.team import TeamState
 from planner.uncertainty import scan, total_uncertainty
 
-__all__ = ["KEEP_IN_M", "TRAJECTORY_SETTINGS", "StepEvent", "fly_search", "grid_only_certainty"]
+__all__ = ["KEEP_IN_M", "StepEvent", "fly_search", "grid_only_certainty"]
 
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
@@ -136,10 +136,12 @@ def fly_search(
     workers: int | None = None,
     progress: ProgressFn | None = None,
     log: FlightLog | None = None,
+    profile: FlightProfile | None = None,
     parts: SearchParts | None = None,
 ) -> FlightRecord:
     """Fly ``scenario`` (its ``[flight]`` section) for ``steps`` steps; returns the record.
 
+    ``profile``: the scenario's :func:`bridge.loop.preflight.preflight` (run here if not given);
     ``parts``: the search as :func:`bridge.build.build_search` makes it (built here if None);
     its training phase, if any, runs first.
 
@@ -150,7 +152,7 @@ def fly_search(
     """
     log = FlightLog() if log is None else log
     wall_start = time.perf_counter()
-    setup = flight_setup(scenario, workers=workers)
+    setup = flight_setup(scenario, profile, workers=workers)
     frame, dt = setup.frame, setup.dt_step_s
     parts = build_search(scenario) if parts is None else parts
     parts.train()

@@ -25,6 +25,7 @@ from bridge.build import build_search
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
+from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.outputs.run_folder import RunFolder
 from bridge.outputs.targets import write_targets
@@ -49,6 +50,7 @@ def run_flight(
     recording: bool = True,
     compare_grid: bool = True,
     workers: int | None = None,
+    profile: FlightProfile | None = None,
 ) -> FlightRunResult:
     """Fly ``scenario`` and write its run folder ``out``; returns the result.
 
@@ -57,7 +59,11 @@ def run_flight(
     or failing part way still writes every output for the steps it finished, its ``flight``
     section marked ``"partial": true`` with ``steps_flown`` (no grid-only comparison), and
     the summary's status ``"interrupted"`` or ``"failed"``; then the exception carries on.
+    ``profile``: the scenario's pre-flight profile; without one :func:`preflight` runs first,
+    so a refused scenario writes no folder.
     """
+    if profile is None:
+        profile = preflight(scenario)
     out = Path(out)
     area, C = scenario.grid, float(scenario.sensor.C)
     parts = build_search(scenario)
@@ -87,7 +93,7 @@ def run_flight(
 
             try:
                 record = fly_search(scenario, workers=workers, progress=on_step, log=log,
-                                    parts=parts)
+                                    profile=profile, parts=parts)
             except BaseException:
                 if bar is not None:
                     bar.close()
