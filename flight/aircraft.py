@@ -3,8 +3,10 @@
 Each ``Aircraft`` owns one ``FGFDMExec``. Positions are in a ``LocalFrame`` (ENU, m); the
 terrain is flat at the frame origin's altitude, so ``up`` is height above ground near the
 origin. Heading is radians clockwise from north, bank (roll) positive right wing down.
-An aircraft that touches down or sinks below ``floor_m``, stalls, leaves its altitude band or
-returns NaN is flagged lost (``lost``); stepping it again raises ``AircraftLost``.
+An aircraft that touches down or sinks below ``floor_m``, stalls or returns NaN is flagged lost
+(``lost``); stepping it again raises ``AircraftLost``. Its state reads are named tuples
+(:class:`Sample`, :class:`GuidanceSample`); the columns of their stacked arrays are
+:data:`SAMPLE_COLUMN` and :data:`GUIDANCE_COLUMN`.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jsbsim
 import numpy as np
@@ -20,13 +23,70 @@ from flight.envelope import Envelope, TrimRange, envelope_for, measure_trim_rang
 from flight.frame import LocalFrame
 from flight.models import FT, engine_count, make_fdm, trim_level
 
-KT = 1852.0 / 3600.0
-"""Metres per second per knot."""
-
-LOST_REASONS = ("ground", "stall", "altitude band", "nan")
+LOST_REASONS = ("nan", "ground", "stall")
 """The reasons an aircraft can be lost, in the order they are checked."""
 
-# Properties read by Aircraft.sample(), in this order (``_check`` indexes the nodes by position).
+
+class Sample(NamedTuple):
+    """The full state read by :meth:`Aircraft.sample` (SI, ENU m in the aircraft's frame).
+
+    Angles rad, rates rad/s (``p, q, r`` body rates), ``v_*`` and ``airspeed`` (true) m/s,
+    ``load_factor`` g, ``h_agl`` m above ground, ``lat``/``lon`` deg, ``alt`` m (ellipsoid).
+    """
+
+    t: float
+    east: float
+    north: float
+    up: float
+    v_east: float
+    v_north: float
+    v_up: float
+    roll: float
+    pitch: float
+    heading: float
+    p: float
+    q: float
+    r: float
+    airspeed: float
+    alpha: float
+    beta: float
+    load_factor: float
+    h_agl: float
+    lat: float
+    lon: float
+    alt: float
+
+
+class GuidanceSample(NamedTuple):
+    """What the guidance loop reads per tick (:meth:`Aircraft.guidance_sample`), as in Sample.
+
+    ``gamma``: flight-path angle rad; ``roll_rate``: the Euler bank rate (d roll / dt) rad/s.
+    """
+
+    t: float
+    east: float
+    north: float
+    up: float
+    v_east: float
+    v_north: float
+    gamma: float
+    roll: float
+    roll_rate: float
+    heading: float
+    airspeed: float
+    beta: float
+    load_factor: float
+    lat: float
+    lon: float
+    alt: float
+
+
+SAMPLE_COLUMN = {name: k for k, name in enumerate(Sample._fields)}
+"""Column of each :class:`Sample` field in an array of stacked samples."""
+GUIDANCE_COLUMN = {name: k for k, name in enumerate(GuidanceSample._fields)}
+"""Column of each :class:`GuidanceSample` field in an array of stacked guidance samples."""
+
+# Properties read by Aircraft.sample(), in this order (unpacked by name in ``sample``).
 _SAMPLE_PROPS = (
     "simulation/sim-time-sec",
     "position/lat-geod-deg",
@@ -84,6 +144,10 @@ class AircraftLost(RuntimeError):
         )
         self.status = status
 
+    def __reduce__(self) -> tuple[type[AircraftLost], tuple[LostStatus]]:
+        """Pickle by the status (the message is derived), so it can cross to another process."""
+        return (AircraftLost, (self.status,))
+
 
 @dataclass(frozen=True)
 class LostStatus:
@@ -131,8 +195,7 @@ class Aircraft:
 
     ``model`` is a bundled model name (default ``c172x``) or one in ``aircraft_dir``;
     ``rate_hz`` the integration rate. Loss limits: ``floor_m`` height above ground (m) below
-    which the aircraft counts as crashed; ``altitude_band_m`` optional (low, high) band of
-    ``up`` (m) it must stay in; stall when alpha exceeds the model's stall angle of attack
+    which the aircraft counts as crashed; stall when alpha exceeds the model's stall angle of attack
     (the angle at its lowest level-trim speed, ``measure_trim_range``) plus
     ``stall_alpha_margin_rad``, or airspeed drops below ``stall_speed_factor * v_min``, for
     ``stall_hold_s`` seconds. ``trim_range``: the model's ``measure_trim_range`` when the
@@ -148,7 +211,6 @@ class Aircraft:
         rate_hz: float = 120.0,
         envelope: Envelope | None = None,
         floor_m: float = 20.0,
-        altitude_band_m: tuple[float, float] | None = None,
         stall_hold_s: float = 1.0,
         stall_alpha_margin_rad: float = math.radians(2.0),
         stall_speed_factor: float = 0.9,
@@ -164,16 +226,20 @@ class Aircraft:
             trim_range = measure_trim_range(model, folder)
         self.dt = 1.0 / rate_hz
         self.floor_m = floor_m
-        if altitude_band_m is not None and not altitude_band_m[0] < altitude_band_m[1]:
-            raise ValueError(
-                f"altitude_band_m must be (low, high) with low < high, got {altitude_band_m}"
-            )
-        self.altitude_band_m = altitude_band_m
         self.stall_alpha_rad = trim_range.alpha_low_rad + stall_alpha_margin_rad
         self.stall_speed_mps = stall_speed_factor * self.envelope.v_min_mps
         self.stall_hold_s = stall_hold_s
         pm = self.fdm.get_property_manager()
-        self._nodes = [_node(pm, name) for name in _SAMPLE_PROPS]
+        nodes = {name: _node(pm, name) for name in _SAMPLE_PROPS}
+        self._nodes = list(nodes.values())
+        self._time_node = nodes["simulation/sim-time-sec"]
+        self._lat_node = nodes["position/lat-geod-deg"]
+        self._lon_node = nodes["position/long-gc-deg"]
+        self._alt_node = nodes["position/geod-alt-ft"]
+        self._roll_node = nodes["attitude/phi-rad"]
+        self._tas_node = nodes["velocities/vtrue-fps"]
+        self._alpha_node = nodes["aero/alpha-rad"]
+        self._agl_node = nodes["position/h-agl-ft"]
         self._guidance_reads = [_node(pm, name).get_double_value for name in _GUIDANCE_PROPS]
         self._aileron = _node(pm, "fcs/aileron-cmd-norm")
         self._elevator = _node(pm, "fcs/elevator-cmd-norm")
@@ -196,7 +262,7 @@ class Aircraft:
     @property
     def time(self) -> float:
         """Simulation time, s (0 at trim)."""
-        return float(self._nodes[0].get_double_value())
+        return float(self._time_node.get_double_value())
 
     def trim(
         self, east: float, north: float, up: float, heading_rad: float, airspeed_mps: float
@@ -245,90 +311,54 @@ class Aircraft:
         self._check(n * self.dt)
         return self._lost
 
-    def sample(self) -> tuple[float, ...]:
-        """Fast raw read of the full state (floats, SI): the values named in the tuple below.
+    def sample(self) -> Sample:
+        """Fast raw read of the full state (:class:`Sample`).
 
-        ``(t, east, north, up, v_east, v_north, v_up, roll, pitch, heading, p, q, r,
-        airspeed, alpha, beta, load_factor, h_agl, lat, lon, alt)`` (lat/lon deg, alt m).
         East/north/up use a local linearisation of the frame, re-anchored (exactly, via
         pymap3d) every ~1 km, good to a few decimetres.
         """
-        v = [node.get_double_value() for node in self._nodes]
-        lat, lon, alt = v[1], v[2], v[3] * FT
+        t, lat, lon, alt_ft, ve, vn, vd, phi, theta, psi, p, q, r, vt, alpha, beta, nz, agl = [
+            node.get_double_value() for node in self._nodes
+        ]
+        alt = alt_ft * FT
         e, n, u = self._local_enu(lat, lon, alt)
-        return (
-            v[0],
-            e,
-            n,
-            u,
-            v[4] * FT,
-            v[5] * FT,
-            -v[6] * FT,
-            v[7],
-            v[8],
-            v[9],
-            v[10],
-            v[11],
-            v[12],
-            v[13] * FT,
-            v[14],
-            v[15],
-            v[16],
-            v[17] * FT,
-            lat,
-            lon,
-            alt,
-        )
+        return Sample(
+            t, e, n, u, ve * FT, vn * FT, -vd * FT, phi, theta, psi, p, q, r, vt * FT, alpha,
+            beta, nz, agl * FT, lat, lon, alt,
+        )  # fmt: skip
 
-    def guidance_sample(self) -> tuple[float, ...]:
+    def guidance_sample(self) -> GuidanceSample:
         """Read what the guidance loop needs, fewer properties than ``sample`` (floats, SI).
 
-        ``(t, east, north, up, v_east, v_north, gamma, roll, roll_rate, heading, airspeed,
-        beta, load_factor, lat, lon, alt)``: ``gamma`` flight-path angle rad, ``roll_rate``
-        the Euler bank rate (d roll / dt) rad/s; ENU as in ``sample``.
+        ENU as in ``sample``.
         """
         t, lat, lon, alt_ft, ve, vn, gam, phi, phid, psi, vt, beta, nz = [
             f() for f in self._guidance_reads
         ]
         alt = alt_ft * FT
         e, n, u = self._local_enu(lat, lon, alt)
-        return (
-            t,
-            e,
-            n,
-            u,
-            ve * FT,
-            vn * FT,
-            gam,
-            phi,
-            phid,
-            psi,
-            vt * FT,
-            beta,
-            nz,
-            lat,
-            lon,
-            alt,
+        return GuidanceSample(
+            t, e, n, u, ve * FT, vn * FT, gam, phi, phid, psi, vt * FT, beta, nz, lat, lon, alt
         )
 
     def geodetic(self) -> tuple[float, float, float]:
         """Return the current latitude (deg), longitude (deg), ellipsoid height (m)."""
         return (
-            self._nodes[1].get_double_value(),
-            self._nodes[2].get_double_value(),
-            self._nodes[3].get_double_value() * FT,
+            self._lat_node.get_double_value(),
+            self._lon_node.get_double_value(),
+            self._alt_node.get_double_value() * FT,
         )
 
     @property
     def state(self) -> AircraftState:
         """The current state, ENU position converted exactly with the frame (pymap3d)."""
         s = self.sample()
-        lat, lon, alt = s[18], s[19], s[20]
-        e, n, u = self.frame.to_enu(lat, lon, alt)
+        e, n, u = self.frame.to_enu(s.lat, s.lon, s.alt)
         return AircraftState(
-            time=s[0], east=e, north=n, up=u, lat=lat, lon=lon, alt=alt,
-            v_east=s[4], v_north=s[5], v_up=s[6], roll=s[7], pitch=s[8],
-            heading=s[9] % (2.0 * math.pi), airspeed=s[13], load_factor=s[16], alpha=s[14],
+            time=s.t, east=e, north=n, up=u, lat=s.lat, lon=s.lon, alt=s.alt,
+            v_east=s.v_east, v_north=s.v_north, v_up=s.v_up, roll=s.roll, pitch=s.pitch,
+            heading=s.heading % (2.0 * math.pi), airspeed=s.airspeed, load_factor=s.load_factor,
+            alpha=s.alpha,
         )  # fmt: skip
 
     def _local_enu(self, lat: float, lon: float, alt: float) -> tuple[float, float, float]:
@@ -368,15 +398,13 @@ class Aircraft:
         )
 
     def _check(self, elapsed_s: float) -> None:
-        """Flag loss after a step: ground/floor, stall (sustained), altitude band, NaN."""
-        nodes = self._nodes
-        t = nodes[0].get_double_value()
-        agl = nodes[17].get_double_value() * FT
-        tas = nodes[13].get_double_value() * FT
-        alpha = nodes[14].get_double_value()
-        if math.isnan(
-            agl + tas + alpha + nodes[7].get_double_value() + nodes[1].get_double_value()
-        ):
+        """Flag loss after a step: NaN, ground/floor, stall (sustained)."""
+        t = self._time_node.get_double_value()
+        agl = self._agl_node.get_double_value() * FT
+        tas = self._tas_node.get_double_value() * FT
+        alpha = self._alpha_node.get_double_value()
+        roll, lat = self._roll_node.get_double_value(), self._lat_node.get_double_value()
+        if math.isnan(agl + tas + alpha + roll + lat):
             self._lost = LostStatus("nan", t, "JSBSim returned NaN state values")
             return
         if agl < self.floor_m:
@@ -393,13 +421,5 @@ class Aircraft:
                     f"{self.stall_speed_mps:.1f}) for {self._stall_time:.1f} s"
                 )
                 self._lost = LostStatus("stall", t, detail)
-                return
         else:
             self._stall_time = 0.0
-        if self.altitude_band_m is not None:
-            up = nodes[3].get_double_value() * FT - self.frame.alt0_m
-            low, high = self.altitude_band_m
-            if not low <= up <= high:
-                self._lost = LostStatus(
-                    "altitude band", t, f"up {up:.1f} m outside [{low:.1f}, {high:.1f}] m"
-                )

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from flight.aircraft import Aircraft, LostStatus
+from flight.aircraft import GUIDANCE_COLUMN, Aircraft, GuidanceSample, LostStatus
 from flight.envelope import G0, Envelope
 from flight.frame import LocalFrame
 from flight.reference import Reference
@@ -100,7 +100,7 @@ def measure_authority(model: str, aircraft_dir: str | None = None) -> Authority:
     rates = []
     for _ in range(round(1.0 / aircraft.dt)):
         aircraft.step(1)
-        rates.append(aircraft.sample()[10])
+        rates.append(aircraft.sample().p)
     roll = rates[-1] / 0.1
     rise = next((i for i, p in enumerate(rates) if p >= 0.63 * rates[-1]), len(rates) - 1)
     tau = (rise + 1) * aircraft.dt
@@ -109,7 +109,7 @@ def measure_authority(model: str, aircraft_dir: str | None = None) -> Authority:
     peak = 1.0
     for _ in range(20):
         aircraft.step(max(1, round(0.05 / aircraft.dt)))
-        peak = max(peak, aircraft.sample()[16])
+        peak = max(peak, aircraft.sample().load_factor)
     return Authority(max(roll, 0.05), max((peak - 1.0) / 0.1, 0.5), min(max(tau, 0.05), 1.0))
 
 
@@ -252,7 +252,7 @@ class Autopilot:
         last = len(t_ref) - 2
         window = 20.0  # s: the path projection stays within this much of the schedule
 
-        rec: list[tuple[float, ...]] = []
+        rec: list[GuidanceSample] = []
         record = rec.append
         read = ac.guidance_sample
         command = ac.set_controls
@@ -283,10 +283,13 @@ class Autopilot:
         while True:
             s = read()
             record(s)
-            t = s[0]
+            t = s.t
             if lost is not None or t >= until_s - 1e-9:
                 break
-            e, n, u, ve, vn, gamma, phi, phi_dot, _, vt, beta, nz = s[1:13]
+            e, n, u, ve, vn = s.east, s.north, s.up, s.v_east, s.v_north
+            gamma, phi, phi_dot, vt, beta, nz = (
+                s.gamma, s.roll, s.roll_rate, s.airspeed, s.beta, s.load_factor
+            )  # fmt: skip
             # schedule point: reference at the current time
             while k < last and t_ref[k + 1] <= t:
                 k += 1
@@ -471,12 +474,13 @@ def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[
     return [0.5 * (a + b) for a, b in zip(fwd, bwd, strict=True)]
 
 
-def _track(rec: list[tuple[float, ...]], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
-    """Build a FlownTrack from ``Aircraft.guidance_sample`` tuples, ENU exact (pymap3d)."""
-    a = np.asarray(rec, dtype=np.float64).reshape(-1, 16)
-    east, north, up = frame.to_enu(a[:, 13], a[:, 14], a[:, 15])
+def _track(rec: list[GuidanceSample], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
+    """Build a FlownTrack from ``Aircraft.guidance_sample`` reads, ENU exact (pymap3d)."""
+    a = np.asarray(rec, dtype=np.float64).reshape(-1, len(GuidanceSample._fields))
+    col = {name: a[:, k] for name, k in GUIDANCE_COLUMN.items()}
+    east, north, up = frame.to_enu(col["lat"], col["lon"], col["alt"])
     return FlownTrack(
-        t=a[:, 0], east=east, north=north, up=up,
-        heading=np.mod(a[:, 9], 2.0 * np.pi), bank=a[:, 7], airspeed=a[:, 10],
-        load_factor=a[:, 12], lat=a[:, 13], lon=a[:, 14], alt=a[:, 15], lost=lost,
+        t=col["t"], east=east, north=north, up=up,
+        heading=np.mod(col["heading"], 2.0 * np.pi), bank=col["roll"], airspeed=col["airspeed"],
+        load_factor=col["load_factor"], lat=col["lat"], lon=col["lon"], alt=col["alt"], lost=lost,
     )  # fmt: skip

@@ -1,11 +1,21 @@
 import math
+import pickle
 
+import numpy as np
 import pytest
 
-from flight.aircraft import Aircraft, AircraftLost
+from flight.aircraft import (
+    GUIDANCE_COLUMN,
+    SAMPLE_COLUMN,
+    Aircraft,
+    AircraftLost,
+    GuidanceSample,
+    LostStatus,
+    Sample,
+)
 from flight.envelope import SUPPORTED_MODELS, envelope_for
 from flight.frame import LocalFrame
-from flight.models import UnknownModelError
+from flight.models import FT, UnknownModelError
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)
 
@@ -31,8 +41,8 @@ def test_every_supported_aircraft_trims_and_holds_level_flight(model: str) -> No
     travelled = math.hypot(s.east - 100.0, s.north + 50.0)
     assert travelled == pytest.approx(10.0 * env.v_cruise_mps, rel=0.05)
     fast = aircraft.sample()
-    assert fast[1] == pytest.approx(s.east, abs=0.05)
-    assert fast[2] == pytest.approx(s.north, abs=0.05)
+    assert fast.east == pytest.approx(s.east, abs=0.05)
+    assert fast.north == pytest.approx(s.north, abs=0.05)
 
 
 def test_unknown_model_names_the_available_ones() -> None:
@@ -71,20 +81,39 @@ def test_diving_aircraft_hits_the_floor() -> None:
         aircraft.step(1)
 
 
-def test_leaving_the_altitude_band_is_a_loss() -> None:
-    aircraft = Aircraft("c172x", FRAME, altitude_band_m=(250.0, 350.0))
-    aircraft.trim(0.0, 0.0, 300.0, 0.0, 50.0)
+def test_aircraft_lost_crosses_a_process_boundary_with_its_status() -> None:
+    """A worker's AircraftLost pickles to the same type, status and message."""
+    err = AircraftLost(LostStatus("stall", 12.5, "alpha 20.0 deg"))
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is AircraftLost
+    assert back.status == err.status and str(back) == str(err)
+
+
+def test_named_sample_fields_are_what_the_aircraft_reports() -> None:
+    """Each named field of ``sample`` equals the same quantity of ``state`` and of JSBSim."""
+    aircraft = Aircraft("c172x", FRAME)
+    aircraft.trim(0.0, 0.0, 300.0, 0.3, 50.0)
     c = aircraft.trim_controls
-    aircraft.set_controls(c.aileron, 0.3, c.rudder, c.throttle)
-    for _ in range(60 * 20):
-        if aircraft.step(6) is not None:
-            break
-    assert aircraft.lost is not None and aircraft.lost.reason == "altitude band"
-
-
-def test_bad_altitude_band_is_rejected() -> None:
-    with pytest.raises(ValueError, match="altitude_band_m"):
-        Aircraft("c172x", FRAME, altitude_band_m=(300.0, 100.0))
+    aircraft.set_controls(c.aileron + 0.1, c.elevator - 0.05, c.rudder, c.throttle)
+    aircraft.step(round(1.5 / aircraft.dt))  # rolling and pitching: rates are not zero
+    s = aircraft.sample()
+    st = aircraft.state
+    assert isinstance(s, Sample)
+    for name in ("time", "lat", "lon", "alt", "v_east", "v_north", "v_up", "roll", "pitch",
+                 "airspeed", "load_factor", "alpha"):  # fmt: skip
+        assert getattr(s, "t" if name == "time" else name) == getattr(st, name), name
+    assert s.heading % (2 * math.pi) == st.heading
+    for name in ("east", "north", "up"):  # fast linearised ENU against the exact one
+        assert getattr(s, name) == pytest.approx(getattr(st, name), abs=0.05), name
+    fdm = aircraft.fdm
+    assert s.p == fdm["velocities/p-rad_sec"] and s.r == fdm["velocities/r-rad_sec"]
+    assert s.beta == fdm["aero/beta-rad"]
+    assert s.h_agl == pytest.approx(st.up, abs=0.05)  # flat terrain at the frame origin
+    assert s.v_up == -fdm["velocities/v-down-fps"] * FT  # up is minus JSBSim's down
+    assert abs(s.p) > 0.01 and abs(s.v_up) > 0.01
+    stacked = np.array([s, aircraft.sample()])  # columns by name
+    assert stacked.shape[1] == len(SAMPLE_COLUMN)
+    assert np.all(stacked[:, SAMPLE_COLUMN["airspeed"]] == s.airspeed)
 
 
 def test_guidance_read_agrees_with_the_full_sample() -> None:
@@ -95,13 +124,14 @@ def test_guidance_read_agrees_with_the_full_sample() -> None:
     aircraft.step(round(1.5 / aircraft.dt))  # rolling and pitching: rates are not zero
     full = aircraft.sample()
     fast = aircraft.guidance_sample()
-    # t, east, north, up, v_east, v_north | roll, heading, airspeed, beta, load factor | geodetic
-    pairs = [(0, 0), (1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (7, 7), (9, 9), (10, 13), (11, 15),
-             (12, 16), (13, 18), (14, 19), (15, 20)]  # fmt: skip
-    for i_fast, i_full in pairs:
-        assert fast[i_fast] == pytest.approx(full[i_full], rel=1e-12, abs=1e-12), (i_fast, i_full)
-    phi, theta, p, q, r = full[7], full[8], full[10], full[11], full[12]
+    assert isinstance(fast, GuidanceSample)
+    shared = [name for name in GuidanceSample._fields if name in Sample._fields]
+    assert len(shared) == len(GuidanceSample._fields) - 2  # all but gamma and roll_rate
+    for name in shared:
+        assert getattr(fast, name) == pytest.approx(getattr(full, name), rel=1e-12, abs=1e-12), name
+    phi, theta, p, q, r = full.roll, full.pitch, full.p, full.q, full.r
     euler_rate = p + math.tan(theta) * (q * math.sin(phi) + r * math.cos(phi))
     assert abs(euler_rate) > 0.01
-    assert fast[8] == pytest.approx(euler_rate, rel=1e-9)
-    assert fast[6] == pytest.approx(math.asin(full[6] / full[13]), abs=1e-9)
+    assert fast.roll_rate == pytest.approx(euler_rate, rel=1e-9)
+    assert fast.gamma == pytest.approx(math.asin(full.v_up / full.airspeed), abs=1e-9)
+    assert list(GUIDANCE_COLUMN) == list(GuidanceSample._fields)
