@@ -5,20 +5,25 @@ planner step it turns timed waypoints into a reference (the CasADi generator, re
 warm-started) and flies the aircraft along it until the step's end (JSBSim under the
 autopilot). :class:`Fleet` steps all stacks, in this process or spread over worker processes
 (each worker owns whole stacks, so only waypoints go out and flown samples come back).
+Parent and workers speak in typed messages (:class:`MessageKind`, one dataclass per kind); a
+worker's exception comes back as :class:`Failed` and is re-raised in the parent as its own type.
 """
 
 from __future__ import annotations
 
 import contextlib
+import enum
 import math
 import multiprocessing as mp
+import pickle
 import signal
 import threading
 import time
+import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, NoReturn, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -274,32 +279,154 @@ def cut_engines(fdm: Any) -> None:
 # ----- the team of stacks, in process or in workers ---------------------------------------
 
 
-def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
-    """Worker process: own the stacks of ``setups``; answer step orders until told to stop.
+class MessageKind(enum.Enum):
+    """What a message between the parent and a flight worker says."""
 
-    SIGINT is ignored: a terminal's Ctrl-C reaches the whole process group, and it is the
-    parent's to handle (it finishes, then sends ``stop``); a vanished parent ends the worker.
+    STEP = "step"
+    """Parent to worker: fly these orders."""
+    STOP = "stop"
+    """Parent to worker: send the solver statistics and exit."""
+    READY = "ready"
+    """Worker to parent: its stacks are built."""
+    STEPPED = "stepped"
+    """Worker to parent: the results of one step."""
+    STATS = "stats"
+    """Worker to parent: its stacks' solver statistics (its last message)."""
+    FAILED = "failed"
+    """Worker to parent: an exception ended the start or the step."""
+
+
+class Message:
+    """Base of the worker messages: each subclass is one :class:`MessageKind`."""
+
+    kind: ClassVar[MessageKind]
+
+
+@dataclass(frozen=True)
+class Step(Message):
+    """Fly ``orders`` (each for a vehicle the worker owns) through one step."""
+
+    kind: ClassVar[MessageKind] = MessageKind.STEP
+    orders: list[StepOrder]
+
+
+@dataclass(frozen=True)
+class Stop(Message):
+    """Stop: answer with :class:`Stats`, then exit."""
+
+    kind: ClassVar[MessageKind] = MessageKind.STOP
+
+
+@dataclass(frozen=True)
+class Ready(Message):
+    """The worker's stacks are built (trimmed, solvers set up)."""
+
+    kind: ClassVar[MessageKind] = MessageKind.READY
+
+
+@dataclass(frozen=True)
+class Stepped(Message):
+    """The results of one :class:`Step`, one per order."""
+
+    kind: ClassVar[MessageKind] = MessageKind.STEPPED
+    results: list[StepResult]
+
+
+@dataclass(frozen=True)
+class Stats(Message):
+    """Per vehicle id, the trajectory generator's counters (``VehicleStack.solver_stats``)."""
+
+    kind: ClassVar[MessageKind] = MessageKind.STATS
+    stats: dict[int, dict[str, float]]
+
+
+@dataclass(frozen=True)
+class Failed(Message):
+    """An exception that ended a worker's start or step, of its own type and message.
+
+    ``error``: the worker's exception (a ``RuntimeError`` naming its type when it does not
+    survive pickling); ``during``: ``"start"`` or ``"step"``; ``traceback``: the worker's
+    formatted traceback.
+    """
+
+    kind: ClassVar[MessageKind] = MessageKind.FAILED
+    error: Exception
+    during: Literal["start", "step"]
+    traceback: str
+
+    @classmethod
+    def of(cls, err: Exception, during: Literal["start", "step"]) -> Failed:
+        """Wrap ``err``, replaced by a ``RuntimeError`` if it does not pickle to its own type."""
+        text = "".join(traceback.format_exception(err))
+        try:
+            same = type(pickle.loads(pickle.dumps(err))) is type(err)
+        except Exception:  # any failure to pickle or rebuild it
+            same = False
+        sent = err if same else RuntimeError(f"{type(err).__name__}: {err}")
+        return cls(sent, during, text)
+
+    def reraise(self) -> NoReturn:
+        """Raise the worker's exception here, its traceback text as the cause."""
+        err = self.error
+        err.add_note(f"raised in a flight worker during its {self.during}")
+        raise err from WorkerTraceback(self.traceback)
+
+
+class WorkerTraceback(Exception):
+    """A flight worker's traceback, as text (the cause of an exception it re-raised here)."""
+
+    def __str__(self) -> str:
+        """Return the traceback text, shown under the exception it caused."""
+        return f"\n{self.args[0]}" if self.args else ""
+
+
+M = TypeVar("M", bound=Message)
+
+
+def _receive(conn: Connection, expected: type[M]) -> M:
+    """Return a worker's next message, an ``expected`` one; a :class:`Failed` re-raises."""
+    msg = conn.recv()
+    if isinstance(msg, Failed):
+        msg.reraise()
+    if not isinstance(msg, expected):
+        got = msg.kind.name if isinstance(msg, Message) else type(msg).__name__
+        raise RuntimeError(f"a flight worker answered {got} where {expected.kind.name} was due")
+    return msg
+
+
+def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
+    """Worker process: serve ``setups`` on ``conn`` (:func:`_serve`) with SIGINT ignored.
+
+    A terminal's Ctrl-C reaches the whole process group, and it is the parent's to handle (it
+    finishes, then sends :class:`Stop`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _serve(conn, setups)
+
+
+def _serve(conn: Connection, setups: list[VehicleSetup]) -> None:
+    """Own the stacks of ``setups``; answer :class:`Step` messages until :class:`Stop`.
+
+    Exceptions go back as :class:`Failed`; a vanished parent ends the service.
+    """
     try:
         stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
-        conn.send(("ready", None))
+        conn.send(Ready())
     except Exception as err:  # report construction errors to the parent
-        conn.send(("error", f"{type(err).__name__}: {err}"))
+        conn.send(Failed.of(err, "start"))
         return
     while True:
         try:
-            kind, payload = conn.recv()
+            msg: Step | Stop = conn.recv()
         except (EOFError, OSError):  # the parent is gone
             return
-        if kind == "stop":
-            conn.send(("stats", {vid: st.solver_stats() for vid, st in stacks.items()}))
+        if isinstance(msg, Stop):
+            conn.send(Stats({vid: st.solver_stats() for vid, st in stacks.items()}))
             return
         try:
-            out = [stacks[o.vehicle_id].step(o) for o in payload]
-            conn.send(("step", out))
+            conn.send(Stepped([stacks[o.vehicle_id].step(o) for o in msg.orders]))
         except Exception as err:
-            conn.send(("error", f"{type(err).__name__}: {err}"))
+            conn.send(Failed.of(err, "step"))
 
 
 def _with_measurements(setups: list[VehicleSetup]) -> list[VehicleSetup]:
@@ -360,14 +487,12 @@ class Fleet:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in own}  # while workers start
             for conn, proc in zip(self._conns, self._procs, strict=True):
                 try:
-                    kind, payload = conn.recv()
+                    _receive(conn, Ready)  # a worker's exception is re-raised as its own type
                 except EOFError:  # died before it could say why (e.g. killed, or a bad import)
                     proc.join(timeout=5)
                     raise RuntimeError(
                         f"a flight worker exited while starting (exit code {proc.exitcode})"
                     ) from None
-                if kind == "error":
-                    raise RuntimeError(f"a flight worker failed to start: {payload}")
         except BaseException:  # a failed start or Ctrl-C: leave no worker behind
             self.close()
             raise
@@ -384,15 +509,12 @@ class Fleet:
             else:
                 per[self._owner[o.vehicle_id]].append(o)
         for conn, batch in zip(self._conns, per, strict=True):
-            conn.send(("step", batch))
+            conn.send(Step(batch))
         # fly this process's own share while the workers fly theirs
         out: dict[int, StepResult] = {o.vehicle_id: self._stacks[o.vehicle_id].step(o)
                                       for o in here}  # fmt: skip
         for conn in self._conns:
-            kind, payload = conn.recv()
-            if kind == "error":
-                raise RuntimeError(f"a flight worker failed: {payload}")
-            for r in payload:
+            for r in _receive(conn, Stepped).results:
                 out[r.vehicle_id] = r
         return out
 
@@ -415,16 +537,16 @@ class Fleet:
         """
         for conn in self._conns:
             try:
-                conn.send(("stop", None))
+                conn.send(Stop())
             except (OSError, BrokenPipeError):
                 pass
         deadline = time.monotonic() + STOP_TIMEOUT_S
         for conn in self._conns:
             try:
                 while conn.poll(max(0.0, deadline - time.monotonic())):
-                    kind, payload = conn.recv()
-                    if kind == "stats":
-                        self._final_stats.update(payload)
+                    msg = conn.recv()
+                    if isinstance(msg, Stats):
+                        self._final_stats.update(msg.stats)
                         break
             except (EOFError, OSError):
                 pass

@@ -224,3 +224,18 @@ def test_flight_that_fails_while_its_aircraft_start_leaves_a_readable_folder_and
     assert _summary(out)["status"] == "failed"
     paths = read_paths(out)
     assert all(col.size == 0 for col in paths.values())
+
+
+def test_a_trim_failure_is_recognised_by_its_type_not_its_text(tmp_path: Path) -> None:
+    """The trim hint follows a TrimError, raised itself or as a cause, and nothing else."""
+    from flight.models import TrimError
+
+    hint = "the [flight] airspeed_mps or base_altitude_m is outside what the model trims"
+    trim = TrimError("JSBSim could not trim 'c172x' level at 9000 m")
+    assert hint in str(cli.run_failure(trim, tmp_path))
+    try:
+        raise RuntimeError("vehicle 3 failed to start") from trim
+    except RuntimeError as wrapped:
+        assert hint in str(cli.run_failure(wrapped, tmp_path))
+    lookalike = RuntimeError("the planner could not trim its list")
+    assert hint not in str(cli.run_failure(lookalike, tmp_path))

@@ -43,9 +43,14 @@ def run_failure(err: Exception, out: Path) -> RunFailed:
     Reads ``out/summary.json`` (written, status ``"failed"``, before the error left the run)
     for the number of finished steps; a folder without one is named as such.
     """
+    from flight.models import TrimError  # lazily: the CLI starts without JSBSim
+
     plain = isinstance(err, RuntimeError) and str(err)  # its text names what failed already
     what = str(err) if plain else f"{type(err).__name__}: {err}"
-    if "could not trim" in what:
+    chain: list[BaseException] = [err]  # err and its causes (a cycle ends the walk)
+    while (cause := chain[-1].__cause__) is not None and cause not in chain:
+        chain.append(cause)
+    if any(isinstance(e, TrimError) for e in chain):
         what += "; the [flight] airspeed_mps or base_altitude_m is outside what the model trims"
     summary = out / "summary.json"
     try:
