@@ -8,8 +8,6 @@ takes ``dt_s`` seconds, as one step of the cellular planner does.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -66,8 +64,3 @@ def straight_line_speeds(
     pos = np.concatenate([np.asarray(start, dtype=np.float64)[None, :], waypoints.position])
     times = np.concatenate([[t0], waypoints.time])
     return np.hypot(*np.diff(pos, axis=0).T) / np.diff(times)
-
-
-def heading_of_index(heading_index: int) -> float:
-    """Heading (rad, clockwise from north) of compass index 0..7."""
-    return (heading_index % 8) * math.pi / 4.0

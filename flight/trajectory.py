@@ -37,24 +37,29 @@ from flight.trajectory_model import NU, NX, Ocp, OcpWeights, build_ocp
 TWO_PI = 2.0 * math.pi
 
 
-_OCP_CACHE: dict[str, Ocp] = {}
+_OCP_CACHE: dict[OcpSettings, Ocp] = {}
 OCP_CACHE_SIZE = 16
-"""Built problems kept per process (one per distinct limits and settings)."""
+"""Built problems kept per process (one per distinct :class:`OcpSettings`)."""
 
 
-def shared_ocp(**kwargs: Any) -> Ocp:
-    """``build_ocp(**kwargs)``, built once per process for equal arguments and then shared.
+def shared_ocp(spec: OcpSettings) -> Ocp:
+    """Return the problem ``spec`` describes, built once per process and then shared.
 
     Every solve's inputs (guess, parameters, bounds, multipliers) are passed per call, so
     generators sharing a problem solve exactly as with their own; a team of one model builds
     (and JIT-sets up) its solvers once instead of once per aircraft.
     """
-    key = repr(sorted(kwargs.items()))
-    ocp = _OCP_CACHE.get(key)
+    ocp = _OCP_CACHE.get(spec)
     if ocp is None:
         if len(_OCP_CACHE) >= OCP_CACHE_SIZE:
             _OCP_CACHE.pop(next(iter(_OCP_CACHE)))
-        ocp = _OCP_CACHE[key] = build_ocp(**kwargs)
+        ocp = _OCP_CACHE[spec] = build_ocp(
+            n_seg=spec.n_seg, per_seg=spec.per_seg, substeps=spec.substeps,
+            dense_substeps=spec.dense_substeps, bank_max=spec.bank_max,
+            bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
+            solver_options=_solver_options(spec, warm=False),
+            warm_options=_solver_options(spec, warm=True), solver=spec.solver,
+        )  # fmt: skip
     return ocp
 
 
@@ -165,6 +170,44 @@ class FlightLimits:
         )
 
 
+@dataclass(frozen=True)
+class OcpSettings:
+    """Everything a built problem depends on: the key of the per-process cache (SI units).
+
+    Its shape (``n_seg`` waypoints of ``per_seg`` intervals, ``substeps`` and ``dense_substeps``
+    RK4 steps per interval), the limits that scale its cost (``bank_max`` rad,
+    ``bank_rate_max`` rad/s, ``accel_max`` m/s^2), the cost ``weights``, the ``solver``
+    ("ipopt" or "fatrop") and the settings its options are made of (``max_iter``, ``tol``,
+    ``time_budget_s``, ``warm_mu_init``, as in :class:`TrajectorySettings`).
+    """
+
+    n_seg: int
+    per_seg: int
+    substeps: int
+    dense_substeps: int
+    bank_max: float
+    bank_rate_max: float
+    accel_max: float
+    weights: OcpWeights
+    solver: str
+    max_iter: int
+    tol: float
+    time_budget_s: float
+    warm_mu_init: float
+
+    @classmethod
+    def of(cls, settings: TrajectorySettings, limits: FlightLimits, solver: str) -> OcpSettings:
+        """Describe the problem of a generator with ``settings`` and ``limits`` under ``solver``."""
+        s = settings
+        return cls(
+            n_seg=s.horizon_waypoints, per_seg=s.nodes_per_waypoint, substeps=s.substeps,
+            dense_substeps=s.output_substeps, bank_max=limits.bank_max_rad,
+            bank_rate_max=limits.bank_rate_max_rad_s, accel_max=s.accel_max_mps2,
+            weights=s.weights, solver=solver, max_iter=s.max_iter, tol=s.tol,
+            time_budget_s=s.time_budget_s, warm_mu_init=s.warm_mu_init,
+        )  # fmt: skip
+
+
 @dataclass
 class SolverStats:
     """Counters and per-solve records of one generator; nothing is dropped or hidden.
@@ -259,19 +302,7 @@ class TrajectoryGenerator:
         lim = self.limits
         self.v_ref = min(max(envelope.v_cruise_mps, lim.v_lo_mps), lim.v_hi_mps)
         self.solver_name = resolve_solver(s.solver)
-        self.ocp: Ocp = shared_ocp(
-            n_seg=s.horizon_waypoints,
-            per_seg=s.nodes_per_waypoint,
-            substeps=s.substeps,
-            dense_substeps=s.output_substeps,
-            bank_max=lim.bank_max_rad,
-            bank_rate_max=lim.bank_rate_max_rad_s,
-            accel_max=s.accel_max_mps2,
-            weights=s.weights,
-            solver_options=_solver_options(s, self.solver_name, warm=False),
-            warm_options=_solver_options(s, self.solver_name, warm=True),
-            solver=self.solver_name,
-        )
+        self.ocp: Ocp = shared_ocp(OcpSettings.of(s, lim, self.solver_name))
         self._ipopt: Ocp | None = self.ocp if self.solver_name == "ipopt" else None
         self.stats = SolverStats()
         self.last: PlanInfo | None = None
@@ -306,14 +337,7 @@ class TrajectoryGenerator:
     def _ipopt_ocp(self) -> Ocp:
         """Return the problem under ipopt, built on first use (retries failed fatrop solves)."""
         if self._ipopt is None:
-            s, lim = self.settings, self.limits
-            self._ipopt = shared_ocp(
-                n_seg=s.horizon_waypoints, per_seg=s.nodes_per_waypoint, substeps=s.substeps,
-                dense_substeps=s.output_substeps, bank_max=lim.bank_max_rad,
-                bank_rate_max=lim.bank_rate_max_rad_s, accel_max=s.accel_max_mps2,
-                weights=s.weights, solver_options=_solver_options(s, "ipopt", warm=False),
-                warm_options=_solver_options(s, "ipopt", warm=True), solver="ipopt",
-            )  # fmt: skip
+            self._ipopt = shared_ocp(OcpSettings.of(self.settings, self.limits, "ipopt"))
         return self._ipopt
 
     def reset(self) -> None:
@@ -588,12 +612,12 @@ def resolve_solver(name: str) -> str:
     return name
 
 
-def _solver_options(s: TrajectorySettings, solver: str, *, warm: bool) -> dict[str, Any]:
-    """Quiet, bounded options of ``solver`` ("ipopt" or "fatrop") for a cold or a warm start.
+def _solver_options(s: OcpSettings, *, warm: bool) -> dict[str, Any]:
+    """Quiet, bounded options of ``s.solver`` ("ipopt" or "fatrop") for a cold or a warm start.
 
     fatrop has no warm-start switches: both of its solvers take the shifted primal guess.
     """
-    if solver == "fatrop":
+    if s.solver == "fatrop":
         fatrop = {"print_level": 0, "max_iter": s.max_iter, "tol": s.tol}
         return {"print_time": False, "error_on_fail": False, "expand": True, "fatrop": fatrop}
     ipopt: dict[str, Any] = {

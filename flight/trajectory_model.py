@@ -125,11 +125,6 @@ class Ocp:
         """Number of shooting intervals ``N = K * M``."""
         return self.n_seg * self.per_seg
 
-    @property
-    def n_w(self) -> int:
-        """Length of the decision vector."""
-        return NX * (self.n_int + 1) + NU * self.n_int + self.n_seg
-
     def split(
         self, w: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

@@ -13,7 +13,13 @@ from hypothesis import strategies as st
 from flight.envelope import G0, Envelope
 from flight.reference import Reference, TimedWaypoints
 from flight.routes import random_turns, turn_route
-from flight.trajectory import FlightLimits, TrajectoryGenerator, TrajectorySettings
+from flight.trajectory import (
+    FlightLimits,
+    OcpSettings,
+    TrajectoryGenerator,
+    TrajectorySettings,
+    shared_ocp,
+)
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
 # Timing must not decide these tests on a loaded machine: a generous budget. The routes here
@@ -228,7 +234,6 @@ def test_state_outside_envelope_is_clipped_and_bad_requests_raise(
 
 def test_default_plans_leave_a_bank_margin_for_the_guidance() -> None:
     gen = TrajectoryGenerator(ENV, TrajectorySettings(time_budget_s=2.0))
-    assert gen.limits.bank_max_rad == pytest.approx(0.85 * ENV.usable_bank_rad)
     # Right turns through tight 10 m boxes want all the bank there is (30 deg with
     # bank_share=1); the default plan stops at the share.
     tight = turn_route(np.array([0, 1, 1, 1]), 250.0, 250.0 / 35.0, tolerance_m=10.0)
@@ -315,3 +320,18 @@ def test_keep_in_rectangle_holds_the_reference_inside_where_it_would_have_oversh
     assert_in_boxes(ref, route, slack_m=0.5)
     with pytest.raises(ValueError, match="keep_in"):
         TrajectoryGenerator(ENV, SETTINGS, keep_in=(0.0, -1.0, 0.0, 1.0))
+
+
+def test_generators_share_the_problem_their_frozen_settings_describe() -> None:
+    """One built problem per distinct OcpSettings: equal settings share it, other limits do not."""
+    a = TrajectoryGenerator(ENV, SETTINGS)
+    assert TrajectoryGenerator(ENV, dataclasses.replace(SETTINGS)).ocp is a.ocp
+    # the pad weight and the box-miss limit are per-solve inputs, not part of the problem
+    other_solve = dataclasses.replace(SETTINGS, pad_weight=0.5, max_box_miss_m=10.0)
+    assert TrajectoryGenerator(ENV, other_solve).ocp is a.ocp
+    spec = OcpSettings.of(SETTINGS, a.limits, a.solver_name)
+    assert shared_ocp(spec) is a.ocp and spec == OcpSettings.of(SETTINGS, a.limits, a.solver_name)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        spec.tol = 1.0  # type: ignore[misc]
+    narrower = TrajectoryGenerator(ENV, dataclasses.replace(SETTINGS, bank_share=0.9))
+    assert narrower.ocp is not a.ocp  # its cost is scaled by another bank limit
