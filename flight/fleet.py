@@ -383,9 +383,12 @@ class WorkerTraceback(Exception):
 M = TypeVar("M", bound=Message)
 
 
-def _receive(conn: Connection, expected: type[M]) -> M:
-    """Return a worker's next message, an ``expected`` one; a :class:`Failed` re-raises."""
-    msg = conn.recv()
+def _expect(msg: object, expected: type[M]) -> M:
+    """Return a worker's message ``msg`` as the ``expected`` kind; a :class:`Failed` re-raises.
+
+    (Taking the received message, not the connection, keeps a worker's own ``EOFError`` apart
+    from the end of a dead worker's pipe.)
+    """
     if isinstance(msg, Failed):
         msg.reraise()
     if not isinstance(msg, expected):
@@ -487,12 +490,13 @@ class Fleet:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in own}  # while workers start
             for conn, proc in zip(self._conns, self._procs, strict=True):
                 try:
-                    _receive(conn, Ready)  # a worker's exception is re-raised as its own type
+                    msg = conn.recv()
                 except EOFError:  # died before it could say why (e.g. killed, or a bad import)
                     proc.join(timeout=5)
                     raise RuntimeError(
                         f"a flight worker exited while starting (exit code {proc.exitcode})"
                     ) from None
+                _expect(msg, Ready)  # a worker's exception is re-raised as its own type
         except BaseException:  # a failed start or Ctrl-C: leave no worker behind
             self.close()
             raise
@@ -514,7 +518,7 @@ class Fleet:
         out: dict[int, StepResult] = {o.vehicle_id: self._stacks[o.vehicle_id].step(o)
                                       for o in here}  # fmt: skip
         for conn in self._conns:
-            for r in _receive(conn, Stepped).results:
+            for r in _expect(conn.recv(), Stepped).results:
                 out[r.vehicle_id] = r
         return out
 

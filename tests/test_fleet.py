@@ -24,7 +24,7 @@ from flight.fleet import (
     Stop,
     VehicleSetup,
     WorkerTraceback,
-    _receive,
+    _expect,
     _serve,
 )
 from flight.models import TrimError
@@ -86,7 +86,7 @@ def test_a_trim_error_in_a_worker_start_is_re_raised_as_a_trim_error() -> None:
     worker = threading.Thread(target=_serve, args=(child, [_setup(0, 5.0)]))
     worker.start()
     with pytest.raises(TrimError, match="could not trim") as info:
-        _receive(parent, Ready)
+        _expect(parent.recv(), Ready)
     worker.join(timeout=30)
     assert not worker.is_alive()  # a failed start ends the worker
     assert isinstance(info.value.__cause__, WorkerTraceback)
@@ -95,10 +95,8 @@ def test_a_trim_error_in_a_worker_start_is_re_raised_as_a_trim_error() -> None:
 
 
 def test_an_unexpected_answer_is_named_by_its_kind() -> None:
-    parent, child = Pipe()
-    child.send(Stats({}))
     with pytest.raises(RuntimeError, match="answered STATS where STEPPED was due"):
-        _receive(parent, Stepped)
+        _expect(Stats({}), Stepped)
 
 
 def test_a_worker_process_that_cannot_trim_stops_the_fleet_with_a_trim_error() -> None:
