@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flight.aircraft import AircraftLost, LostStatus
-from flight.envelope import envelope_for
+from flight.envelope import envelope_for, measure_trim_range
 from flight.fleet import (
     Failed,
     Fleet,
@@ -27,8 +27,10 @@ from flight.fleet import (
     _expect,
     _serve,
 )
+from flight.guidance import measure_authority
 from flight.models import TrimError
 from flight.reference import TimedWaypoints
+from flight.schedule import FLOWN_TRAJECTORY
 
 ORIGIN = (47.0, 8.0, 400.0)
 
@@ -38,6 +40,8 @@ def _setup(vehicle_id: int, airspeed_mps: float) -> VehicleSetup:
     return VehicleSetup(
         vehicle_id=vehicle_id, model="c172x", aircraft_dir=None, envelope=envelope_for("c172x"),
         origin=ORIGIN, start=(0.0, 0.0, 300.0), heading_rad=0.0, airspeed_mps=airspeed_mps,
+        trim_range=measure_trim_range("c172x"), authority=measure_authority("c172x"),
+        trajectory=FLOWN_TRAJECTORY,
     )  # fmt: skip
 
 
