@@ -35,9 +35,9 @@ import numpy as np
 
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
-from bridge.outputs.flight_records import steps_to
 from flight.frame import LocalFrame
 from flight.models import make_fdm, trim_level
+from planner.certainty import steps_to
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -200,8 +200,8 @@ def main() -> None:
         print(f"flown runs identical across worker counts: {same}")
 
     rec = records[0]
-    flown98 = steps_to(rec.certainty, 0.98)
-    grid98 = steps_to(grid, 0.98)
+    flown98 = steps_to(rec.certainty, 98)
+    grid98 = steps_to(grid, 98)
     print()
     print(f"{'coupling fidelity':<40} {'measured':>12} {'target':>10}")
     print(f"{'scheduled cell visits flown':<40} {100 * rec.visit_share:11.2f}% {'>= 99.5%':>10}")

@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from planner.certainty import CERTAINTY_LEVELS, reaches, steps_to
 from planner.estimators import UniformCompetitorEstimator
 from planner.layouts import south_edge_layout
 from planner.simulation import SearchParams, run_search
@@ -42,7 +43,6 @@ from planner.team import make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area
 
-LEVELS = (0.50, 0.75, 0.90, 0.98)
 N_VEHICLES, SIDE, ETA, C = 15, 20, 0.5, 0.02
 
 
@@ -73,7 +73,7 @@ def make_strategy(name: str, area: Area) -> Strategy:
 def steps_to_levels(name: str, seed: int, max_steps: int) -> list[float]:
     area = Area(SIDE, SIDE, 1)
     x, y, o = south_edge_layout(area, N_VEHICLES)
-    hits: dict[float, float] = {}
+    curve = []
     for rec in run_search(
         make_team(area, x, y, o),
         initial_map(area, C),
@@ -82,12 +82,10 @@ def steps_to_levels(name: str, seed: int, max_steps: int) -> list[float]:
         np.random.default_rng(seed),
         max_steps,
     ):
-        for level in LEVELS:
-            if level not in hits and rec.certainty >= level:
-                hits[level] = rec.step
-        if len(hits) == len(LEVELS):
+        curve.append(rec)
+        if reaches(rec.certainty, max(CERTAINTY_LEVELS)):
             break
-    return [hits.get(level, math.nan) for level in LEVELS]
+    return [math.nan if (s := steps_to(curve, p)) is None else s for p in CERTAINTY_LEVELS]
 
 
 def main() -> None:
@@ -95,12 +93,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20, help="runs per strategy (>= 10)")
     parser.add_argument("--steps", type=int, default=1000, help="step limit per run")
     args = parser.parse_args()
-    bounds = [lower_bound_steps(lv, SIDE * SIDE, N_VEHICLES, ETA) for lv in LEVELS]
+    bounds = [lower_bound_steps(p / 100, SIDE * SIDE, N_VEHICLES, ETA) for p in CERTAINTY_LEVELS]
     print(
         f"paper setting: {N_VEHICLES} vehicles, {SIDE}x{SIDE}, eta {ETA}, C {C}, margin 1, "
         f"{args.seeds} seeds; cells: mean +- std (mean / lower bound)"
     )
-    head = "".join(f"{f'{int(lv * 100)} %':>22}" for lv in LEVELS)
+    head = "".join(f"{f'{p} %':>22}" for p in CERTAINTY_LEVELS)
     print(f"{'strategy':<13}{head}")
     print(f"{'lower bound':<13}" + "".join(f"{b:>22d}" for b in bounds))
     for name in ("random", "lawn-mower", "greedy", "cooperative"):

@@ -25,7 +25,7 @@ import numpy as np
 
 from bridge.config.scenario import scenario_from_dict
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
-from bridge.outputs.flight_records import steps_to
+from planner.certainty import steps_to
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,7 +43,7 @@ def fly(path: str, seed: int, planned: bool, steps: int | None) -> dict[str, Any
     grid = grid_only_certainty(sc)
     return {
         "seed": seed, "planned": planned, "visits": rec.visit_share,
-        "flown98": steps_to(rec.certainty, 0.98), "grid98": steps_to(grid, 0.98),
+        "flown98": steps_to(rec.certainty, 98), "grid98": steps_to(grid, 98),
         "fallbacks": int(rec.fallbacks["fallbacks"]), "solves": int(rec.fallbacks["solves"]),
         "lost": [f"{x.vehicle_id} at {x.time_s:.0f} s ({x.reason})" for x in rec.losses],
         "xt95": float(rec.cross_track_m.get("worst_p95", float("nan"))),

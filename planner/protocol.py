@@ -132,13 +132,6 @@ class ProtocolResult:
     train: list[TrainStep] = field(default_factory=list)
     eval: list[EvalStep] = field(default_factory=list)
 
-    def steps_to(self, level: float) -> int | None:
-        """First evaluation step with certainty >= ``level`` (a fraction), or None."""
-        for rec in self.eval:
-            if rec.certainty >= level:
-                return rec.step
-        return None
-
     @property
     def prediction_mae(self) -> float | None:
         """Mean ``|nu_hat - nu_true|`` over the evaluation phase (None without predictions)."""

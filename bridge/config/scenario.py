@@ -75,9 +75,6 @@ LAYOUTS = {"south-edge": south_edge_layout}
 """Values accepted by ``team.layout``, each ``(area, n) -> (x, y, o)``: ``south-edge`` spreads
 the vehicles evenly along the southern row (``y = 0``) heading north (the paper's Figs. 8-9)."""
 
-CERTAINTY_LEVELS = (50, 75, 90, 98)
-"""Certainty levels (percent) whose first step every run reports."""
-
 
 class _Model(BaseModel):
     """Base of every section: unknown keys refused, values frozen once validated."""
@@ -828,7 +825,6 @@ def _inner_model(annotation: Any) -> type[BaseModel] | None:
 
 
 __all__ = [
-    "CERTAINTY_LEVELS",
     "ESTIMATOR_KINDS",
     "LAYOUTS",
     "MOVE_NAMES",

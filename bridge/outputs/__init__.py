@@ -1,1 +1,1 @@
-"""What a run leaves: run folders, flight records and tables, and the one ``steps_to``."""
+"""What a run leaves: run folders, flight records and tables (``steps_to`` is in planner)."""

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.frames import GridFrame
+from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 TRACK_COLUMNS = (
     "time", "vehicle_id", "lat", "lon", "alt", "east", "north", "up",
@@ -191,12 +192,6 @@ class FlightRecord:
         return float(self.in_box[sched].sum() / n) if n else 1.0
 
 
-def steps_to(certainty: NDArray[np.float64], level: float) -> int | None:
-    """First step at which certainty reaches ``level`` (a fraction), or None if never."""
-    hit = np.flatnonzero(np.asarray(certainty) >= level - 1e-12)
-    return int(hit[0]) if hit.size else None
-
-
 def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
     """Write ``planned_tracks.parquet`` and ``flown_tracks.parquet``; returns their paths."""
     import pyarrow as pa
@@ -227,8 +222,8 @@ def flight_summary(
     ``grid_only_certainty``: the certainty curve of the grid-only run of the same scenario,
     strategy and seed, to compare steps to 98 % flown vs on the grid alone.
     """
-    flown98 = steps_to(record.certainty, 0.98)
-    grid98 = steps_to(grid_only_certainty, 0.98) if grid_only_certainty is not None else None
+    flown98 = steps_to(record.certainty, 98)
+    grid98 = steps_to(grid_only_certainty, 98) if grid_only_certainty is not None else None
     ratio = flown98 / grid98 if flown98 is not None and grid98 else None
     return {
         "aircraft": {str(int(i)): m for i, m in zip(record.ids, record.models, strict=True)},
@@ -251,7 +246,7 @@ def flight_summary(
         "steps_to_98_grid_only": grid98,
         "steps_to_98_ratio": ratio,
         "steps_to_certainty_grid_only": None if grid_only_certainty is None else {
-            str(p): steps_to(grid_only_certainty, p / 100.0) for p in (50, 75, 90, 98)
+            str(p): steps_to(grid_only_certainty, p) for p in CERTAINTY_LEVELS
         },
         "timing": record.timing,
     }

@@ -28,7 +28,7 @@ from typing import Any, Self, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.scenario import CERTAINTY_LEVELS
+from planner.certainty import CERTAINTY_LEVELS, reaches
 
 METRICS_COLUMNS = (
     "step",
@@ -111,7 +111,7 @@ class RunFolder:
             self._paths.writerow((step, i, xi, yi, oi, int(ai)))
         self._flush()
         for level, first in self.steps_to_certainty.items():
-            if first is None and certainty >= int(level) / 100.0:
+            if first is None and reaches(certainty, int(level)):
                 self.steps_to_certainty[level] = step
         if self.fully_searched_step is None and fully_searched_cells >= n_cells:
             self.fully_searched_step = step

@@ -61,12 +61,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
 from bridge.config.scenario import (
-    CERTAINTY_LEVELS,
     Scenario,
     ScenarioError,
     load_scenario,
     scenario_from_dict,
 )
+from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
     from planner.estimators import OccupancyEstimator
@@ -348,7 +348,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
         "tie_break": tie,
         "n_train": protocol.n_train,
         "n_eval": protocol.n_eval,
-        "steps_to_certainty": {str(p): result.steps_to(p / 100.0) for p in CERTAINTY_LEVELS},
+        "steps_to_certainty": {str(p): steps_to(result.eval, p) for p in CERTAINTY_LEVELS},
         "final_certainty": result.eval[-1].certainty,
         "prediction_mae": result.prediction_mae,
         "packed_share": result.packed_share,

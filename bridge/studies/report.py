@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.scenario import CERTAINTY_LEVELS
+from planner.certainty import CERTAINTY_LEVELS
 
 PATHS_PREFIX = "paths-"
 TIE_BREAKS = ("random", "first")

@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from bridge.config.scenario import CERTAINTY_LEVELS
 from bridge.outputs.run_folder import RESOLVED_NAME, SUMMARY_NAME, read_metrics, read_paths
+from planner.certainty import CERTAINTY_LEVELS
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
