@@ -22,8 +22,8 @@ import torch
 from numpy.typing import NDArray
 
 from planner.decision import DecisionContext
-from planner.estimators import Observation
-from planner.learning import LearnedEstimator, LearningMode, LearningSettings
+from planner.estimators import LearningMode, Observation
+from planner.learning import LearnedEstimator, LearningSettings
 from planner.simulation import SearchParams, run_search
 from planner.strategies import CooperativeStrategy
 from planner.team import make_team

@@ -7,12 +7,18 @@ predictors (CL/DL/OCL) implement the same protocol and are trained through ``lea
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from planner.decision import DecisionContext, frame_of
+
+LearningMode = Literal["cl", "dl", "ocl"]
+LEARNING_MODES: tuple[LearningMode, ...] = get_args(LearningMode)
+"""How learned predictors share their networks (Sec. 7): centralized, decentralized, opportunistic.
+
+Here rather than in ``planner.learning`` so that reading a scenario does not import torch."""
 
 
 @dataclass(frozen=True)

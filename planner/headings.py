@@ -7,13 +7,14 @@ one cell in the new heading. Cells are ``(x, y)`` with ``x`` east and ``y`` nort
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Final, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
 N_HEADINGS: Final = 8
-MOVE_NAMES: Final = ("l", "f", "r")
+MoveName = Literal["l", "f", "r"]
+MOVE_NAMES: tuple[MoveName, ...] = get_args(MoveName)
 MOVE_INDEX: Final = {name: i for i, name in enumerate(MOVE_NAMES)}
 TURN: Final = np.array([-1, 0, 1], dtype=np.int64)
 """Heading change of move index 0 (l), 1 (f), 2 (r)."""

@@ -47,21 +47,19 @@ the numpy generator given to the constructor. Threads are left to the caller
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Final, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from planner.estimators import LEARNING_MODES, LearningMode
 from planner.levenberg_marquardt import LMSettings, SampleWindow, lm_train
 from planner.predictor import DTYPE, N_CANDIDATES, OccupancyNetworks
 
 if TYPE_CHECKING:
     from planner.decision import DecisionContext
     from planner.estimators import Observation
-
-LearningMode = Literal["cl", "dl", "ocl"]
-LEARNING_MODES: Final = ("cl", "dl", "ocl")
 
 
 @dataclass(frozen=True)

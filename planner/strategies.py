@@ -8,7 +8,7 @@ l, f, r (``"first"``).
 
 from __future__ import annotations
 
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,7 +22,7 @@ from planner.uncertainty import check_eta
 from planner.viability import Area
 
 TieBreak = Literal["random", "first"]
-TIE_BREAKS: tuple[str, ...] = ("random", "first")
+TIE_BREAKS: tuple[TieBreak, ...] = get_args(TieBreak)
 TIE_RTOL = 1e-12
 """Rewards within this relative distance of the best count as tied (same value, other rounding)."""
 
@@ -42,7 +42,7 @@ def check_tie_break(tie_break: str) -> TieBreak:
     """Validate a tie-break rule name."""
     if tie_break not in TIE_BREAKS:
         raise ValueError(f"tie_break must be one of {TIE_BREAKS}, got {tie_break!r}")
-    return tie_break  # type: ignore[return-value]
+    return tie_break
 
 
 def choose_best(

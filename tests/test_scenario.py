@@ -7,12 +7,12 @@ import json
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import pytest
 
-from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import LayoutName, ScenarioError, load_scenario, scenario_from_dict
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -229,6 +229,12 @@ def test_defaults() -> None:
     assert s.losses == () and s.targets is None
     coop = scenario_from_dict(_with(lambda d: d["strategy"].update(kind="cooperative")))
     assert coop.strategy.estimator_kind == "uniform"
+
+
+@pytest.mark.parametrize("layout", get_args(LayoutName))
+def test_every_accepted_layout_places_the_team(layout: str) -> None:
+    s = scenario_from_dict(_with(lambda d: d["team"].update(layout=layout)))
+    assert all(a.shape == (4,) for a in s.start_states)
 
 
 def test_scenario_is_frozen() -> None:

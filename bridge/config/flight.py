@@ -31,7 +31,7 @@ import math
 from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -75,7 +75,8 @@ another cell; missing by more falls back to the generator's safe pursuit referen
 DIAGONAL = math.sqrt(2.0)
 """Length of a diagonal step in cells."""
 
-TURBULENCE = ("none", "light", "moderate", "severe")
+Turbulence = Literal["none", "light", "moderate", "severe"]
+TURBULENCE: tuple[Turbulence, ...] = get_args(Turbulence)
 """Values accepted by ``flight.wind.turbulence`` (JSBSim's MIL-F-8785C/Tustin severities)."""
 
 Number = StrictFloat | StrictInt
@@ -98,7 +99,7 @@ class WindSpec(_Section):
         default=270.0, ge=0, lt=360,
         description="the direction the wind blows from, degrees clockwise from north, 0..<360",
     )
-    turbulence: Literal["none", "light", "moderate", "severe"] = Field(
+    turbulence: Turbulence = Field(
         default="none", description="one of: " + ", ".join(f'"{t}"' for t in TURBULENCE)
     )
     planned: StrictBool = Field(

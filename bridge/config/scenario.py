@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from functools import cached_property
 from pathlib import Path
 from types import UnionType
@@ -47,9 +47,14 @@ from bridge.config.errors import (
     show,
 )
 from bridge.config.flight import FlightSpec
-from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
+from planner.estimators import (
+    AloneEstimator,
+    LearningMode,
+    OccupancyEstimator,
+    UniformCompetitorEstimator,
+)
 from planner.evidential import SensorBPA
-from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
+from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES, MoveName
 from planner.layouts import south_edge_layout
 from planner.lookahead import LookaheadStrategy
 from planner.simulation import Loss, SearchParams
@@ -59,21 +64,29 @@ from planner.strategies import (
     LawnMowerStrategy,
     RandomStrategy,
     Strategy,
+    TieBreak,
 )
 from planner.targets import DEFAULT_CONFIRM_BELIEF, DetectionModel, TargetTracker
 from planner.team import TeamState, make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area
 
-STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
+StrategyKind = Literal["greedy", "cooperative", "random", "lawnmower"]
+STRATEGY_KINDS: tuple[StrategyKind, ...] = get_args(StrategyKind)
 """Values accepted by ``strategy.kind``."""
 
-ESTIMATOR_KINDS = ("alone", "uniform", "learned")
+EstimatorKind = Literal["alone", "uniform", "learned"]
+ESTIMATOR_KINDS: tuple[EstimatorKind, ...] = get_args(EstimatorKind)
 """Values accepted by ``strategy.estimator`` (used by ``kind = "cooperative"`` only)."""
 
-LAYOUTS = {"south-edge": south_edge_layout}
+LayoutName = Literal["south-edge"]
+_Cells = NDArray[np.int64]
+LAYOUTS: dict[LayoutName, Callable[[Area, int], tuple[_Cells, _Cells, _Cells]]] = {
+    "south-edge": south_edge_layout
+}
 """Values accepted by ``team.layout``, each ``(area, n) -> (x, y, o)``: ``south-edge`` spreads
-the vehicles evenly along the southern row (``y = 0``) heading north (the paper's Figs. 8-9)."""
+the vehicles evenly along the southern row (``y = 0``) heading north (the paper's Figs. 8-9).
+Its keys are checked against :data:`LayoutName` by mypy and by ``tests/test_scenario.py``."""
 
 
 class _Model(BaseModel):
@@ -190,14 +203,16 @@ class TeamSpec(_Model):
     count: PositiveInt | None = Field(
         default=None, description="an integer number of vehicles >= 1 (required with layout)"
     )
-    layout: Literal["south-edge"] | None = Field(
+    layout: LayoutName | None = Field(
         default=None, description="one of: " + ", ".join(f'"{n}"' for n in LAYOUTS)
     )
     starts: tuple[StartState, ...] | None = Field(
         default=None, description="a list of {x, y, heading}, one per vehicle"
     )
-    first_move: Literal["l", "f", "r"] = Field(
-        default="f", description='one of "l", "f", "r" (every vehicle\'s move from step 0 to 1)'
+    first_move: MoveName = Field(
+        default="f",
+        description="one of " + ", ".join(f'"{m}"' for m in MOVE_NAMES)
+        + " (every vehicle's move from step 0 to 1)",
     )
 
     @model_validator(mode="after")
@@ -235,15 +250,15 @@ class TeamSpec(_Model):
 class StrategySpec(_Model):
     """``[strategy]``: how each vehicle picks its next move."""
 
-    kind: Literal["greedy", "cooperative", "random", "lawnmower"] = Field(
+    kind: StrategyKind = Field(
         description="one of: " + ", ".join(f'"{k}"' for k in STRATEGY_KINDS)
     )
-    estimator: Literal["alone", "uniform", "learned"] | None = Field(
+    estimator: EstimatorKind | None = Field(
         default=None,
         description='one of "alone" (nu2 = 1), "uniform" (competitors pick uniformly), '
         '"learned" (CL/DL/OCL networks, needs [learning]); cooperative only, default "uniform"',
     )
-    tie_break: Literal["random", "first"] = Field(
+    tie_break: TieBreak = Field(
         default="random", description='one of "random" (seeded) or "first" (fixed order l, f, r)'
     )
     plan_ahead: StrictInt = Field(
@@ -301,7 +316,7 @@ class LearningSpec(_Model):
     network settings are used by ``strategy.estimator = "learned"``.
     """
 
-    mode: Literal["cl", "dl", "ocl"] = Field(
+    mode: LearningMode = Field(
         default="ocl",
         description='one of "cl", "dl", "ocl" (centralized, decentralized, opportunistic)',
     )

@@ -55,7 +55,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
@@ -72,7 +72,8 @@ if TYPE_CHECKING:
     from planner.estimators import OccupancyEstimator
     from planner.protocol import ProtocolResult
 
-EXECUTORS = ("local", "ray")
+Executor = Literal["local", "ray"]
+EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 EVAL_COLUMNS = (
@@ -268,7 +269,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
     seeded from ``scenario.seed`` feeds the networks' initial weights, then every decision.
     Without ``[learning]`` there is no training and ``steps`` evaluation steps.
     """
-    from planner.estimators import AloneEstimator, UniformCompetitorEstimator
+    from planner.estimators import LEARNING_MODES, AloneEstimator, UniformCompetitorEstimator
     from planner.learning import LearnedEstimator, LearningSettings
     from planner.levenberg_marquardt import LMSettings
     from planner.protocol import ProtocolSettings, run_protocol
@@ -324,7 +325,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
     if learning is not None:
         protocol = ProtocolSettings(
             n_train=learning.n_train
-            if estimator is not None and mode in ("cl", "dl", "ocl")
+            if estimator is not None and mode in LEARNING_MODES
             else 0,
             n_eval=learning.n_eval,
             reset_after_visits=learning.reset_after_visits,
@@ -496,7 +497,7 @@ def run_experiment(
     path: str | Path,
     *,
     out: str | Path | None = None,
-    executor: Literal["local", "ray"] = "local",
+    executor: Executor = "local",
     workers: int | None = None,
     address: str | None = None,
     progress_bar: bool = True,

@@ -33,9 +33,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.certainty import CERTAINTY_LEVELS
+from planner.strategies import TIE_BREAKS
 
 PATHS_PREFIX = "paths-"
-TIE_BREAKS = ("random", "first")
 MAE_COLUMN = "prediction_mae"
 
 
