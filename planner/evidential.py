@@ -70,11 +70,6 @@ class EvidentialMap:
         """``Bel(F) = m(F)``: belief that a target is in the cell."""
         return self.F
 
-    @property
-    def plausibility_target(self) -> Array:
-        """``Pl(F) = m(F) + m(U)``: how much the evidence does not rule a target out."""
-        return self.F + self.U
-
 
 def initial_evidence(area: Area, z0: Array | None = None) -> EvidentialMap:
     """Map of total ignorance (``U = 1``), or ``U = z0`` with the rest on E (no interest: empty)."""

@@ -49,16 +49,3 @@ def successors(
     return apply_move(
         np.asarray(x)[..., None], np.asarray(y)[..., None], np.asarray(o)[..., None], u
     )
-
-
-def heading_from_delta(dx: int, dy: int) -> int:
-    """Heading index whose cell step is ``(dx, dy)``; raises ValueError for a non-neighbour step."""
-    for o, (ddx, ddy) in enumerate(DELTAS.tolist()):
-        if (ddx, ddy) == (dx, dy):
-            return o
-    raise ValueError(f"({dx}, {dy}) is not a step to one of the 8 neighbouring cells")
-
-
-def heading_radians(o: NDArray[np.int64] | int) -> NDArray[np.float64]:
-    """Heading index as an angle in radians, clockwise from north."""
-    return np.asarray(o, dtype=np.float64) * (np.pi / 4.0)

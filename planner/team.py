@@ -58,13 +58,6 @@ class TeamState:
         )
 
 
-def next_states(
-    state: TeamState,
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """Cells and headings at ``t+1`` from ``planned[:, 0]``; lost vehicles stay where they are."""
-    return queued_state(state, 1)
-
-
 def queued_state(
     state: TeamState, j: int
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:

@@ -1,8 +1,13 @@
-"""Shared test scenarios: the tiny flown search that several end-to-end tests fly."""
+"""Shared test scaffolding: the tiny flown search several end-to-end tests fly, output readers."""
 
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
+import numpy as np
+import pyarrow.parquet as pq
 import pytest
+from numpy.typing import NDArray
 
 TINY_FLIGHT = """
 name = "{name}"
@@ -32,3 +37,14 @@ def tiny_flight_toml() -> Callable[..., str]:
         return TINY_FLIGHT.format(name=name, steps=steps, ly=ly, cell=cell) + flight
 
     return make
+
+
+@pytest.fixture(scope="session")
+def read_tracks() -> Callable[[Path], dict[str, NDArray[Any]]]:
+    """Reader of a run folder's track table (``flown_tracks.parquet`` ...) as numpy columns."""
+
+    def read(path: Path) -> dict[str, NDArray[Any]]:
+        table = pq.read_table(path)
+        return {c: np.asarray(table.column(c).to_numpy()) for c in table.column_names}
+
+    return read

@@ -2,16 +2,18 @@
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import _reason_kind
-from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord, read_tracks
+from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord
 from bridge.runners.flown import run_flight
 
 BASE = """
@@ -55,6 +57,7 @@ def flown_run(
 
 def test_flies_and_writes_every_output(
     flown_run: tuple[Path, dict[str, Any], FlightRecord],
+    read_tracks: Callable[[Path], dict[str, NDArray[Any]]],
 ) -> None:
     out, _, rec = flown_run
     for name in ("metrics.csv", "paths.csv", "summary.json", "final_map.npy",

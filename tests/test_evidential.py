@@ -57,7 +57,7 @@ def test_detections_raise_target_belief_and_misses_lower_it():
     ev = update(ev, np.array([[2], [0]]), np.array([[0], [2]]), bpa)
     assert ev.F[0, 0] == pytest.approx(1 - 0.4**2)  # A19 twice from total ignorance
     assert ev.E[1, 0] == pytest.approx(1 - 0.7**2)
-    assert ev.plausibility_target[1, 0] == pytest.approx(0.7**2)
+    assert ev.F[1, 0] == 0 and ev.U[1, 0] == pytest.approx(0.7**2)
     # A miss after detections moves belief away from F, with the conflict normalised (A18-A20).
     e0, f0, u0 = ev.E[0, 0], ev.F[0, 0], ev.U[0, 0]
     ev2 = update(ev, np.zeros((2, 1), np.int64), np.array([[1], [0]]), bpa)

@@ -7,14 +7,16 @@ raised from the progress path after step ``K`` (where Ctrl-C lands in a run: the
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 import bridge.runners.flown as flight_run
 from bridge.config.scenario import Scenario, load_scenario
 from bridge.loop.closed_loop import StepEvent
-from bridge.outputs.flight_records import FLIGHT_FILES, read_tracks
+from bridge.outputs.flight_records import FLIGHT_FILES
 from bridge.outputs.run_folder import read_metrics
 
 K = 2
@@ -46,7 +48,12 @@ def _stop_after(k: int, exc: BaseException, monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(flight_run, "fly_search", fly)
 
 
-def _check_outputs(out: Path, status: str, plots: bool = True) -> dict[str, object]:
+Reader = Callable[[Path], dict[str, NDArray[Any]]]
+
+
+def _check_outputs(
+    out: Path, status: str, read_tracks: Reader, plots: bool = True
+) -> dict[str, object]:
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["status"] == status
     assert summary["steps_run"] == K
@@ -71,20 +78,20 @@ def _check_outputs(out: Path, status: str, plots: bool = True) -> dict[str, obje
 
 
 def test_interrupt_after_k_steps_writes_every_output(
-    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch, read_tracks: Reader
 ) -> None:
     _stop_after(K, KeyboardInterrupt(), monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         flight_run.run_flight(tiny, tmp_path / "run", progress=False, compare_grid=False)
-    _check_outputs(tmp_path / "run", "interrupted")
+    _check_outputs(tmp_path / "run", "interrupted", read_tracks)
     assert (tmp_path / "run" / "certainty.png").is_file()
 
 
 def test_failure_after_k_steps_writes_every_output_and_the_error(
-    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, tiny: Scenario, monkeypatch: pytest.MonkeyPatch, read_tracks: Reader
 ) -> None:
     _stop_after(K, RuntimeError("a flight worker failed: boom"), monkeypatch)
     with pytest.raises(RuntimeError, match="boom"):
         flight_run.run_flight(tiny, tmp_path / "run", progress=False, plots=False)
-    summary = _check_outputs(tmp_path / "run", "failed", plots=False)
+    summary = _check_outputs(tmp_path / "run", "failed", read_tracks, plots=False)
     assert "boom" in str(summary["error"])

@@ -13,7 +13,7 @@ from bridge.frames import (
     radians_to_heading,
     track_heading,
 )
-from planner.headings import DELTAS, heading_radians
+from planner.headings import DELTAS
 from planner.viability import Area
 
 
@@ -82,7 +82,8 @@ def test_layers_and_flyable() -> None:
 
 def test_headings_agree_with_planner_deltas() -> None:
     o = np.arange(8)
-    np.testing.assert_allclose(heading_to_radians(o), heading_radians(o))
+    np.testing.assert_allclose(heading_to_radians(np.array([0, 2, 4, 6])), [0, np.pi / 2, np.pi,
+                                                                            3 * np.pi / 2])
     psi = track_heading(DELTAS[:, 0], DELTAS[:, 1])
     np.testing.assert_array_equal(radians_to_heading(psi), o)
     np.testing.assert_allclose(psi, heading_to_radians(o), atol=1e-12)

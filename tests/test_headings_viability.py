@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.headings import DELTAS, apply_move, heading_from_delta, successors, turn
+from planner.headings import DELTAS, apply_move, successors, turn
 from planner.viability import Area
 
 AREAS = st.builds(Area, st.integers(1, 12), st.integers(1, 9), st.integers(0, 3))
@@ -18,8 +18,8 @@ def test_moves_turn_then_step():
     assert (
         sx.tolist() == [[1, 0, -1]] and sy.tolist() == [[-1, -1, -1]] and so.tolist() == [[3, 4, 5]]
     )
-    for o, (dx, dy) in enumerate(DELTAS.tolist()):
-        assert heading_from_delta(dx, dy) == o
+    # SPEC "Headings": 0 N, 1 NE, 2 E, 3 SE, 4 S, 5 SW, 6 W, 7 NW, x east and y north.
+    assert DELTAS.tolist() == [[0, 1], [1, 1], [1, 0], [1, -1], [0, -1], [-1, -1], [-1, 0], [-1, 1]]
 
 
 @settings(max_examples=40, deadline=None)

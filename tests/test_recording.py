@@ -1,21 +1,17 @@
-"""The rerun recording of a flown run, read back with rerun's own reader (bridge/recording.py)."""
+"""The rerun recording of a flown run (bridge/views/recording.py), read back with rerun's reader."""
 
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
+from rerun.chunk import RrdReader
 
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search
 from bridge.outputs.flight_records import FlightRecord
 from bridge.views.plots3d import plot_tracks_3d
-from bridge.views.recording import (
-    recording_entities,
-    recording_rows,
-    uncertainty_colours,
-    write_recording,
-)
+from bridge.views.recording import uncertainty_colours, write_recording
 
 FAILING_GUIDANCE = """
 [[flight.failures]]
@@ -23,6 +19,20 @@ vehicle = 1
 step = 1
 kind = "guidance"
 """
+
+
+def recording_entities(path: Path) -> list[str]:
+    """List the entity paths stored in an ``.rrd`` file (read back with rerun's chunk reader)."""
+    return sorted(str(p) for p in RrdReader(path).store().schema().entity_paths())
+
+
+def recording_rows(path: Path) -> dict[str, tuple[int, tuple[str, ...]]]:
+    """Count the logged rows per entity of an ``.rrd`` file, with the timelines they are on."""
+    out: dict[str, tuple[int, set[str]]] = {}
+    for chunk in RrdReader(path).stream().to_chunks():
+        rows, lines = out.get(str(chunk.entity_path), (0, set()))
+        out[str(chunk.entity_path)] = (rows + chunk.num_rows, lines | set(chunk.timeline_names))
+    return {k: (n, tuple(sorted(t))) for k, (n, t) in sorted(out.items())}
 
 
 @pytest.fixture(scope="module")

@@ -309,11 +309,13 @@ def test_resolved_scenario_loads_back_equal(tmp_path: Path) -> None:
     ].tolist()
 
 
-def test_with_overrides_drops_losses_beyond_the_new_end() -> None:
-    s = scenario_from_dict(
-        _with(lambda d: d.update(losses=[{"vehicle": 0, "step": 2}, {"vehicle": 1, "step": 9}]))
+def test_overrides_drop_losses_beyond_the_new_end(tmp_path: Path) -> None:
+    path = tmp_path / "losses.json"
+    path.write_text(
+        json.dumps(_with(lambda d: d.update(losses=[{"vehicle": 0, "step": 2},
+                                                    {"vehicle": 1, "step": 9}])))
     )
-    short = s.with_overrides(steps=5, seed=3)
+    short = load_scenario(path, seed=3, steps=5)
     assert short.loss_schedule == {0: 2} and short.seed == 3 and short.steps == 5
 
 

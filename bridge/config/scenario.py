@@ -504,11 +504,6 @@ class Scenario(_Model):
         return z0
 
     @property
-    def has_prior(self) -> bool:
-        """Whether the scenario gives any a priori information."""
-        return bool(self.area.prior) or self.area.prior_mask is not None
-
-    @property
     def cells_of_no_interest(self) -> int:
         """``I`` of Eq. 11: cells whose start value is already ``C``."""
         return int(np.count_nonzero(self.prior <= self.sensor.C))
@@ -614,15 +609,6 @@ class Scenario(_Model):
             confirm_belief=t.confirm_belief,
             z0=self.prior,
         )
-
-    def with_overrides(self, *, seed: int | None = None, steps: int | None = None) -> Scenario:
-        """Return a copy with ``seed`` and/or ``steps`` replaced, validated again."""
-        data = self.model_dump(mode="python")
-        if seed is not None:
-            data["seed"] = seed
-        if steps is not None:
-            data = _with_steps(data, steps)
-        return scenario_from_dict(data, source="overrides")
 
     def resolved(self) -> dict[str, Any]:
         """Return the scenario as resolved (defaults, start states, absolute paths), JSON-ready."""

@@ -206,14 +206,6 @@ def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
     return out
 
 
-def read_tracks(path: Path) -> dict[str, NDArray[Any]]:
-    """Read a track table written by :func:`write_tracks` as numpy columns."""
-    import pyarrow.parquet as pq
-
-    table = pq.read_table(path)
-    return {c: table.column(c).to_numpy() for c in table.column_names}
-
-
 def flight_summary(
     record: FlightRecord, grid_only_certainty: NDArray[np.float64] | None = None
 ) -> dict[str, Any]:

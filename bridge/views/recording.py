@@ -148,21 +148,3 @@ def _log_step_tracks(
         pts = np.stack([planned["east"][step], planned["north"][step], planned["up"][step]], 1)
         rec.log(f"world/vehicles/{vid}/planned",
                 rr.LineStrips3D([pts], colors=[[255, 255, 255]], radii=0.01 * s))
-
-
-def recording_entities(path: Path) -> list[str]:
-    """List the entity paths stored in an ``.rrd`` file (read back with rerun's chunk reader)."""
-    from rerun.chunk import RrdReader
-
-    return sorted(str(p) for p in RrdReader(path).store().schema().entity_paths())
-
-
-def recording_rows(path: Path) -> dict[str, tuple[int, tuple[str, ...]]]:
-    """Count the logged rows per entity of an ``.rrd`` file, with the timelines they are on."""
-    from rerun.chunk import RrdReader
-
-    out: dict[str, tuple[int, set[str]]] = {}
-    for chunk in RrdReader(path).stream().to_chunks():
-        rows, lines = out.get(str(chunk.entity_path), (0, set()))
-        out[str(chunk.entity_path)] = (rows + chunk.num_rows, lines | set(chunk.timeline_names))
-    return {k: (n, tuple(sorted(t))) for k, (n, t) in sorted(out.items())}
