@@ -1,4 +1,8 @@
-"""The layering of SPEC.md: planner and flight never import each other; only bridge knows both."""
+"""The layering of SPEC.md: planner and flight never import each other; only bridge knows both.
+
+Every import counts, also those inside functions and under ``TYPE_CHECKING``: a cycle or an
+upward import hidden behind a lazy import is still one in the design.
+"""
 
 import ast
 from pathlib import Path
@@ -6,26 +10,144 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("planner", "flight", "bridge")
 FORBIDDEN = {"planner": {"flight", "bridge"}, "flight": {"planner", "bridge"}}
+BRIDGE_ORDER = (
+    "frames", "config", "outputs", "build", "loop", "views", "runners", "studies", "cli"
+)
+"""bridge's subpackages (or modules) from low to high: each may import only those before it."""
 
 
-def imported_packages(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(), filename=str(path))
-    names: set[str] = set()
+def module_name(path: Path) -> str:
+    """Dotted name of a source file under ROOT (a package's ``__init__`` is the package)."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def modules() -> dict[str, Path]:
+    """Every module of the three packages by dotted name."""
+    return {module_name(f): f for p in PACKAGES for f in sorted((ROOT / p).rglob("*.py"))}
+
+
+def imported_names(path: Path, name: str) -> set[str]:
+    """Absolute dotted names ``path`` (module ``name``) imports anywhere in its body."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            names.update(alias.name.split(".")[0] for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
-    return names
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([base] if base else []))
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names)
+    return found
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Map each module to the project modules it imports (a name counts as its longest prefix)."""
+    mods = modules()
+    graph: dict[str, set[str]] = {}
+    for name, path in mods.items():
+        edges: set[str] = set()
+        for target in imported_names(path, name):
+            while target and target not in mods:
+                target = target.rpartition(".")[0]
+            if target and target != name and not name.startswith(target + "."):
+                edges.add(target)
+        graph[name] = edges
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    out: list[list[str]] = []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, children = work[-1]
+            w = next(children, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = []
+                while True:
+                    u = stack.pop()
+                    on_stack.discard(u)
+                    comp.append(u)
+                    if u == v:
+                        break
+                if len(comp) > 1:
+                    out.append(sorted(comp))
+    return out
+
+
+def bridge_layer(name: str) -> str | None:
+    """Name the subpackage of :data:`BRIDGE_ORDER` a ``bridge`` module belongs to, or None."""
+    parts = name.split(".")
+    if parts[0] != "bridge" or len(parts) < 2:
+        return None
+    return parts[1] if parts[1] in BRIDGE_ORDER else None
 
 
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
 def test_package_imports_stay_in_their_layer(package: str) -> None:
-    files = sorted((ROOT / package).rglob("*.py"))
-    assert files, f"no modules found in {package}/"
+    mods = {n: p for n, p in modules().items() if n.split(".")[0] == package}
+    assert mods, f"no modules found in {package}/"
     offenders = {
-        str(f.relative_to(ROOT)): sorted(imported_packages(f) & FORBIDDEN[package]) for f in files
+        n: sorted({t.split(".")[0] for t in imported_names(p, n)} & FORBIDDEN[package])
+        for n, p in mods.items()
     }
-    offenders = {f: bad for f, bad in offenders.items() if bad}
+    offenders = {n: bad for n, bad in offenders.items() if bad}
     assert not offenders, f"{package}/ must not import {sorted(FORBIDDEN[package])}: {offenders}"
+
+
+def test_no_import_cycle_counting_lazy_and_type_checking_imports() -> None:
+    found = cycles(import_graph())
+    assert not found, "import cycles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_cycle_finder_sees_a_cycle_through_three_modules() -> None:
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert cycles(graph) == [["a", "b", "c"]]
+
+
+def test_bridge_subpackages_import_only_those_below_them() -> None:
+    graph = import_graph()
+    every = {bridge_layer(n) for n in graph} - {None}
+    unknown = {n for n in graph if n.startswith("bridge.") and bridge_layer(n) is None}
+    assert not unknown, f"bridge modules outside {BRIDGE_ORDER}: {sorted(unknown)}"
+    assert every <= set(BRIDGE_ORDER)  # bridge/build.py may not exist yet
+    rank = {layer: k for k, layer in enumerate(BRIDGE_ORDER)}
+    upward = sorted(
+        f"{n} -> {t}"
+        for n, targets in graph.items()
+        if (src := bridge_layer(n)) is not None
+        for t in targets
+        if (dst := bridge_layer(t)) is not None and rank[dst] > rank[src]
+    )
+    assert not upward, "bridge imports against the order " + " <- ".join(BRIDGE_ORDER) + ": " + (
+        "; ".join(upward)
+    )
