@@ -11,16 +11,16 @@ from numpy.typing import NDArray
 
 TINY_FLIGHT = """
 name = "{name}"
-seed = 5
+seed = {seed}
 steps = {steps}
 [area]
-lx = 4
+lx = {lx}
 ly = {ly}
 [sensor]
 eta = 0.5
 C = 0.02
 [team]
-count = 2
+count = {count}
 layout = "south-edge"
 [strategy]
 kind = "greedy"
@@ -31,10 +31,19 @@ cell_size_m = {cell}
 
 @pytest.fixture(scope="session")
 def tiny_flight_toml() -> Callable[..., str]:
-    """Text of a two-c172x flown search of 4 x ``ly`` cells of ``cell`` m; ``flight`` ends it."""
+    """Text of a greedy flown search of ``count`` c172x over ``lx x ly`` cells of ``cell`` m.
 
-    def make(name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300) -> str:
-        return TINY_FLIGHT.format(name=name, steps=steps, ly=ly, cell=cell) + flight
+    Defaults: two aircraft on 4 x 3 cells of 300 m, seed 5; ``flight`` ends the ``[flight]``.
+    """
+
+    def make(
+        name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300, *,
+        lx: int = 4, count: int = 2, seed: int = 5,
+    ) -> str:
+        text = TINY_FLIGHT.format(
+            name=name, steps=steps, lx=lx, ly=ly, cell=cell, count=count, seed=seed
+        )
+        return text + flight
 
     return make
 

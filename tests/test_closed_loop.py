@@ -16,42 +16,28 @@ from bridge.loop.flight_log import _reason_kind
 from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord
 from bridge.runners.flown import run_flight
 
-BASE = """
-name = "tiny"
-seed = 3
-steps = {steps}
-[area]
-lx = {lx}
-ly = {ly}
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = {count}
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = 300
-{extra}
-"""
 
+@pytest.fixture(scope="session")
+def tiny(tiny_flight_toml: Callable[..., str]) -> Callable[..., Scenario]:
+    """Load this module's flown search (conftest's, seed 3) written into folder ``tmp``."""
 
-def _scenario(
-    tmp: Path, steps: int = 10, count: int = 3, extra: str = "", lx: int = 5, ly: int = 4
-) -> Scenario:
-    path = tmp / "tiny.toml"
-    text = BASE.format(steps=steps, count=count, extra=extra, lx=lx, ly=ly)
-    path.write_text(text, encoding="utf-8")
-    return load_scenario(path)
+    def make(
+        tmp: Path, steps: int = 10, count: int = 3, extra: str = "", lx: int = 5, ly: int = 4
+    ) -> Scenario:
+        path = tmp / "tiny.toml"
+        text = tiny_flight_toml("tiny", steps, ly, extra, seed=3, count=count, lx=lx)
+        path.write_text(text, encoding="utf-8")
+        return load_scenario(path)
+
+    return make
 
 
 @pytest.fixture(scope="module")
 def flown_run(
-    tmp_path_factory: pytest.TempPathFactory,
+    tmp_path_factory: pytest.TempPathFactory, tiny: Callable[..., Scenario],
 ) -> tuple[Path, dict[str, Any], FlightRecord]:
     tmp = tmp_path_factory.mktemp("flown")
-    result = run_flight(_scenario(tmp), tmp / "run", progress=False)
+    result = run_flight(tiny(tmp), tmp / "run", progress=False)
     return result.out, result.summary, result.record
 
 
@@ -106,10 +92,12 @@ def test_map_changes_only_where_aircraft_flew(
     _scanned_where_flown(flown_run[2])
 
 
-def test_sabotaged_aircraft_does_not_scan_its_planned_cells(tmp_path: Path) -> None:
+def test_sabotaged_aircraft_does_not_scan_its_planned_cells(
+    tmp_path: Path, tiny: Callable[..., Scenario],
+) -> None:
     # Vehicle 0's guidance fails at step 2: it holds its heading and ignores its waypoints.
-    sc = _scenario(tmp_path, steps=8, lx=7, ly=6,
-                   extra='[[flight.failures]]\nvehicle = 0\nstep = 2\nkind = "guidance"\n')
+    sc = tiny(tmp_path, steps=8, lx=7, ly=6,
+              extra='[[flight.failures]]\nvehicle = 0\nstep = 2\nkind = "guidance"\n')
     rec = fly_search(sc)
     _scanned_where_flown(rec)
     area = rec.frame.area
@@ -130,8 +118,8 @@ def test_sabotaged_aircraft_does_not_scan_its_planned_cells(tmp_path: Path) -> N
     assert rec.visit_flown[:, [1, 2]].mean() > 0.9  # the others keep to theirs
 
 
-def test_flown_run_is_deterministic(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=5, count=2)
+def test_flown_run_is_deterministic(tmp_path: Path, tiny: Callable[..., Scenario]) -> None:
+    sc = tiny(tmp_path, steps=5, count=2)
     a, b = fly_search(sc), fly_search(sc)
     np.testing.assert_array_equal(a.z, b.z)
     for k in TRACK_COLUMNS:
@@ -140,23 +128,25 @@ def test_flown_run_is_deterministic(tmp_path: Path) -> None:
 
 
 def test_flown_run_matches_grid_only_twin_when_every_visit_is_flown(
-    flown_run: tuple[Path, dict[str, Any], FlightRecord], tmp_path: Path,
+    flown_run: tuple[Path, dict[str, Any], FlightRecord],
+    tmp_path: Path,
+    tiny: Callable[..., Scenario],
 ) -> None:
     rec = flown_run[2]
     assert rec.visit_share == 1.0 and not rec.replans.any()
-    grid = grid_only_certainty(_scenario(tmp_path))
+    grid = grid_only_certainty(tiny(tmp_path))
     np.testing.assert_allclose(rec.certainty, grid, atol=1e-12)
 
 
 def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, tiny: Callable[..., Scenario]
 ) -> None:
     """Cooperative DL learns online from the cells really flown, as the grid-only twin does.
 
     Its networks move from their seeded start, and with every visit flown it makes the twin's
     decisions.
     """
-    sc = _scenario(tmp_path, steps=12, count=3)
+    sc = tiny(tmp_path, steps=12, count=3)
     data = sc.model_dump()
     data["strategy"] = {"kind": "cooperative", "estimator": "learned"}
     data["learning"] = {"mode": "dl", "hidden": 3, "lm": {"window": 8, "iterations": 2}}
@@ -186,9 +176,11 @@ def test_learned_estimator_learns_online_in_a_flown_run_as_on_the_grid(
     assert not torch.equal(seen[-1].nets.params, start.nets.params)  # it learned
 
 
-def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=9, extra="[[flight.failures]]\nvehicle = 0\nstep = 2\n"
-                                            'kind = "guidance"\n')
+def test_mid_mission_loss_leaves_the_others_searching(
+    tmp_path: Path, tiny: Callable[..., Scenario],
+) -> None:
+    sc = tiny(tmp_path, steps=9, extra="[[flight.failures]]\nvehicle = 0\nstep = 2\n"
+                                       'kind = "guidance"\n')
     rec = fly_search(sc)
     assert [x.vehicle_id for x in rec.losses] == [0]
     loss = rec.losses[0]
@@ -205,8 +197,8 @@ def test_mid_mission_loss_leaves_the_others_searching(tmp_path: Path) -> None:
     assert rec.visit_share == pytest.approx(rec.visit_flown[rec.scheduled].mean())
 
 
-def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=4, count=2, extra="")
+def test_scheduled_loss_is_recorded(tmp_path: Path, tiny: Callable[..., Scenario]) -> None:
+    sc = tiny(tmp_path, steps=4, count=2, extra="")
     data = sc.model_dump()
     data["losses"] = [{"vehicle": 1, "step": 2}]
     from bridge.config.scenario import scenario_from_dict
@@ -231,9 +223,9 @@ def test_scheduled_loss_is_recorded(tmp_path: Path) -> None:
     ],
 )
 def test_bad_flight_sections_are_refused_naming_the_field(
-    tmp_path: Path, extra: str, field: str, accepted: str
+    tmp_path: Path, extra: str, field: str, accepted: str, tiny_flight_toml: Callable[..., str]
 ) -> None:
-    text = BASE.format(steps=5, count=3, extra="", lx=5, ly=4)
+    text = tiny_flight_toml("tiny", 5, 4, seed=3, count=3, lx=5)
     if extra.startswith("cell_size_m"):
         text = text.replace("cell_size_m = 300", extra)
     else:
@@ -245,8 +237,10 @@ def test_bad_flight_sections_are_refused_naming_the_field(
     assert field in str(err.value) and accepted in str(err.value), str(err.value)
 
 
-def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> None:
-    spec = _scenario(tmp_path).flight
+def test_dt_and_airspeed_are_derived_and_inside_the_envelope(
+    tmp_path: Path, tiny: Callable[..., Scenario],
+) -> None:
+    spec = tiny(tmp_path).flight
     assert spec is not None
     lo, hi = spec.speed_band
     v = spec.nominal_airspeed
@@ -258,11 +252,13 @@ def test_dt_and_airspeed_are_derived_and_inside_the_envelope(tmp_path: Path) -> 
     assert spec.dt_step == pytest.approx(300.0 / v)
 
 
-def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_validate_and_view(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], tiny_flight_toml: Callable[..., str],
+) -> None:
     from bridge.cli.main import main
 
     good = tmp_path / "good.toml"
-    good.write_text(BASE.format(steps=3, count=2, extra="", lx=4, ly=4), encoding="utf-8")
+    good.write_text(tiny_flight_toml("tiny", 3, 4, seed=3, count=2, lx=4), encoding="utf-8")
     assert main(["validate", str(good)]) == 0
     text = capsys.readouterr().out
     assert "c172x" in text and "smallest flyable cell size for this team: 191 m" in text
@@ -278,8 +274,8 @@ def test_cli_validate_and_view(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["view", str(tmp_path)]) == 2
 
 
-def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=3, count=3)
+def test_worker_processes_fly_the_same_run(tmp_path: Path, tiny: Callable[..., Scenario]) -> None:
+    sc = tiny(tmp_path, steps=3, count=3)
     a, b = fly_search(sc, workers=1), fly_search(sc, workers=2)
     assert b.timing["workers"] == 2.0
     np.testing.assert_array_equal(a.z, b.z)
@@ -288,11 +284,13 @@ def test_worker_processes_fly_the_same_run(tmp_path: Path) -> None:
     assert b.fallbacks["solves"] == a.fallbacks["solves"] == 3 * 3
 
 
-def test_the_calling_process_flies_the_smallest_share(tmp_path: Path) -> None:
+def test_the_calling_process_flies_the_smallest_share(
+    tmp_path: Path, tiny: Callable[..., Scenario],
+) -> None:
     from bridge.loop.closed_loop import flight_setup, planner_parts, vehicle_setups
     from flight.fleet import Fleet
 
-    sc = _scenario(tmp_path, steps=1, count=3)
+    sc = tiny(tmp_path, steps=1, count=3)
     fleet = Fleet(vehicle_setups(flight_setup(sc), planner_parts(sc)[0]), workers=2)
     try:
         assert len(fleet._stacks) == 1 and len(fleet._procs) == 1  # 3 on 2: here 1, worker 2
@@ -301,8 +299,10 @@ def test_the_calling_process_flies_the_smallest_share(tmp_path: Path) -> None:
     assert sorted(fleet.solver_stats()) == [0, 1, 2]
 
 
-def test_footprint_sensor_scans_every_covered_cell(tmp_path: Path) -> None:
-    sc = _scenario(tmp_path, steps=3, count=2, extra="footprint_radius_m = 320.0")
+def test_footprint_sensor_scans_every_covered_cell(
+    tmp_path: Path, tiny: Callable[..., Scenario],
+) -> None:
+    sc = tiny(tmp_path, steps=3, count=2, extra="footprint_radius_m = 320.0")
     rec = fly_search(sc)
     fr = rec.frame
     gx, gy = np.meshgrid(np.arange(5), np.arange(4), indexing="ij")
