@@ -247,8 +247,10 @@ def test_dt_and_airspeed_are_derived_and_inside_the_envelope(
     assert lo < v and math.sqrt(2.0) * v < hi
     centred = (lo + hi) / (1.0 + math.sqrt(2.0))  # diagonal as far below hi as V above lo
     assert v <= centred
-    # ... capped so a straight->diagonal switch lags at most one box half-width (0.6 * 150 m)
-    assert v == pytest.approx(min(centred, math.sqrt(2.0 * 1.0 * 90.0) / (math.sqrt(2.0) - 1)))
+    # a straight->diagonal switch at 1 m/s^2 falls behind by at most a box half-width (0.6 * 150 m)
+    lag_m = ((math.sqrt(2.0) - 1.0) * v) ** 2 / (2.0 * 1.0)
+    assert lag_m <= 90.0 + 1e-6
+    assert v == pytest.approx(centred) or lag_m == pytest.approx(90.0)  # the fastest such speed
     assert spec.dt_step == pytest.approx(300.0 / v)
 
 
