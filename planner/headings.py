@@ -7,13 +7,14 @@ one cell in the new heading. Cells are ``(x, y)`` with ``x`` east and ``y`` nort
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Final, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
 N_HEADINGS: Final = 8
-MOVE_NAMES: Final = ("l", "f", "r")
+MoveName = Literal["l", "f", "r"]
+MOVE_NAMES: tuple[MoveName, ...] = get_args(MoveName)
 MOVE_INDEX: Final = {name: i for i, name in enumerate(MOVE_NAMES)}
 TURN: Final = np.array([-1, 0, 1], dtype=np.int64)
 """Heading change of move index 0 (l), 1 (f), 2 (r)."""
@@ -48,16 +49,3 @@ def successors(
     return apply_move(
         np.asarray(x)[..., None], np.asarray(y)[..., None], np.asarray(o)[..., None], u
     )
-
-
-def heading_from_delta(dx: int, dy: int) -> int:
-    """Heading index whose cell step is ``(dx, dy)``; raises ValueError for a non-neighbour step."""
-    for o, (ddx, ddy) in enumerate(DELTAS.tolist()):
-        if (ddx, ddy) == (dx, dy):
-            return o
-    raise ValueError(f"({dx}, {dy}) is not a step to one of the 8 neighbouring cells")
-
-
-def heading_radians(o: NDArray[np.int64] | int) -> NDArray[np.float64]:
-    """Heading index as an angle in radians, clockwise from north."""
-    return np.asarray(o, dtype=np.float64) * (np.pi / 4.0)

@@ -1,24 +1,29 @@
-"""Shared test scenarios: the tiny flown search that several end-to-end tests fly."""
+"""Shared test scaffolding: the tiny flown search several end-to-end tests fly, output readers."""
 
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
+import numpy as np
+import pyarrow.parquet as pq
 import pytest
 import torch
+from numpy.typing import NDArray
 
 torch.set_num_threads(1)  # tests check behaviour; one thread each avoids contention on 2 cores
 
 TINY_FLIGHT = """
 name = "{name}"
-seed = 5
+seed = {seed}
 steps = {steps}
 [area]
-lx = 4
+lx = {lx}
 ly = {ly}
 [sensor]
 eta = 0.5
 C = 0.02
 [team]
-count = 2
+count = {count}
 layout = "south-edge"
 [strategy]
 kind = "greedy"
@@ -29,9 +34,29 @@ cell_size_m = {cell}
 
 @pytest.fixture(scope="session")
 def tiny_flight_toml() -> Callable[..., str]:
-    """Text of a two-c172x flown search of 4 x ``ly`` cells of ``cell`` m; ``flight`` ends it."""
+    """Text of a greedy flown search of ``count`` c172x over ``lx x ly`` cells of ``cell`` m.
 
-    def make(name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300) -> str:
-        return TINY_FLIGHT.format(name=name, steps=steps, ly=ly, cell=cell) + flight
+    Defaults: two aircraft on 4 x 3 cells of 300 m, seed 5; ``flight`` ends the ``[flight]``.
+    """
+
+    def make(
+        name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300, *,
+        lx: int = 4, count: int = 2, seed: int = 5,
+    ) -> str:
+        text = TINY_FLIGHT.format(
+            name=name, steps=steps, lx=lx, ly=ly, cell=cell, count=count, seed=seed
+        )
+        return text + flight
 
     return make
+
+
+@pytest.fixture(scope="session")
+def read_tracks() -> Callable[[Path], dict[str, NDArray[Any]]]:
+    """Reader of a run folder's track table (``flown_tracks.parquet`` ...) as numpy columns."""
+
+    def read(path: Path) -> dict[str, NDArray[Any]]:
+        table = pq.read_table(path)
+        return {c: np.asarray(table.column(c).to_numpy()) for c in table.column_names}
+
+    return read

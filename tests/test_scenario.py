@@ -7,12 +7,12 @@ import json
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 import pytest
 
-from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import LayoutName, ScenarioError, load_scenario, scenario_from_dict
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -231,6 +231,12 @@ def test_defaults() -> None:
     assert coop.strategy.estimator_kind == "uniform"
 
 
+@pytest.mark.parametrize("layout", get_args(LayoutName))
+def test_every_accepted_layout_places_the_team(layout: str) -> None:
+    s = scenario_from_dict(_with(lambda d: d["team"].update(layout=layout)))
+    assert all(a.shape == (4,) for a in s.start_states)
+
+
 def test_scenario_is_frozen() -> None:
     s = scenario_from_dict(BASE)
     with pytest.raises(ValueError, match="frozen"):
@@ -303,11 +309,13 @@ def test_resolved_scenario_loads_back_equal(tmp_path: Path) -> None:
     ].tolist()
 
 
-def test_with_overrides_drops_losses_beyond_the_new_end() -> None:
-    s = scenario_from_dict(
-        _with(lambda d: d.update(losses=[{"vehicle": 0, "step": 2}, {"vehicle": 1, "step": 9}]))
+def test_overrides_drop_losses_beyond_the_new_end(tmp_path: Path) -> None:
+    path = tmp_path / "losses.json"
+    path.write_text(
+        json.dumps(_with(lambda d: d.update(losses=[{"vehicle": 0, "step": 2},
+                                                    {"vehicle": 1, "step": 9}])))
     )
-    short = s.with_overrides(steps=5, seed=3)
+    short = load_scenario(path, seed=3, steps=5)
     assert short.loss_schedule == {0: 2} and short.seed == 3 and short.steps == 5
 
 

@@ -14,7 +14,7 @@ schedule physics it uses is in :mod:`flight.schedule`.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -33,7 +33,8 @@ from bridge.config.errors import FieldProblem, check_vehicle_events
 from flight.catalog import available_models
 from flight.envelope import SUPPORTED_MODELS
 
-TURBULENCE = ("none", "light", "moderate", "severe")
+Turbulence = Literal["none", "light", "moderate", "severe"]
+TURBULENCE: tuple[Turbulence, ...] = get_args(Turbulence)
 """Values accepted by ``flight.wind.turbulence`` (JSBSim's MIL-F-8785C/Tustin severities)."""
 
 Number = StrictFloat | StrictInt
@@ -56,7 +57,7 @@ class WindSpec(_Section):
         default=270.0, ge=0, lt=360,
         description="the direction the wind blows from, degrees clockwise from north, 0..<360",
     )
-    turbulence: Literal["none", "light", "moderate", "severe"] = Field(
+    turbulence: Turbulence = Field(
         default="none", description="one of: " + ", ".join(f'"{t}"' for t in TURBULENCE)
     )
     planned: StrictBool = Field(

@@ -55,22 +55,23 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
 from bridge.config.scenario import (
-    CERTAINTY_LEVELS,
     Scenario,
     ScenarioError,
     load_scenario,
     scenario_from_dict,
 )
+from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
     from planner.protocol import ProtocolResult
 
-EXECUTORS = ("local", "ray")
+Executor = Literal["local", "ray"]
+EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 EVAL_COLUMNS = (
@@ -286,7 +287,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
         "tie_break": scenario.strategy.tie_break,
         "n_train": protocol.n_train,
         "n_eval": protocol.n_eval,
-        "steps_to_certainty": {str(p): result.steps_to(p / 100.0) for p in CERTAINTY_LEVELS},
+        "steps_to_certainty": {str(p): steps_to(result.eval, p) for p in CERTAINTY_LEVELS},
         "final_certainty": result.eval[-1].certainty,
         "prediction_mae": result.prediction_mae,
         "packed_share": result.packed_share,
@@ -438,7 +439,7 @@ def run_experiment(
     path: str | Path,
     *,
     out: str | Path | None = None,
-    executor: Literal["local", "ray"] = "local",
+    executor: Executor = "local",
     workers: int | None = None,
     address: str | None = None,
     progress_bar: bool = True,

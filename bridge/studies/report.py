@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.scenario import CERTAINTY_LEVELS
+from planner.certainty import CERTAINTY_LEVELS
+from planner.strategies import TIE_BREAKS
 
 PATHS_PREFIX = "paths-"
-TIE_BREAKS = ("random", "first")
 MAE_COLUMN = "prediction_mae"
 
 
