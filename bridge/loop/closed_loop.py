@@ -53,16 +53,7 @@ from bridge.loop.waypoints import step_orders
 from bridge.outputs.flight_records import FlightRecord, LossRecord
 from flight.fleet import Fleet
 from planner.decision import DecisionContext
-from planner.simulation import (
-    PendingDecisions,
-    advance,
-    decide,
-    lose,
-    observation,
-    replace_states,
-    run_search,
-    scan_team,
-)
+from planner.simulation import advance, decide, lose, replace_states, run_search
 from planner.team import TeamState
 from planner.uncertainty import scan, total_uncertainty
 
@@ -143,7 +134,8 @@ def fly_search(
 
     ``profile``: the scenario's :func:`bridge.loop.preflight.preflight` (run here if not given);
     ``parts``: the search as :func:`bridge.build.build_search` makes it (built here if None);
-    its training phase, if any, runs first.
+    its training phase, if any, runs first, so a learned estimator flies frozen (the flight is
+    the protocol's evaluation phase) and nothing learns while flying.
 
     ``log``: filled step by step (each step committed whole once flown), so a caller holding it
     can take :meth:`FlightLog.record` of the finished steps when this raises, e.g. on
@@ -157,9 +149,8 @@ def fly_search(
     parts = build_search(scenario) if parts is None else parts
     parts.train()
     n_steps = parts.steps if steps is None else steps
-    eta, area = parts.params.eta, parts.params.area
+    eta = parts.params.eta
     state = parts.team
-    pending = PendingDecisions(state.plan_ahead)
     # t = 0: every aircraft starts trimmed over its start cell's centre and scans it.
     e0, n0 = frame.cell_centre(state.x, state.y)
     counts0 = scan_counts(frame, e0, n0, state.alive, setup.footprint_radius_m)
@@ -180,14 +171,7 @@ def fly_search(
                                  setup.faults)
             results = fleet.step(orders)
             sensed = sense_step(frame, results, planned.scheduled, state.ids, t, dt)
-            z_before = z
             z, state, record = update(t + 1, z, planned, sensed, setup, parts, z0_total)
-            due = pending.push(planned.ctx, planned.moves)
-            if due is not None and parts.estimator is not None:
-                entered = dataclasses.replace(planned.scheduled, x=sensed.x, y=sensed.y,
-                                              o=sensed.o, alive=sensed.alive)
-                rewards = scan_team(z_before, entered, area, eta)[2]
-                parts.estimator.learn(observation(*due, entered, rewards), parts.rng)
             log.add(record)
             if progress is not None:
                 progress(record)
