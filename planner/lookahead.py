@@ -79,30 +79,14 @@ class LookaheadStrategy:
         if self.estimator is not None:
             z_later = z_later * np.power(eta, ctx.occupancy)
         seq = move_sequences(self.depth)  # (S, d)
-        n, s_count = ctx.n, seq.shape[0]
         u0 = seq[:, 0]
-        # States after the first move, per vehicle and sequence: (n, S).
-        x = ctx.cand_x[:, u0]
-        y = ctx.cand_y[:, u0]
-        o = ctx.cand_o[:, u0]
-        ok = ctx.allowed[:, u0]
+        cells, repeats, ok = sequence_cells(ctx, self.depth)
         value = first[:, u0]
-        cells = [ctx.cand_flat[:, u0]]
         for j in range(1, self.depth):
-            u = np.broadcast_to(seq[:, j], (n, s_count))
-            allowed = fr.allowed(x.ravel(), y.ravel(), o.ravel()).reshape(n, s_count, 3)
-            ok &= np.take_along_axis(allowed, u[..., None], axis=2)[..., 0]
-            x, y, o = apply_move(x, y, o, u)
-            flat = fr.flat(np.clip(x, -fr.pad, None), np.clip(y, -fr.pad, None))
-            flat = np.clip(flat, 0, fr.size - 1)
-            repeats = sum((c == flat).astype(np.int64) for c in cells)
-            value = value + (1.0 - eta) * z_later[flat] * np.power(eta, repeats)
-            cells.append(flat)
+            flat = cells[..., j]
+            value = value + (1.0 - eta) * z_later[flat] * np.power(eta, repeats[..., j])
         value = np.where(ok, value, -np.inf)
-        out = np.full((n, 3), -np.inf)
-        for k in range(3):
-            out[:, k] = value[:, u0 == k].max(axis=1)
-        return np.where(ctx.allowed, out, -np.inf)
+        return best_per_first_move(value, ctx.allowed, self.depth)
 
     def decide(
         self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
@@ -111,3 +95,45 @@ class LookaheadStrategy:
         values = self.sequence_values(ctx)
         allowed = ctx.allowed & np.isfinite(values)
         return choose_best(np.where(allowed, values, 0.0), allowed, self.tie_break, rng)
+
+
+def sequence_cells(
+    ctx: DecisionContext, depth: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """Cells every ``depth``-move sequence enters, per vehicle: flat indices, repeats, allowed.
+
+    Returns ``cells`` (n, S, d) padded-frame indices (:func:`move_sequences` order; column
+    ``j`` is entered at ``t+q+1+j``), ``repeats`` (n, S, d) earlier visits of the same cell in
+    the same sequence, and ``ok`` (n, S) whether every move of the sequence is allowed.
+    """
+    fr = frame_of(ctx.area)
+    seq = move_sequences(depth)
+    n, s_count = ctx.n, seq.shape[0]
+    u0 = seq[:, 0]
+    x = ctx.cand_x[:, u0]
+    y = ctx.cand_y[:, u0]
+    o = ctx.cand_o[:, u0]
+    ok = ctx.allowed[:, u0]
+    cells = [ctx.cand_flat[:, u0]]
+    repeats = [np.zeros((n, s_count), dtype=np.int64)]
+    for j in range(1, depth):
+        u = np.broadcast_to(seq[:, j], (n, s_count))
+        allowed = fr.allowed(x.ravel(), y.ravel(), o.ravel()).reshape(n, s_count, 3)
+        ok = ok & np.take_along_axis(allowed, u[..., None], axis=2)[..., 0]
+        x, y, o = apply_move(x, y, o, u)
+        flat = fr.flat(np.clip(x, -fr.pad, None), np.clip(y, -fr.pad, None))
+        flat = np.clip(flat, 0, fr.size - 1)
+        repeats.append(sum((c == flat).astype(np.int64) for c in cells))
+        cells.append(flat)
+    return np.stack(cells, axis=2), np.stack(repeats, axis=2), ok
+
+
+def best_per_first_move(
+    value: NDArray[np.float64], allowed: NDArray[np.bool_], depth: int
+) -> NDArray[np.float64]:
+    """Best of the (n, S) sequence values for each first move, (n, 3); ``-inf`` where none."""
+    u0 = move_sequences(depth)[:, 0]
+    out = np.full((value.shape[0], 3), -np.inf)
+    for k in range(3):
+        out[:, k] = value[:, u0 == k].max(axis=1)
+    return np.where(allowed, out, -np.inf)

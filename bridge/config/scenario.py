@@ -54,8 +54,12 @@ from planner.team import make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area
 
-STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
-"""Values accepted by ``strategy.kind``."""
+STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower", "claims", "sequential", "plugin")
+"""Values accepted by ``strategy.kind``: the paper's two, the baselines, the claims look-ahead
+(``planner.claims``), its centralised sequential reference, and a plug-in (``strategy.plugin``)."""
+
+LOOKAHEAD_KINDS = ("claims", "sequential")
+"""Kinds that take ``strategy.depth`` (moves scored ahead)."""
 
 ESTIMATOR_KINDS = ("alone", "uniform", "learned")
 """Values accepted by ``strategy.estimator`` (used by ``kind = "cooperative"`` only)."""
@@ -227,9 +231,9 @@ class TeamSpec(_Model):
 class StrategySpec(_Model):
     """``[strategy]``: how each vehicle picks its next move."""
 
-    kind: Literal["greedy", "cooperative", "random", "lawnmower"] = Field(
-        description="one of: " + ", ".join(f'"{k}"' for k in STRATEGY_KINDS)
-    )
+    kind: Literal[
+        "greedy", "cooperative", "random", "lawnmower", "claims", "sequential", "plugin"
+    ] = Field(description="one of: " + ", ".join(f'"{k}"' for k in STRATEGY_KINDS))
     estimator: Literal["alone", "uniform", "learned"] | None = Field(
         default=None,
         description='one of "alone" (nu2 = 1), "uniform" (competitors pick uniformly), '
@@ -241,15 +245,43 @@ class StrategySpec(_Model):
     plan_ahead: StrictInt = Field(
         default=1, ge=1, le=4, description="an integer q in 1..4 (steps decided ahead)"
     )
+    depth: StrictInt | None = Field(
+        default=None, ge=1, le=6,
+        description='an integer 1..6 (moves scored ahead; kind "claims" or "sequential", '
+        "default 3)",
+    )
+    plugin: StrictStr | None = Field(
+        default=None, pattern=r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$",
+        description='"package.module:Factory" (kind = "plugin"): a factory called as '
+        "Factory(setup, **strategy.settings) returning a planner Strategy",
+    )
+    settings: dict[str, Any] = Field(
+        default_factory=dict, description="a table of the plug-in's own settings (kind = plugin)"
+    )
 
     @model_validator(mode="after")
     def _estimator_only_cooperative(self) -> StrategySpec:
-        """Refuse an estimator unless the strategy is cooperative (the only one that uses it)."""
+        """Refuse settings the kind does not use: estimator, depth, plugin and its settings."""
         if self.estimator is not None and self.kind != "cooperative":
             raise FieldProblem(
                 "estimator", self.estimator, 'no estimator unless kind = "cooperative"'
             )
+        if self.depth is not None and self.kind not in LOOKAHEAD_KINDS:
+            raise FieldProblem(
+                "depth", self.depth, 'no depth unless kind = "claims" or "sequential"'
+            )
+        if (self.plugin is None) == (self.kind == "plugin"):
+            raise FieldProblem(
+                "plugin", self.plugin, 'a "package.module:Factory" exactly when kind = "plugin"'
+            )
+        if self.settings and self.kind != "plugin":
+            raise FieldProblem("settings", self.settings, 'no settings unless kind = "plugin"')
         return self
+
+    @property
+    def lookahead_depth(self) -> int:
+        """Moves scored ahead by the claims and sequential kinds (default 3)."""
+        return 3 if self.depth is None else self.depth
 
     @property
     def estimator_kind(self) -> str | None:
