@@ -39,6 +39,7 @@ built-in strategy driven through the env equals ``uavsearch run`` draw for draw.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -49,7 +50,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from bridge.build import SearchParts, build_search
+from bridge.build import SearchParts, StrategySetup, build_search
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from planner.decision import DecisionContext, build_context
 from planner.headings import MOVE_NAMES
@@ -341,3 +342,36 @@ def strategy_actions(
     moves = chosen.decide(env.context, env.team, env.np_random)
     return {agent_name(int(k)): int(moves[i]) for i, k in enumerate(env.team.ids)
             if agent_name(int(k)) in env.agents}
+
+
+Policy = Callable[[Obs, str, np.random.Generator], int]
+"""A per-agent policy: ``policy(observation, agent, rng) -> action`` (0 l, 1 f, 2 r)."""
+
+
+class PolicyStrategy:
+    """Env-policy adapter: a per-agent env policy used as a strategy plug-in (q = 1).
+
+    In a scenario: ``kind = "plugin"``, ``plugin = "bridge.env:PolicyStrategy"`` and
+    ``[strategy.settings]`` ``policy = "package.module:function"`` (a :data:`Policy`) and
+    optionally ``window``. Every live vehicle's observation is built as the env builds it and
+    the policy is asked once per vehicle, in id order, with the run's generator.
+    """
+
+    def __init__(self, setup: StrategySetup, policy: str, window: int = DEFAULT_WINDOW) -> None:
+        module_name, _, attr = policy.partition(":")
+        fn = getattr(importlib.import_module(module_name), attr, None)
+        if not callable(fn):
+            raise ValueError(f"policy = {policy!r}: expected 'package.module:function'")
+        if window < 1 or window % 2 == 0:
+            raise ValueError(f"window = {window}: expected an odd number of cells >= 1")
+        self.policy: Policy = fn
+        self.window = window
+
+    def decide(
+        self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
+    ) -> NDArray[np.int64]:
+        """Ask the policy for every live vehicle's move from its env observation."""
+        moves = np.ones(ctx.n, dtype=np.int64)
+        for i, obs in local_observations(ctx, state, self.window).items():
+            moves[i] = int(self.policy(obs, agent_name(int(state.ids[i])), rng))
+        return moves
