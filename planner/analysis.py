@@ -161,6 +161,44 @@ def search_time_bounds(
     }
 
 
+def scans_to_certainty(z0: NDArray[np.float64], eta: float, level: float) -> int | None:
+    """Fewest scans after which certainty ``1 - Z / Z(z0)`` can reach ``level`` (a fraction).
+
+    Each scan multiplies one cell's ``z`` by ``eta``, removing ``(1 - eta) z``; since a cell's
+    successive gains shrink, scanning the cell of largest ``z`` each time is optimal, so the
+    count is the length of the shortest prefix of all cells' gains ``(1 - eta) z0 eta**k``,
+    sorted largest first, whose sum reaches ``level * Z0``. Any strategy needs at least that
+    many scans of searched cells. None when ``eta = 1`` (no scan removes anything).
+    """
+    z = np.asarray(z0, dtype=np.float64).ravel()
+    total = float(z.sum())
+    if eta >= 1.0 or total <= 0.0:
+        return None if level > 0 else 0
+    need = level * total * (1.0 - 1e-12)  # the map's own rounding at an exact boundary
+    k = np.arange(1, max(2, math.ceil(math.log(1e-15) / math.log(eta))) + 1)
+    remaining = z[:, None] * np.power(eta, k)[None, :]
+    gains = np.sort(np.concatenate([z[:, None] - remaining[:, :1],
+                                    remaining[:, :-1] - remaining[:, 1:]], axis=1).ravel())[::-1]
+    reached = np.flatnonzero(np.cumsum(gains) >= need)
+    return int(reached[0]) + 1 if reached.size else None
+
+
+def scan_bound_steps(
+    z0: NDArray[np.float64], eta: float, level: float, live: NDArray[np.int64]
+) -> int | None:
+    """First step ``t`` by which the team could have made :func:`scans_to_certainty` scans.
+
+    ``live`` (steps + 1,): vehicles alive at each step ``0 .. steps`` (the start scan at 0
+    included), each scanning at most one cell per step. None if the count is not reachable.
+    """
+    need = scans_to_certainty(z0, eta, level)
+    if need is None:
+        return None
+    capacity = np.cumsum(np.asarray(live, dtype=np.int64))
+    reached = np.flatnonzero(capacity >= need)
+    return int(reached[0]) if reached.size else None
+
+
 # --------------------------------------------------------------------------------------------
 # Distances (Eq. 12 and the constrained distance of Prop. 3)
 # --------------------------------------------------------------------------------------------

@@ -191,6 +191,23 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return run_it(args)
 
 
+# ----- benchmark ------------------------------------------------------------------------------
+
+
+def add_benchmark(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch benchmark`` (defined in ``bridge.studies.benchmark``)."""
+    from bridge.studies.benchmark import add_benchmark_arguments
+
+    add_benchmark_arguments(parser)
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """Run ``uavsearch benchmark``: the suite's unfinished runs, then the table."""
+    from bridge.studies.benchmark import cmd_benchmark as run_it
+
+    return run_it(args)
+
+
 # ----- validate, view (flight; bridge.cli.flight) ---------------------------------------------
 
 
@@ -281,6 +298,24 @@ COMMANDS: list[Command] = [
             "uavsearch experiment scenarios/experiments/paper.toml",
             "uavsearch experiment scenarios/experiments/smoke.toml --out /tmp/smoke --workers 1",
             "uavsearch experiment scenarios/experiments/paper.toml --executor ray",
+        ),
+    ),
+    Command(
+        name="benchmark",
+        help="compare strategies on the suite in scenarios/suite/ over seeds (table, plot)",
+        description=(
+            "Run every strategy (built-ins, or plugin:package.module:Factory) on every scenario "
+            "of the suite (default scenarios/suite/: the paper's setting, 30 x 18 with a prior, "
+            "100 x 100 with 100 UAVs, scheduled losses) for seeds 0..N-1, on local processes or "
+            "Ray; finished runs are skipped on a rerun. Writes benchmark.csv, benchmark.md and "
+            "benchmark.png: steps to 50/75/90/98 % (mean, 95 % interval), the ratio to the "
+            "scan-count bound, the repeat-scan share and decisions per second."
+        ),
+        add_arguments=add_benchmark,
+        run=cmd_benchmark,
+        examples=(
+            "uavsearch benchmark --seeds 20",
+            "uavsearch benchmark --strategies greedy claims --seeds 5 --executor ray",
         ),
     ),
     Command(

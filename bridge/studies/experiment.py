@@ -51,7 +51,7 @@ import shutil
 import sys
 import time
 import tomllib
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -434,6 +434,26 @@ def _run_ray(
             ray.shutdown()
 
 
+def dispatch(
+    runs: list[RunSpec],
+    out_dir: Path,
+    executor: str,
+    workers: int,
+    address: str | None,
+    progress: Callable[[], None],
+) -> Iterator[dict[str, Any]]:
+    """Run ``runs`` on ``executor`` ("local" or "ray"), yielding each summary as it finishes.
+
+    Each run's folder is written atomically by :func:`execute_run`, so an interrupted study
+    keeps exactly its finished runs; experiments and the benchmark share this machinery.
+    """
+    if executor == "ray":
+        return _run_ray(runs, out_dir, address, workers, progress)
+    if executor == "local":
+        return _run_local(runs, out_dir, workers, progress)
+    raise ExperimentError(f"executor = {executor!r}: expected one of {EXECUTORS}")
+
+
 def run_experiment(
     path: str | Path,
     *,
@@ -473,15 +493,7 @@ def run_experiment(
         disable=not progress_bar,
     )
     try:
-        if executor == "ray":
-            results: Iterable[dict[str, Any]] = _run_ray(
-                todo, out_dir, address, n_workers, lambda: bar.update(1)
-            )
-        elif executor == "local":
-            results = _run_local(todo, out_dir, n_workers, lambda: bar.update(1))
-        else:
-            raise ExperimentError(f"executor = {executor!r}: expected one of {EXECUTORS}")
-        for _ in results:
+        for _ in dispatch(todo, out_dir, executor, n_workers, address, lambda: bar.update(1)):
             pass
     finally:
         bar.close()
@@ -530,6 +542,7 @@ __all__ = [
     "ExperimentSpec",
     "RunSpec",
     "ScenarioError",
+    "dispatch",
     "execute_run",
     "expand",
     "load_experiment",

@@ -1,0 +1,320 @@
+"""The benchmark suite: every strategy on every scenario of ``scenarios/suite/`` over seeds.
+
+``uavsearch benchmark [--strategies ...] [--seeds N] [--executor ray]`` runs, for each suite
+scenario, each strategy (the scenario's ``[strategy]`` replaced, its ``tie_break`` kept) on
+seeds ``0 .. N-1``, with the experiment machinery (:func:`bridge.studies.experiment.dispatch`:
+local processes or Ray, one atomically written folder per run, a rerun skips finished runs).
+
+Per scenario and strategy (``benchmark.csv``, ``benchmark.md``, ``benchmark.png``):
+
+- steps to 50 / 75 / 90 / 98 % certainty: mean over the seeds that reached it, with a 95 %
+  interval ``mean +- t(0.975, n-1) s / sqrt(n)`` (and how many reached it when not all did);
+- ``ratio_98``: that mean over the *scan-count bound*, the first step by which the live team
+  could have made the fewest scans that reach the level at all
+  (:func:`planner.analysis.scan_bound_steps`: one scan per live vehicle per step, the start
+  scan included, scans spent on the largest ``z`` first);
+- ``repeat_share``: repeat scans over all scans up to the step reaching 98 % (the whole run
+  when not reached), a repeat being a scan of a cell scanned before or a second simultaneous
+  scan of a fresh cell (``planner.protocol.EvalStep``);
+- ``decisions_per_s``: live-vehicle decisions over the run's wall time (the whole search:
+  deciding, scanning, records; the only figure that depends on the machine).
+
+Strategy names: ``greedy``, ``cooperative`` (uniform estimator), ``random``, ``lawnmower``,
+``greedy-q2`` (plan-ahead q = 2), ``claims`` (``planner.claims``, depth 3, one exchange),
+``sequential`` (the centralised reference, ``n - 1`` exchanges per step), and
+``plugin:package.module:Factory`` for a plug-in with default settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bridge.config.scenario import (
+    CERTAINTY_LEVELS,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_dict,
+)
+from bridge.studies.experiment import (
+    EXECUTORS,
+    RUNS_DIR,
+    SUMMARY,
+    RunSpec,
+    dispatch,
+    finished,
+)
+
+SUITE_DIR = Path("scenarios") / "suite"
+"""Default folder of the suite's scenario files (relative to the working directory)."""
+
+STRATEGIES: dict[str, dict[str, Any]] = {
+    "greedy": {"kind": "greedy"},
+    "cooperative": {"kind": "cooperative", "estimator": "uniform"},
+    "random": {"kind": "random"},
+    "lawnmower": {"kind": "lawnmower"},
+    "greedy-q2": {"kind": "greedy", "plan_ahead": 2},
+    "claims": {"kind": "claims", "depth": 3},
+    "sequential": {"kind": "sequential", "depth": 3},
+}
+"""Built-in strategies by benchmark name, as ``[strategy]`` tables."""
+
+DEFAULT_STRATEGIES = ("greedy", "cooperative", "random", "lawnmower", "greedy-q2", "claims",
+                      "sequential")
+
+LABELS = {"sequential": "sequential (reference: centralised, n-1 exchanges/step)"}
+"""Labels of rows that are not decentralised strategies."""
+
+T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+        2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+"""Student's t 0.975 quantiles for 1 .. 30 degrees of freedom (1.96 beyond)."""
+
+
+def strategy_table(name: str) -> dict[str, Any]:
+    """Return the ``[strategy]`` table of a benchmark strategy name; ScenarioError if unknown."""
+    if name.startswith("plugin:"):
+        return {"kind": "plugin", "plugin": name.removeprefix("plugin:")}
+    if name not in STRATEGIES:
+        raise ScenarioError(f"--strategies {name}: expected one of {', '.join(STRATEGIES)} or "
+                            "plugin:package.module:Factory")
+    return dict(STRATEGIES[name])
+
+
+def _safe(name: str) -> str:
+    """File-name-safe rendering of a strategy name."""
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+
+
+def suite_scenarios(suite: Path) -> list[Path]:
+    """List the suite's scenario files, sorted; ScenarioError when there are none."""
+    files = sorted(suite.glob("*.toml"))
+    if not files:
+        raise ScenarioError(f"--suite {suite}: no scenario files (*.toml) there")
+    return files
+
+
+def plan_runs(files: list[Path], strategies: list[str], seeds: int) -> list[RunSpec]:
+    """One run per scenario x strategy x seed, every scenario checked before anything runs."""
+    runs = []
+    for path in files:
+        base = load_scenario(path)
+        for name in strategies:
+            data = base.model_dump(mode="json")
+            data["strategy"] = strategy_table(name) | {"tie_break": base.strategy.tie_break}
+            for seed in range(seeds):
+                run_id = f"{base.name}--{_safe(name)}--s{seed}"
+                checked = scenario_from_dict(dict(data, seed=seed), source=f"{path} ({name})",
+                                             base_dir=path.parent)
+                runs.append(RunSpec(run_id=run_id, base=base.name, variant=name, seed=seed,
+                                    params={"strategy": name},
+                                    scenario=checked.model_dump(mode="json"),
+                                    base_dir=str(path.parent)))
+    return runs
+
+
+def bounds(scenario: Scenario) -> dict[int, int | None]:
+    """Scan-count bound (steps) per certainty level of a scenario's live team."""
+    from planner.analysis import scan_bound_steps
+
+    live = np.full(scenario.steps + 1, scenario.team.n_vehicles, dtype=np.int64)
+    for loss in scenario.losses:
+        live[loss.step:] -= 1
+    z0 = scenario.initial_map()
+    return {p: scan_bound_steps(z0, scenario.sensor.eta, p / 100, live)
+            for p in CERTAINTY_LEVELS}
+
+
+def interval(values: list[int]) -> tuple[float, float]:
+    """Mean and 95 % half-width (Student's t) of ``values`` (half-width 0 for one value)."""
+    x = np.asarray(values, dtype=np.float64)
+    if x.size < 2:
+        return float(x.mean()), 0.0
+    t = T975[x.size - 2] if x.size - 1 <= len(T975) else 1.96
+    return float(x.mean()), float(t * x.std(ddof=1) / math.sqrt(x.size))
+
+
+def _run_figures(folder: Path) -> tuple[float, float]:
+    """Repeat-scan share (up to 98 %) and live-vehicle decisions per second of one run."""
+    summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
+    end = summary["steps_to_certainty"].get("98")
+    scans = repeats = 0
+    with (folder / "eval.csv").open(encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            if end is None or int(row["step"]) <= end:
+                scans += int(row["scans"])
+                repeats += int(row["repeat_scans"])
+    decisions = 0
+    with (folder / "paths.csv").open(encoding="utf-8") as f:
+        last = int(summary["n_eval"])
+        decisions = sum(int(r["alive"]) for r in csv.DictReader(f) if int(r["step"]) < last)
+    wall = float(summary["wall_s"])
+    return (repeats / scans if scans else math.nan,
+            decisions / wall if wall > 0 else math.nan)
+
+
+def aggregate(out_dir: Path, runs: list[RunSpec]) -> list[dict[str, Any]]:
+    """Rows of the suite table from the finished runs (missing runs are left out)."""
+    done = finished(out_dir)
+    groups: dict[tuple[str, str], list[RunSpec]] = {}
+    for run in runs:
+        if run.run_id in done:
+            groups.setdefault((run.base, run.variant), []).append(run)
+    rows = []
+    scenario_bounds: dict[str, dict[int, int | None]] = {}
+    for (base, name), members in groups.items():
+        if base not in scenario_bounds:
+            first = members[0]
+            scenario_bounds[base] = bounds(scenario_from_dict(first.scenario,
+                                                              base_dir=first.base_dir))
+        row: dict[str, Any] = {"scenario": base, "strategy": LABELS.get(name, name),
+                               "seeds": len(members)}
+        figures = []
+        for run in members:
+            folder = out_dir / RUNS_DIR / run.run_id
+            summary = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
+            figures.append((summary["steps_to_certainty"], *_run_figures(folder)))
+        for p in CERTAINTY_LEVELS:
+            got = [f[0][str(p)] for f in figures if f[0][str(p)] is not None]
+            mean, half = interval(got) if got else (math.nan, math.nan)
+            row[f"steps_{p}"] = round(mean, 2)
+            row[f"ci95_{p}"] = round(half, 2)
+            row[f"reached_{p}"] = len(got)
+            row[f"bound_{p}"] = scenario_bounds[base][p]
+        bound98 = scenario_bounds[base][98]
+        row["ratio_98"] = round(row["steps_98"] / bound98, 3) if bound98 else math.nan
+        row["repeat_share"] = round(float(np.nanmean([f[1] for f in figures])), 4)
+        row["decisions_per_s"] = round(float(np.nanmean([f[2] for f in figures])), 0)
+        rows.append(row)
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """Render the suite table as markdown: steps (mean +- 95 %), ratio, repeats, speed."""
+    head = ("| scenario | strategy | seeds | "
+            + " | ".join(f"steps to {p} %" for p in CERTAINTY_LEVELS)
+            + " | bound 98 % | ratio 98 % | repeat scans | decisions/s |")
+    lines = [head, "|" + "---|" * (7 + len(CERTAINTY_LEVELS))]
+    for r in rows:
+        cells = []
+        for p in CERTAINTY_LEVELS:
+            if r[f"reached_{p}"] == 0:
+                cells.append("not reached")
+                continue
+            text = f"{r[f'steps_{p}']:.1f} ± {r[f'ci95_{p}']:.1f}"
+            if r[f"reached_{p}"] < r["seeds"]:
+                text += f" ({r[f'reached_{p}']}/{r['seeds']})"
+            cells.append(text)
+        ratio = "" if math.isnan(r["ratio_98"]) else f"{r['ratio_98']:.3f}"
+        lines.append(f"| {r['scenario']} | {r['strategy']} | {r['seeds']} | "
+                     + " | ".join(cells)
+                     + f" | {r['bound_98']} | {ratio} | {100 * r['repeat_share']:.1f} % | "
+                     f"{r['decisions_per_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """Plot steps to 98 % per strategy, one panel per scenario, 95 % intervals, bound dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.5 * len(scenarios), 4), squeeze=False)
+    for ax, name in zip(axes[0], scenarios, strict=True):
+        mine = [r for r in rows if r["scenario"] == name and r["reached_98"] > 0]
+        ax.errorbar(range(len(mine)), [r["steps_98"] for r in mine],
+                    yerr=[r["ci95_98"] for r in mine], fmt="o", capsize=4)
+        ax.set_xticks(range(len(mine)), [r["strategy"].split(" ")[0] for r in mine],
+                      rotation=45, ha="right")
+        bound = next((r["bound_98"] for r in rows if r["scenario"] == name), None)
+        if bound:
+            ax.axhline(bound, ls="--", color="grey", label="scan-count bound")
+            ax.legend(loc="upper right")
+        ax.set_title(name)
+        ax.set_ylabel("steps to 98 % certainty")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_benchmark(
+    *,
+    suite: Path = SUITE_DIR,
+    strategies: list[str] | None = None,
+    seeds: int = 10,
+    out: Path | None = None,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress_bar: bool = True,
+    figure: bool = True,
+) -> tuple[Path, list[dict[str, Any]]]:
+    """Run every unfinished run of the suite, then write ``benchmark.csv``, ``.md``, ``.png``."""
+    from tqdm import tqdm
+
+    names = list(strategies or DEFAULT_STRATEGIES)
+    out_dir = out if out is not None else Path("runs") / "benchmark"
+    runs = plan_runs(suite_scenarios(suite), names, seeds)
+    done = finished(out_dir)
+    todo = [r for r in runs if r.run_id not in done]
+    (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    n_workers = workers or os.cpu_count() or 1
+    with tqdm(total=len(runs), initial=len(runs) - len(todo), desc="benchmark", unit="run",
+              disable=not progress_bar) as bar:
+        for _ in dispatch(todo, out_dir, executor, n_workers, address, lambda: bar.update(1)):
+            pass
+    rows = aggregate(out_dir, runs)
+    if rows:
+        with (out_dir / "benchmark.csv").open("w", newline="", encoding="utf-8") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        (out_dir / "benchmark.md").write_text(markdown(rows), encoding="utf-8")
+        if figure:
+            plot(rows, out_dir / "benchmark.png")
+    return out_dir, rows
+
+
+def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``uavsearch benchmark``."""
+    parser.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
+                        help="strategies to compare (default: " + " ".join(DEFAULT_STRATEGIES)
+                        + "); plugin:package.module:Factory for a plug-in")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
+    parser.add_argument("--suite", type=Path, default=SUITE_DIR,
+                        help=f"folder of suite scenarios (default {SUITE_DIR})")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default runs/benchmark)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="local",
+                        help="local processes (default) or ray")
+    parser.add_argument("--workers", type=int, default=None, help="parallel runs (default cores)")
+    parser.add_argument("--address", default=None, help="Ray cluster address (default: local)")
+    parser.add_argument("--no-plot", action="store_true", help="skip benchmark.png")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """Run ``uavsearch benchmark``: the runs, then print the table and where it was written."""
+    if args.seeds < 1:
+        raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers = {args.workers}: expected an integer >= 1")
+    out, rows = run_benchmark(suite=args.suite, strategies=args.strategies, seeds=args.seeds,
+                              out=args.out, executor=args.executor, workers=args.workers,
+                              address=args.address, progress_bar=not args.quiet,
+                              figure=not args.no_plot)
+    sys.stdout.write(markdown(rows))
+    sys.stdout.write(f"wrote {out}/benchmark.csv, benchmark.md"
+                     + ("" if args.no_plot else ", benchmark.png") + "\n")
+    return 0
