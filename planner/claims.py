@@ -15,7 +15,8 @@ knowledge every vehicle computes the same two rounds for the whole team, then fl
    values in a random order drawn from the run's generator, which breaks the symmetry of
    vehicles in one state); each vehicle scores its sequences again with every cell discounted by
    ``eta**k``, ``k`` the number of claims of higher-ranked vehicles on that cell, and takes the
-   first move of its best sequence (ties broken by ``tie_break``).
+   first move of its best sequence: its own claim's first move when that is among the best
+   (so others' picture of it stays right), otherwise ties broken by ``tie_break``.
 
 The claims are the paper's information only, so no further exchange is needed; the higher
 ranked vehicles' moves may still differ from their claims (they best-respond too), which is
@@ -104,7 +105,11 @@ class ClaimsStrategy:
         value = best_per_first_move(scores.values(claimed), ctx.allowed, self.depth)
         allowed = ctx.allowed & np.isfinite(value)
         moves = choose_best(np.where(allowed, value, 0.0), allowed, self.tie_break, rng)
-        return np.where(ctx.alive, moves, 1).astype(np.int64)
+        own = move_sequences(self.depth)[claim, 0]  # a vehicle keeps its claim when still best
+        best = np.where(allowed, value, -np.inf).max(axis=1)
+        mine = value[np.arange(n), own]
+        keep = allowed[np.arange(n), own] & (mine >= best - TIE_RTOL * np.abs(best))
+        return np.where(ctx.alive, np.where(keep, own, moves), 1).astype(np.int64)
 
 
 class SequentialStrategy:
