@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.certainty import reaches
 from planner.decision import DecisionContext
 from planner.estimators import AloneEstimator, Observation, OccupancyEstimator
 from planner.simulation import Loss, SearchParams, StepRecord, run_search
@@ -161,7 +162,7 @@ class ProtocolResult:
         for rec in self.eval:
             scans += rec.scans
             repeats += rec.repeat_scans
-            if rec.certainty >= level:
+            if reaches(rec.certainty, 100.0 * level):
                 return repeats / scans if scans else None
         return None
 
