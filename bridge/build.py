@@ -19,6 +19,7 @@ statistics, which do not need flying (and flying them would cost minutes per run
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,11 +29,13 @@ from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompet
 from planner.evidential import SensorBPA
 from planner.lookahead import LookaheadStrategy
 from planner.protocol import ProtocolSettings, TrainStep, train
+from planner.analysis import reachable_cells
 from planner.simulation import Loss, SearchParams
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
     LawnMowerStrategy,
+    PocWeightedStrategy,
     RandomStrategy,
     Strategy,
 )
@@ -141,6 +144,14 @@ def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> 
     Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
     (:class:`~planner.lookahead.LookaheadStrategy`).
     """
+    inner = _build_strategy(scenario, estimator)
+    if scenario.strategy.weight == "poc" and scenario.poc is not None:
+        return PocWeightedStrategy(inner, scenario.grid, scenario.poc)
+    return inner
+
+
+def _build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
+    """The strategy of ``[strategy]`` before any POC weighting."""
     st, eta = scenario.strategy, scenario.sensor.eta
     if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
         return LookaheadStrategy(eta, st.plan_ahead, estimator, st.tie_break)
@@ -153,6 +164,32 @@ def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> 
     if st.kind == "random":
         return RandomStrategy()
     return LawnMowerStrategy(scenario.grid)
+
+
+def area_report(scenario: Scenario) -> dict[str, Any] | None:
+    """What a place leaves out: blocked, wasted and unreachable cells, POC lost (None for lx x ly).
+
+    ``unreachable_cells``: cells of interest no vehicle can enter from the start states, where
+    completeness (Prop. 1) cannot hold; ``poc_outside_share``: POC mass dropped on cells of no
+    interest or blocked ones before normalising.
+    """
+    placed = scenario.area.placed
+    if placed is None and not scenario.area.poc:
+        return None
+    interest = scenario.prior > scenario.sensor.C
+    reach = reachable_cells(scenario.grid, *scenario.start_states)
+    lost = np.argwhere(interest & ~reach)
+    out: dict[str, Any] = {
+        "cells": scenario.grid.n_cells,
+        "cells_of_interest": int(interest.sum()),
+        "unreachable_cells": [[int(a), int(b)] for a, b in lost],
+        "poc_outside_share": scenario.poc_outside_share,
+    }
+    if placed is not None:
+        out.update(rotation_deg=placed.rotation_deg, origin_lat=placed.origin_lat,
+                   origin_lon=placed.origin_lon, blocked_cells=len(placed.blocked),
+                   cells_outside_polygon=placed.wasted_cells(float(scenario.area.min_share)))
+    return out
 
 
 def build_targets(scenario: Scenario) -> TargetTracker | None:

@@ -62,6 +62,9 @@ class GridFrame:
     ``cell_size_m``: side of a cell, m. ``origin_lat_deg``/``origin_lon_deg``: south-west
     corner of the searched area; ``origin_alt_m``: its altitude (m, ellipsoid), the zero of
     ``up``. ``base_altitude_m``: ``up`` of layer 0; ``layer_spacing_m``: between layers.
+    ``rotation_deg``: bearing of the grid's ``y`` axis clockwise from true north (a place laid
+    with ``orientation``; 0 for ``lx x ly`` areas), so cell heading ``o`` flies at true course
+    ``o * 45 + rotation_deg`` degrees and ENU ``(e, n)`` is the grid's ``(x, y)`` turned by it.
     """
 
     area: Area
@@ -71,6 +74,7 @@ class GridFrame:
     origin_alt_m: float = 0.0
     base_altitude_m: float = 300.0
     layer_spacing_m: float = 30.0
+    rotation_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0.0):
@@ -94,10 +98,39 @@ class GridFrame:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Centre ``(east, north)`` in m of cells ``(x, y)`` (any shape, margin cells too)."""
         s = self.cell_size_m
-        return (
-            (np.asarray(x, dtype=np.float64) + 0.5) * s,
-            (np.asarray(y, dtype=np.float64) + 0.5) * s,
-        )
+        gx = (np.asarray(x, dtype=np.float64) + 0.5) * s
+        gy = (np.asarray(y, dtype=np.float64) + 0.5) * s
+        if self.rotation_deg == 0.0:
+            return gx, gy
+        return self._grid_to_enu(gx, gy)
+
+    def _grid_to_enu(
+        self, gx: NDArray[np.float64], gy: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Grid metres (along x, y) -> ENU metres (east, north)."""
+        c, s = math.cos(math.radians(self.rotation_deg)), math.sin(math.radians(self.rotation_deg))
+        return gx * c + gy * s, -gx * s + gy * c
+
+    def _enu_to_grid(
+        self, east: NDArray[np.float64], north: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """ENU metres -> grid metres (along x, y)."""
+        c, s = math.cos(math.radians(self.rotation_deg)), math.sin(math.radians(self.rotation_deg))
+        return east * c - north * s, east * s + north * c
+
+    def course_of_heading(self, o: ArrayLike) -> NDArray[np.float64]:
+        """Cell heading index -> true course, rad clockwise from north, in ``[0, 2 pi)``."""
+        psi = heading_to_radians(o)
+        if self.rotation_deg == 0.0:
+            return psi
+        return np.asarray(np.mod(psi + math.radians(self.rotation_deg), 2.0 * math.pi))
+
+    def heading_of_course(self, psi: ArrayLike) -> NDArray[np.int64]:
+        """True course (rad clockwise from north) -> nearest cell heading index 0..7."""
+        if self.rotation_deg == 0.0:
+            return radians_to_heading(psi)
+        return radians_to_heading(np.asarray(psi, dtype=np.float64) - math.radians(
+            self.rotation_deg))
 
     def cell_of(
         self, east: ArrayLike, north: ArrayLike
@@ -109,6 +142,8 @@ class GridFrame:
         s = self.cell_size_m
         e = np.asarray(east, dtype=np.float64)
         n = np.asarray(north, dtype=np.float64)
+        if self.rotation_deg != 0.0:
+            e, n = self._enu_to_grid(e, n)
         far = np.float64(-(2**40))
         fx = np.where(np.isfinite(e), np.floor(e / s), far)
         fy = np.where(np.isfinite(n), np.floor(n / s), far)
@@ -119,14 +154,25 @@ class GridFrame:
         return self.base_altitude_m + np.asarray(k, dtype=np.float64) * self.layer_spacing_m
 
     def flyable_bounds(self) -> tuple[float, float, float, float]:
-        """``(east_min, east_max, north_min, north_max)`` in m of area-plus-margin."""
+        """``(east_min, east_max, north_min, north_max)`` in m of area-plus-margin.
+
+        For a rotated grid, the ENU rectangle around the turned area-plus-margin.
+        """
         s, m = self.cell_size_m, self.area.margin
-        return (-m * s, (self.area.lx + m) * s, -m * s, (self.area.ly + m) * s)
+        if self.rotation_deg == 0.0:
+            return (-m * s, (self.area.lx + m) * s, -m * s, (self.area.ly + m) * s)
+        gx = np.array([-m, self.area.lx + m, self.area.lx + m, -m], dtype=np.float64) * s
+        gy = np.array([-m, -m, self.area.ly + m, self.area.ly + m], dtype=np.float64) * s
+        e, n = self._grid_to_enu(gx, gy)
+        return (float(e.min()), float(e.max()), float(n.min()), float(n.max()))
 
     def in_flyable(self, east: ArrayLike, north: ArrayLike) -> NDArray[np.bool_]:
-        """Whether points (m) lie inside area-plus-margin (False for non-finite points)."""
+        """Whether points (m) lie inside area-plus-margin (False for non-finite points).
+
+        Blocked cells count as inside: flying over one is an airspace violation, not a loss.
+        """
         x, y = self.cell_of(east, north)
-        return np.asarray(self.area.flyable(x, y))
+        return np.asarray(self.area.in_region(x, y))
 
     def to_geodetic(
         self, east: ArrayLike, north: ArrayLike, up: ArrayLike

@@ -264,6 +264,32 @@ def constrained_distances(
     return dist.reshape(goals.size, wx, wy, N_HEADINGS)
 
 
+def reachable_cells(
+    area: Area, x: NDArray[np.int64], y: NDArray[np.int64], o: NDArray[np.int64]
+) -> NDArray[np.bool_]:
+    """``(lx, ly)`` mask of searched cells some vehicle can enter from the start states given.
+
+    Forward search over allowed moves from every viable start ``(x, y, o)`` (each (n,)); a
+    start cell counts as reached. Prop. 1 (completeness) can hold only for the cells marked.
+    """
+    graph = StateGraph.build(area)
+    m = area.margin
+    wy = area.flyable_shape[1]
+    x, y, o = (np.atleast_1d(np.asarray(a, dtype=np.int64)) for a in (x, y, o))
+    ok = area.is_viable(x, y, o)
+    seen = np.zeros(graph.n_states, dtype=bool)
+    seen[((x[ok] + m) * wy + (y[ok] + m)) * N_HEADINGS + o[ok] % N_HEADINGS] = True
+    frontier = seen.copy()
+    while frontier.any():
+        nxt = np.zeros_like(seen)
+        src = np.flatnonzero(frontier)
+        nxt[graph.succ[src][graph.allowed[src]]] = True
+        frontier = nxt & ~seen
+        seen |= nxt
+    cells = seen.reshape(*area.flyable_shape, N_HEADINGS).any(axis=-1)
+    return np.asarray(cells[m : m + area.lx, m : m + area.ly])
+
+
 def d_c(area: Area, x: int, y: int, o: int, goal_x: int, goal_y: int) -> int:
     """``d_C^o``: fewest allowed moves from state ``(x, y, o)`` to enter cell ``(goal_x, goal_y)``.
 
@@ -503,6 +529,8 @@ def prop3_enumeration(
     goal_x, goal_y = (
         a.ravel() for a in np.meshgrid(np.arange(area.lx), np.arange(area.ly), indexing="ij")
     )
+    open_goal = area.flyable(goal_x, goal_y)  # blocked cells are never goals
+    goal_x, goal_y = goal_x[open_goal], goal_y[open_goal]
     worst: int | None = None
     n_breaking = n_unreachable = 0
     tst_found = tst_breaking = 0
@@ -536,7 +564,8 @@ def prop3_enumeration(
                 tst_worst = int(ex.max()) if tst_worst is None else max(tst_worst, int(ex.max()))
             tst_seconds += time.perf_counter() - t1
     enterable = graph.enterable_cells()[m : m + area.lx, m : m + area.ly]
-    never = tuple((int(a), int(b)) for a, b in np.argwhere(~enterable))
+    blocked = area.blocked_mask[m : m + area.lx, m : m + area.ly]
+    never = tuple((int(a), int(b)) for a, b in np.argwhere(~enterable & ~blocked))
     return Prop3Result(
         lx=area.lx,
         ly=area.ly,

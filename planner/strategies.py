@@ -8,12 +8,13 @@ l, f, r (``"first"``).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.decision import DecisionContext
+from planner.decision import DecisionContext, frame_of
 from planner.estimators import OccupancyEstimator
 from planner.rewards import cooperative_reward, greedy_reward
 from planner.sweep import SweepTour
@@ -156,3 +157,25 @@ class LawnMowerStrategy:
         moves = np.where(on_tour, tour.moves[np.maximum(idx, 0)], tour.join_move[ix, iy, ctx.o])
         self._pos = np.where(on_tour, idx, -1)
         return np.where(ctx.alive, moves, 1).astype(np.int64)
+
+
+class PocWeightedStrategy:
+    """Any reward-based strategy with each candidate's ``z(k, t)`` weighted by its POC.
+
+    With greedy rewards ``(1 - eta) z_k POC_k`` is the gain in POS of scanning cell ``k``,
+    so the weighted strategy maximizes the expected POS increment. ``weight`` (lx, ly) >= 0 is
+    the containment map (its scale does not matter: rewards are only compared).
+    """
+
+    def __init__(self, inner: Strategy, area: Area, weight: NDArray[np.float64]) -> None:
+        self.inner = inner
+        w = np.asarray(weight, dtype=np.float64)
+        mean = float(w[w > 0].mean()) if np.any(w > 0) else 1.0
+        self._padded = frame_of(area).pad_map(w / mean)
+
+    def decide(
+        self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
+    ) -> NDArray[np.int64]:
+        """The inner strategy's decision from POC-weighted candidate values."""
+        weighted = dataclasses.replace(ctx, z_k=ctx.z_k * self._padded[ctx.cand_flat])
+        return self.inner.decide(weighted, state, rng)

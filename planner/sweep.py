@@ -5,7 +5,10 @@ stride-3 chains (0, 3, 6, ... then 1, 4, 7, ... then 2, 5, 8, ...), directions a
 Stride 3 is the tightest U-turn the turn rule allows through a one-cell margin
 (N -> NE -> E -> SE: three columns over). The connection from the end of one pass to the
 start of the next is a shortest constrained path found by breadth-first search over viable
-states, so every U-turn and every return leg is flyable and stays in area-plus-margin. The
+states, so every U-turn and every return leg is flyable and stays in area-plus-margin. Blocked
+cells (keep-outs) split a column into straight runs, each joined the same way; the tour covers
+the cells of the one strongly connected set of states its first pass lies in (cells a keep-out
+cuts off from it are left out, as no vehicle could reach them and come back). The
 passes and connections close into one cyclic tour (two laps with flipped directions when the
 number of columns is odd), which covers every searched cell. Vehicles not on the tour fly the
 shortest constrained path onto it (a distance field over all states).
@@ -96,6 +99,56 @@ class SweepTour:
             "the area is too narrow for this margin"
         )
 
+    def _component(self, s0: State) -> set[State]:
+        """States reachable from ``s0`` that can return to it (empty when ``s0`` is on no cycle)."""
+        forward: set[State] = {s0}
+        queue = deque([s0])
+        back: dict[State, list[State]] = {}
+        while queue:
+            s = queue.popleft()
+            for t in self._succ(s):
+                back.setdefault(t, []).append(s)
+                if t not in forward:
+                    forward.add(t)
+                    queue.append(t)
+        both: set[State] = {s0} if s0 in back else set()
+        queue = deque(both)
+        while queue:
+            s = queue.popleft()
+            for p in back.get(s, ()):
+                if p not in both:
+                    both.add(p)
+                    queue.append(p)
+        return both
+
+    def _segments(
+        self, c: int, up: bool, live: set[State]
+    ) -> list[tuple[set[State], list[State]]]:
+        """Straight runs of column ``c`` in direction ``up`` within ``live``: (arrivals, body).
+
+        Without blocked cells a column is one run: arrive in its first row with a heading
+        within 45 degrees of the pass, then fly straight to its last row. A keep-out splits the
+        column into the runs between the cells that cannot be entered or flown straight.
+        """
+        ly = self.area.ly
+        h = 0 if up else 4
+        hs = (7, 0, 1) if up else (3, 4, 5)
+        rows = list(range(ly)) if up else list(range(ly - 1, -1, -1))
+        out: list[tuple[set[State], list[State]]] = []
+        k = 0
+        while k < len(rows):
+            arr = {(c, rows[k], a) for a in hs} & live
+            if not arr:
+                k += 1
+                continue
+            body: list[State] = []
+            k += 1
+            while k < len(rows) and (c, rows[k], h) in live:
+                body.append((c, rows[k], h))
+                k += 1
+            out.append((arr, body))
+        return out
+
     @cached_property
     def _tour(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
         lx, ly = self.area.lx, self.area.ly
@@ -103,32 +156,31 @@ class SweepTour:
         passes = [(c, j % 2 == 0) for j, c in enumerate(order)]
         if len(order) % 2 == 1:
             passes += [(c, not up) for c, up in passes]
-
-        def arrivals(c: int, up: bool) -> set[State]:
-            y0 = 0 if up else ly - 1
-            hs = (7, 0, 1) if up else (3, 4, 5)
-            return {(c, y0, h) for h in hs if self._viable((c, y0, h))}
-
-        def body(c: int, up: bool) -> list[State]:
-            rows = range(1, ly) if up else range(ly - 2, -1, -1)
-            cells = [(c, y, 0 if up else 4) for y in rows]
-            if not all(self._viable(s) for s in cells):
-                raise ValueError(
-                    f"a lawn-mower sweep cannot fly straight through column {c} of a "
-                    f"{lx} x {ly} area with margin {self.area.margin}; use a wider margin"
-                )
-            return cells
-
         c0, up0 = passes[0]
-        states: list[State] = [(c0, 0 if up0 else ly - 1, 0 if up0 else 4), *body(c0, up0)]
-        for c, up in [*passes[1:], passes[0]]:
-            states += self._bfs(states[-1], arrivals(c, up))
-            states += body(c, up)
-        # The last connection ends in pass 0's first cell: that arrival opens the cycle.
-        n_body = len(body(c0, up0))
+        h0 = 0 if up0 else 4
+        rows0 = range(ly) if up0 else range(ly - 1, -1, -1)
+        live: set[State] = set()
+        for y in rows0:  # the first straight state of pass 0 on a cycle names the tour's set
+            if self._viable((c0, y, h0)):
+                live = self._component((c0, y, h0))
+                if live:
+                    break
+        segments = [seg for c, up in passes for seg in self._segments(c, up, live)]
+        if not segments:
+            raise ValueError(
+                f"a lawn-mower sweep finds no flyable pass in a {lx} x {ly} area with margin "
+                f"{self.area.margin}; use a wider margin"
+            )
+        first_arr, first_body = segments[0]
+        states: list[State] = [min(first_arr), *first_body]
+        for arr, body in [*segments[1:], segments[0]]:
+            states += self._bfs(states[-1], arr)
+            states += body
+        # The last connection ends in the first segment's first cell: that arrival opens the cycle.
+        n_body = len(first_body)
         states = [states[-n_body - 1], *states[1 : -n_body - 1]]
-        arr = np.array(states, dtype=np.int64)
-        return arr[:, 0].copy(), arr[:, 1].copy(), arr[:, 2].copy()
+        arr_ = np.array(states, dtype=np.int64)
+        return arr_[:, 0].copy(), arr_[:, 1].copy(), arr_[:, 2].copy()
 
     @property
     def x(self) -> NDArray[np.int64]:
@@ -185,7 +237,9 @@ class SweepTour:
             if np.array_equal(new, dist):
                 break
             dist = new
-        via = np.where(ok, dist[succ], np.inf)
+        # an allowed move that cannot reach the tour (a part cut off by a keep-out) still beats
+        # a move that is not allowed: such a vehicle keeps flying where it is
+        via = np.where(ok, np.minimum(dist[succ], 1e18), np.inf)
         pref = np.array([1, 0, 2])  # straight first, then left, then right
         best = pref[np.argmin(via[:, pref], axis=1)]
         return best.reshape(wx, wy, N_HEADINGS).astype(np.int64)

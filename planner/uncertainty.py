@@ -92,3 +92,27 @@ def certainty(z: NDArray[np.float64], z0_total: float) -> float:
 def fully_searched(z: NDArray[np.float64], C: float) -> NDArray[np.bool_]:
     """Mask of fully searched cells, ``z <= C`` (Sec. 6)."""
     return np.asarray(z <= C)
+
+
+def normalise_poc(
+    poc: NDArray[np.float64], of_interest: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """Containment map ``(lx, ly)`` scaled to sum 1 over the cells of interest (0 elsewhere).
+
+    Raises ValueError for negative or non-finite values, or no mass on a cell of interest.
+    """
+    p = np.asarray(poc, dtype=np.float64)
+    if p.shape != of_interest.shape:
+        raise ValueError(f"POC map must have shape {of_interest.shape} (lx, ly), got {p.shape}")
+    if not np.all(np.isfinite(p)) or p.min() < 0.0:
+        raise ValueError("POC values must be finite and >= 0")
+    p = np.where(of_interest, p, 0.0)
+    total = float(p.sum())
+    if total <= 0.0:
+        raise ValueError("POC map puts no probability on any cell of interest")
+    return np.asarray(p / total, dtype=np.float64)
+
+
+def probability_of_success(z: NDArray[np.float64], poc: NDArray[np.float64]) -> float:
+    """Cumulative ``POS(t) = sum_i POC_i (1 - z_i(t))`` (SPEC "Probability of success")."""
+    return float(np.sum(poc * (1.0 - z)))

@@ -1,7 +1,8 @@
 """The flyable area (search area plus margin) and its viable states (SPEC "Staying inside").
 
 A state ``(x, y, o)`` is viable when a vehicle in it can keep flying inside area-plus-margin
-forever under the turn rule. The viable set is the greatest fixed point of "has an allowed
+forever under the turn rule, never entering a *blocked* cell (one touching a keep-out zone,
+SPEC "Beyond the paper"): blocked cells are removed from the flyable region. The viable set is the greatest fixed point of "has an allowed
 successor", found by iteration: drop states none of whose three successors is viable.
 """
 
@@ -21,18 +22,26 @@ class Area:
     """``lx x ly`` searched cells plus a flyable margin of ``margin`` cells on every side.
 
     Searched cells are ``0 <= x < lx``, ``0 <= y < ly``; the flyable region is
-    ``-margin <= x < lx + margin`` (likewise ``y``), where nothing is scanned or rewarded.
+    ``-margin <= x < lx + margin`` (likewise ``y``), where nothing is scanned or rewarded,
+    less the ``blocked`` cells ``(x, y)`` (flyable frame, sorted), which are never entered.
     """
 
     lx: int
     ly: int
     margin: int = 1
+    blocked: tuple[tuple[int, int], ...] = ()
 
     def __post_init__(self) -> None:
         if self.lx < 1 or self.ly < 1:
             raise ValueError(f"area size must be at least 1 x 1 cells, got {self.lx} x {self.ly}")
         if self.margin < 0:
             raise ValueError(f"margin must be >= 0 cells, got {self.margin}")
+        cells = tuple(sorted({(int(x), int(y)) for x, y in self.blocked}))
+        m = self.margin
+        for x, y in cells:
+            if not (-m <= x < self.lx + m and -m <= y < self.ly + m):
+                raise ValueError(f"blocked cell {(x, y)} lies outside area-plus-margin")
+        object.__setattr__(self, "blocked", cells)
 
     @property
     def n_cells(self) -> int:
@@ -49,10 +58,29 @@ class Area:
         x, y = np.asarray(x), np.asarray(y)
         return (x >= 0) & (x < self.lx) & (y >= 0) & (y < self.ly)
 
-    def flyable(self, x: NDArray[np.int64], y: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """Whether cells lie in area-plus-margin."""
+    @cached_property
+    def blocked_mask(self) -> NDArray[np.bool_]:
+        """``flyable_shape`` mask of blocked cells, indexed ``[x + m, y + m]``."""
+        mask = np.zeros(self.flyable_shape, dtype=bool)
+        if self.blocked:
+            b = np.array(self.blocked, dtype=np.int64)
+            mask[b[:, 0] + self.margin, b[:, 1] + self.margin] = True
+        return mask
+
+    def in_region(self, x: NDArray[np.int64], y: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Whether cells lie in the rectangle area-plus-margin (blocked cells included)."""
         x, y, m = np.asarray(x), np.asarray(y), self.margin
         return (x >= -m) & (x < self.lx + m) & (y >= -m) & (y < self.ly + m)
+
+    def flyable(self, x: NDArray[np.int64], y: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Whether cells lie in area-plus-margin and are not blocked."""
+        x, y, m = np.asarray(x), np.asarray(y), self.margin
+        ok = self.in_region(x, y)
+        if not self.blocked:
+            return ok
+        wx, wy = self.flyable_shape
+        hit = self.blocked_mask[np.clip(x + m, 0, wx - 1), np.clip(y + m, 0, wy - 1)]
+        return ok & ~hit
 
     @cached_property
     def viable(self) -> NDArray[np.bool_]:
@@ -89,7 +117,7 @@ def viable_states(area: Area) -> NDArray[np.bool_]:
     in_region = area.flyable(sx, sy)
     ix = np.clip(sx + m, 0, wx - 1)
     iy = np.clip(sy + m, 0, wy - 1)
-    viable = np.ones((wx, wy, N_HEADINGS), dtype=bool)
+    viable = np.repeat(~area.blocked_mask[..., None], N_HEADINGS, axis=-1)
     while True:
         succ_ok = in_region & viable[ix, iy, so]
         new = viable & succ_ok.any(axis=-1)

@@ -46,12 +46,13 @@ from bridge.config.errors import (
     check_vehicle_events,
     show,
 )
-from bridge.config.flight import FlightSpec
+from bridge.config.flight import FlightSpec, Number
+from bridge.config.places import PlacedGrid, placed_grid, rasterise_poc
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES
 from planner.layouts import south_edge_layout
 from planner.targets import DEFAULT_CONFIRM_BELIEF
 from planner.team import make_team
-from planner.uncertainty import initial_map
+from planner.uncertainty import initial_map, normalise_poc
 from planner.viability import Area
 
 STRATEGY_KINDS = ("greedy", "cooperative", "random", "lawnmower")
@@ -90,11 +91,88 @@ class Rectangle(_Model):
     )
 
 
+class KeepOutSpec(_Model):
+    """``[[area.keep_out]]``: a zone never entered, from a file or an inline lon/lat ring."""
+
+    file: StrictStr | None = Field(
+        default=None,
+        description="a .geojson/.json/.kml file of polygons (relative to the scenario file)",
+    )
+    ring: tuple[tuple[Number, Number], ...] | None = Field(
+        default=None, description="a ring of [lon, lat] points in degrees (RFC 7946 order)"
+    )
+
+    @field_validator("file")
+    @classmethod
+    def _resolve_file(cls, value: str | None, info: ValidationInfo) -> str | None:
+        """Resolve the file against the scenario's folder; it must exist."""
+        return None if value is None else resolve_file(value, info, (".geojson", ".json", ".kml"))
+
+    @model_validator(mode="after")
+    def _one_source(self) -> KeepOutSpec:
+        """Exactly one of ``file`` and ``ring``."""
+        if (self.file is None) == (self.ring is None):
+            raise FieldProblem("file/ring", "both" if self.file else "neither",
+                               "exactly one of file and ring")
+        return self
+
+    @property
+    def source(self) -> str | tuple[tuple[float, float], ...]:
+        """The resolved file path, or the ring as float pairs."""
+        if self.file is not None:
+            return self.file
+        return tuple((float(a), float(b)) for a, b in self.ring or ())
+
+
+def resolve_file(value: str, info: ValidationInfo, suffixes: tuple[str, ...]) -> str:
+    """Resolve a path against the scenario file's folder; it must exist and have a suffix given."""
+    base = Path((info.context or {}).get("base_dir", "."))
+    path = (base / value).resolve()
+    if not path.is_file():
+        raise FieldProblem("", value, f"an existing file (looked for {path})")
+    if path.suffix.lower() not in suffixes:
+        raise FieldProblem("", value, "a file ending in " + " or ".join(suffixes))
+    return str(path)
+
+
 class AreaSpec(_Model):
-    """``[area]``: the searched cells, the flyable margin and the a priori map."""
+    """``[area]``: the searched cells (or a polygon), keep-outs, the margin and the a priori map.
+
+    With ``polygon`` the grid is laid over the place (:mod:`bridge.config.places`) and ``lx``,
+    ``ly`` are derived from it (given ones must agree).
+    """
 
     lx: PositiveInt = Field(description="an integer number of cells >= 1 (east-west)")
     ly: PositiveInt = Field(description="an integer number of cells >= 1 (north-south)")
+    polygon: StrictStr | None = Field(
+        default=None,
+        description="a .geojson/.json (lon/lat, Polygon or MultiPolygon) or .kml file of the "
+        "search area (relative to the scenario file)",
+    )
+    cell_size_m: Number | None = Field(
+        default=None, gt=0, description="the side of a cell in m (> 0), required with polygon"
+    )
+    orientation: Literal["auto"] | Number = Field(
+        default=0.0, description='"auto" (minimum-area rectangle) or the bearing in degrees of '
+        "the grid's y axis clockwise from north, in [-90, 90]",
+    )
+    min_share: Number = Field(
+        default=0.5, gt=0, le=1,
+        description="the share in (0, 1] of a cell's area inside the polygon below which it is "
+        "of no interest",
+    )
+    keep_out: tuple[KeepOutSpec, ...] = Field(
+        default=(), description="a list of {file} or {ring = [[lon, lat], ...]} keep-out zones"
+    )
+    keep_out_buffer_m: Number = Field(
+        default=0.0, ge=0, description="a distance in m >= 0 keep-outs are grown by before "
+        "cells touching them are blocked",
+    )
+    poc: StrictStr | None = Field(
+        default=None,
+        description="a .csv/.npy table (ly, lx) of containment probabilities, first row "
+        "northernmost, or a .geojson of polygons with a \"poc\" property (needs polygon)",
+    )
     margin: StrictInt = Field(
         default=1, ge=0, description="an integer number of flyable margin cells >= 0"
     )
@@ -108,6 +186,60 @@ class AreaSpec(_Model):
             "(ly, lx), first row northernmost, 1 = of no interest"
         ),
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _lay_polygon(cls, data: Any, info: ValidationInfo) -> Any:
+        """With a polygon, lay the grid and derive ``lx``, ``ly`` (given ones must agree)."""
+        if not isinstance(data, dict) or data.get("polygon") is None:
+            return data
+        if not isinstance(data["polygon"], str):
+            return data  # the field check names it
+        size = data.get("cell_size_m")
+        if isinstance(size, bool) or not isinstance(size, int | float) or not size > 0:
+            raise FieldProblem("cell_size_m", size, "the side of a cell in m (> 0) with polygon")
+        orientation = data.get("orientation", 0.0)
+        if orientation != "auto" and (
+            isinstance(orientation, bool) or not isinstance(orientation, int | float)
+            or not -90.0 <= orientation <= 90.0
+        ):
+            raise FieldProblem("orientation", orientation,
+                               '"auto" or a bearing in degrees in [-90, 90]')
+        polygon = resolve_file(data["polygon"], info, (".geojson", ".json", ".kml"))
+        kos = []
+        for k in data.get("keep_out") or ():
+            try:
+                kos.append(KeepOutSpec.model_validate(k, context=info.context).source)
+            except ValidationError:
+                return data  # the field check names the bad keep-out
+        margin = data.get("margin", 1)
+        buffer = data.get("keep_out_buffer_m", 0.0)
+        if not isinstance(margin, int) or not isinstance(buffer, int | float):
+            return data  # the field checks name them
+        placed = placed_grid(polygon, float(size), orientation if orientation == "auto" else
+                             float(orientation), int(margin), tuple(kos), float(buffer))
+        out = dict(data, polygon=polygon)
+        for key, value in (("lx", placed.lx), ("ly", placed.ly)):
+            if key in data and data[key] != value:
+                raise FieldProblem(key, data[key], f"{value} (derived from the polygon) or none")
+            out[key] = value
+        return out
+
+    @field_validator("poc")
+    @classmethod
+    def _resolve_poc(cls, value: str | None, info: ValidationInfo) -> str | None:
+        """Resolve the POC file against the scenario's folder; it must exist."""
+        return None if value is None else resolve_file(
+            value, info, (".csv", ".npy", ".geojson", ".json"))
+
+    @property
+    def placed(self) -> PlacedGrid | None:
+        """The polygon's grid on the Earth (None for an ``lx x ly`` area)."""
+        if self.polygon is None or self.cell_size_m is None:
+            return None
+        orientation = self.orientation if self.orientation == "auto" else float(self.orientation)
+        return placed_grid(self.polygon, float(self.cell_size_m), orientation, self.margin,
+                           tuple(k.source for k in self.keep_out), float(self.keep_out_buffer_m))
 
     @field_validator("prior_mask")
     @classmethod
@@ -146,7 +278,42 @@ class AreaSpec(_Model):
                 raise FieldProblem(
                     "prior_mask", "values other than 0/1", "a table of 0 and 1 only"
                 )
+        if self.polygon is None:
+            for key in ("keep_out", "cell_size_m"):
+                if getattr(self, key):
+                    raise FieldProblem(key, "given", "area.polygon with it (a place)")
+            if self.poc is not None and Path(self.poc).suffix.lower() in (".geojson", ".json"):
+                raise FieldProblem("poc", self.poc, "a .csv/.npy table without area.polygon")
+        if self.poc is not None:
+            raw = self.poc_mass()
+            if raw.shape != (self.lx, self.ly):
+                raise FieldProblem("poc", f"table of shape {raw.shape[::-1]}",
+                                   f"shape (ly, lx) = {(self.ly, self.lx)}")
+            if not np.isfinite(raw).all() or raw.min() < 0:
+                raise FieldProblem("poc", self.poc, "probabilities >= 0 (none negative)")
+            if raw.sum() <= 0:
+                raise FieldProblem("poc", self.poc, "a map with some probability > 0 (not all 0)")
         return self
+
+    def poc_mass(self) -> NDArray[np.float64]:
+        """The POC file as an (lx, ly) mass per cell, not normalised."""
+        if self.poc is None:
+            raise ValueError("no POC map")
+        path = Path(self.poc)
+        placed = self.placed
+        if path.suffix.lower() in (".geojson", ".json"):
+            if placed is None:  # refused by validation
+                raise FieldProblem("poc", self.poc, "area.polygon with a GeoJSON POC map")
+            return rasterise_poc(path, placed)
+        try:
+            table = np.load(path, allow_pickle=False) if path.suffix.lower() == ".npy" else (
+                np.loadtxt(path, delimiter=",", ndmin=2))
+        except (OSError, ValueError) as err:
+            raise FieldProblem("poc", str(path), f"a readable numeric table ({err})") from err
+        table = np.asarray(table, dtype=np.float64)
+        if table.ndim != 2:
+            raise FieldProblem("poc", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)")
+        return np.asarray(table[::-1, :].T, dtype=np.float64)
 
 
 class SensorSpec(_Model):
@@ -241,6 +408,10 @@ class StrategySpec(_Model):
     plan_ahead: StrictInt = Field(
         default=1, ge=1, le=4, description="an integer q in 1..4 (steps decided ahead)"
     )
+    weight: Literal["uniform", "poc"] = Field(
+        default="uniform", description='one of "uniform" or "poc" (rewards times the cell\'s '
+        "containment probability, needs area.poc; greedy or cooperative, plan_ahead = 1)",
+    )
 
     @model_validator(mode="after")
     def _estimator_only_cooperative(self) -> StrategySpec:
@@ -249,6 +420,9 @@ class StrategySpec(_Model):
             raise FieldProblem(
                 "estimator", self.estimator, 'no estimator unless kind = "cooperative"'
             )
+        if self.weight == "poc" and (self.kind not in ("greedy", "cooperative")
+                                     or self.plan_ahead > 1):
+            raise FieldProblem("weight", "poc", "greedy or cooperative with plan_ahead = 1")
         return self
 
     @property
@@ -383,10 +557,35 @@ class Scenario(_Model):
     flight: FlightSpec | None = None
     learning: LearningSpec | None = None
 
+    @model_validator(mode="before")
+    @classmethod
+    def _flight_cell_from_area(cls, data: Any) -> Any:
+        """A place's ``area.cell_size_m`` is the flight's; the flight may not re-place the grid."""
+        if not isinstance(data, dict):
+            return data
+        area, flight = data.get("area"), data.get("flight")
+        if not (isinstance(area, dict) and area.get("polygon") and isinstance(flight, dict)):
+            return data
+        size = area.get("cell_size_m")
+        if "cell_size_m" in flight and flight["cell_size_m"] != size:
+            raise FieldProblem("flight.cell_size_m", flight["cell_size_m"],
+                               f"area.cell_size_m ({size}) or none with area.polygon")
+        for key in ("origin_lat", "origin_lon"):
+            if key in flight:
+                raise FieldProblem(f"flight.{key}", flight[key],
+                                   "none with area.polygon (the polygon places the grid)")
+        placed_origin = {}
+        if isinstance(size, int | float) and not isinstance(size, bool):
+            placed_origin = {"cell_size_m": size}
+        return dict(data, flight=dict(flight, **placed_origin))
+
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
         """Check across sections: starts inside the area and viable, losses, priors, targets."""
-        area = Area(self.area.lx, self.area.ly, self.area.margin)
+        area = self.grid
+        if self.area.keep_out and not np.any(self.prior > self.sensor.C):
+            raise FieldProblem("area.keep_out", f"{len(area.blocked)} blocked cells",
+                               "keep-outs that leave some cell of interest open")
         x, y, o = self.start_states
         inside = area.inside(x, y)
         viable = area.is_viable(x, y, o)
@@ -455,8 +654,10 @@ class Scenario(_Model):
 
     @cached_property
     def grid(self) -> Area:
-        """The planner's area (searched cells plus margin, viable set)."""
-        return Area(self.area.lx, self.area.ly, self.area.margin)
+        """The planner's area (searched cells plus margin less keep-outs, viable set)."""
+        placed = self.area.placed
+        blocked = placed.blocked if placed is not None else ()
+        return Area(self.area.lx, self.area.ly, self.area.margin, blocked)
 
     @cached_property
     def start_states(self) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
@@ -469,7 +670,7 @@ class Scenario(_Model):
                 np.array([v.heading for v in s], dtype=np.int64),
             )
         layout = LAYOUTS[self.team.layout or "south-edge"]
-        return layout(Area(self.area.lx, self.area.ly, self.area.margin), self.team.n_vehicles)
+        return layout(self.grid, self.team.n_vehicles)
 
     @cached_property
     def prior(self) -> NDArray[np.float64]:
@@ -481,12 +682,36 @@ class Scenario(_Model):
         for r in self.area.prior:
             value = self.sensor.C if r.value is None else r.value
             z0[r.x_min : r.x_max + 1, r.y_min : r.y_max + 1] = value
+        placed = self.area.placed
+        if placed is not None:  # outside the polygon, and blocked: of no interest
+            z0[placed.share < float(self.area.min_share)] = self.sensor.C
+            m = self.area.margin
+            z0[self.grid.blocked_mask[m : m + self.area.lx, m : m + self.area.ly]] = self.sensor.C
         return z0
+
+    @cached_property
+    def poc(self) -> NDArray[np.float64] | None:
+        """The containment map, (lx, ly) summing to 1 over the cells of interest, or None."""
+        if self.area.poc is None:
+            return None
+        try:
+            return normalise_poc(self.area.poc_mass(), self.prior > self.sensor.C)
+        except ValueError as err:
+            raise ScenarioError(f"area.poc = {show(self.area.poc)}: {err}") from None
+
+    @property
+    def poc_outside_share(self) -> float | None:
+        """Share of the POC file's mass on cells of no interest or blocked (dropped), or None."""
+        if self.area.poc is None:
+            return None
+        raw = self.area.poc_mass()
+        return float(raw[~(self.prior > self.sensor.C)].sum() / raw.sum())
 
     @property
     def has_prior(self) -> bool:
         """Whether the scenario gives any a priori information."""
-        return bool(self.area.prior) or self.area.prior_mask is not None
+        return bool(self.area.prior) or self.area.prior_mask is not None or (
+            self.area.polygon is not None)
 
     @property
     def cells_of_no_interest(self) -> int:
@@ -529,6 +754,16 @@ class Scenario(_Model):
             "estimator": self.strategy.estimator_kind,
             "cells_of_no_interest": self.cells_of_no_interest,
         }
+        placed = self.area.placed
+        if placed is not None:
+            data["resolved"]["place"] = {
+                "origin_lat": placed.origin_lat, "origin_lon": placed.origin_lon,
+                "rotation_deg": placed.rotation_deg,
+                "origin": "outer corner of cell (0, 0); y axis at rotation_deg clockwise from "
+                          "north; ENU (pymap3d) anchored there",
+                "blocked_cells": len(placed.blocked),
+                "cells_outside": placed.wasted_cells(float(self.area.min_share)),
+            }
         return data
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bridge.frames import GridFrame, radians_to_heading, track_heading
+from bridge.frames import GridFrame, track_heading
 from bridge.loop.flight_log import StepFlown
 from bridge.outputs.flight_records import LossRecord
 from flight.fleet import StepResult
@@ -156,8 +156,8 @@ def flown_state(
     back = np.flatnonzero(f["t"] <= f["t"][-1] - 1.0)
     k = int(back[-1]) if back.size else 0
     de, dn = e1 - float(f["east"][k]), n1 - float(f["north"][k])
-    o = int(radians_to_heading(track_heading(de, dn))) if math.hypot(de, dn) > 1.0 else int(
-        radians_to_heading(f["heading"][-1]))
+    o = int(frame.heading_of_course(track_heading(de, dn))) if math.hypot(de, dn) > 1.0 else int(
+        frame.heading_of_course(f["heading"][-1]))
     return cx, cy, o, e1, n1, u1
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from bridge.config.errors import ScenarioError
 from bridge.config.scenario import Scenario
-from bridge.frames import GridFrame, heading_to_radians
+from bridge.frames import GridFrame
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from flight.envelope import Envelope
 from flight.fleet import Fault, VehicleSetup, Wind
@@ -64,11 +64,7 @@ def flight_setup(
     # the model list and the failures were checked against the team when the scenario was read
     models = spec.models_for(scenario.team.n_vehicles)
     faults: dict[int, tuple[int, Fault]] = {f.vehicle: (f.step, f.kind) for f in spec.failures}
-    frame = GridFrame(
-        scenario.grid, float(spec.cell_size_m), origin_lat_deg=float(spec.origin_lat),
-        origin_lon_deg=float(spec.origin_lon), base_altitude_m=float(spec.base_altitude_m),
-        layer_spacing_m=float(spec.layer_spacing_m),
-    )
+    frame = grid_frame(scenario)
     wind = None
     if spec.wind is not None:
         wind = Wind(float(spec.wind.speed_mps), math.radians(float(spec.wind.from_deg)),
@@ -91,12 +87,27 @@ def flight_setup(
     )
 
 
+def grid_frame(scenario: Scenario) -> GridFrame:
+    """The scenario's grid on the Earth: a place's corner and rotation, or ``[flight]``'s origin."""
+    spec = scenario.flight
+    if spec is None:
+        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+    placed = scenario.area.placed
+    lat, lon, rotation = (float(spec.origin_lat), float(spec.origin_lon), 0.0) if (
+        placed is None) else (placed.origin_lat, placed.origin_lon, placed.rotation_deg)
+    return GridFrame(
+        scenario.grid, float(spec.cell_size_m), origin_lat_deg=lat, origin_lon_deg=lon,
+        base_altitude_m=float(spec.base_altitude_m), layer_spacing_m=float(spec.layer_spacing_m),
+        rotation_deg=rotation,
+    )
+
+
 def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
     """Trimmed start of each vehicle: its start cell's centre, its layer, its heading."""
     fr = setup.frame
     e, n = fr.cell_centre(state.x, state.y)
     up = fr.layer_altitude(np.arange(state.n))
-    psi = heading_to_radians(state.o)
+    psi = fr.course_of_heading(state.o)
     e_lo, e_hi, n_lo, n_hi = fr.flyable_bounds()
     keep_in = (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
     return [

@@ -50,8 +50,11 @@ class RunFolder:
     which the exception carries on. Rows already written stay on disk either way.
     """
 
-    def __init__(self, path: str | Path, resolved_scenario: dict[str, Any]) -> None:
+    def __init__(
+        self, path: str | Path, resolved_scenario: dict[str, Any], *, with_pos: bool = False
+    ) -> None:
         self.path = Path(path)
+        self.with_pos = with_pos
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / RESOLVED_NAME).write_text(
             json.dumps(resolved_scenario, indent=2) + "\n", encoding="utf-8"
@@ -62,10 +65,11 @@ class RunFolder:
         self._paths_file: TextIO = (self.path / "paths.csv").open("w", newline="", encoding="utf-8")
         self._metrics = csv.writer(self._metrics_file)
         self._paths = csv.writer(self._paths_file)
-        self._metrics.writerow(METRICS_COLUMNS)
+        self._metrics.writerow(METRICS_COLUMNS + (("pos",) if with_pos else ()))
         self._paths.writerow(PATHS_COLUMNS)
         self._flush()
         self.steps_to_certainty: dict[str, int | None] = {str(p): None for p in CERTAINTY_LEVELS}
+        self.steps_to_pos: dict[str, int | None] = {str(p): None for p in CERTAINTY_LEVELS}
         self.last: dict[str, float | int] | None = None
         self.fully_searched_step: int | None = None
         self.extra: dict[str, Any] = {}
@@ -85,21 +89,29 @@ class RunFolder:
         y: NDArray[np.int64],
         heading: NDArray[np.int64],
         alive: NDArray[np.bool_],
+        pos: float | None = None,
     ) -> None:
         """Append step ``step``'s metrics row and one path row per vehicle, then flush both.
 
-        Positions are the cells at step ``step`` in the flyable frame, each (n,) int64.
+        Positions are the cells at step ``step`` in the flyable frame, each (n,) int64;
+        ``pos`` the probability of success (needed when the folder was made ``with_pos``).
         """
         live = int(np.count_nonzero(alive))
-        self._metrics.writerow(
-            (
-                step,
-                repr(float(total_uncertainty)),
-                repr(float(certainty)),
-                int(fully_searched_cells),
-                live,
-            )
+        row: tuple[Any, ...] = (
+            step,
+            repr(float(total_uncertainty)),
+            repr(float(certainty)),
+            int(fully_searched_cells),
+            live,
         )
+        if self.with_pos:
+            if pos is None:
+                raise ValueError("this run folder records POS: pass pos")
+            row += (repr(float(pos)),)
+            for level, first in self.steps_to_pos.items():
+                if first is None and pos >= int(level) / 100.0:
+                    self.steps_to_pos[level] = step
+        self._metrics.writerow(row)
         for i, xi, yi, oi, ai in zip(
             np.asarray(vehicle_ids).tolist(),
             np.asarray(x).tolist(),
@@ -140,6 +152,8 @@ class RunFolder:
             "final_live_vehicles": last.get("live_vehicles"),
             "fully_searched_step": self.fully_searched_step,
         }
+        if self.with_pos:
+            out["steps_to_pos"] = dict(self.steps_to_pos)
         out.update(self.extra)
         if error is not None:
             out["error"] = error
@@ -193,13 +207,14 @@ def _json_safe(value: Any) -> Any:
 
 
 def read_metrics(path: str | Path) -> dict[str, NDArray[Any]]:
-    """Read a run folder's ``metrics.csv`` into columns (step and counts int64, others float64)."""
+    """Read a run folder's ``metrics.csv`` into columns (step and counts int64, others float64).
+
+    ``pos`` is present only for runs with a containment map.
+    """
     table = np.genfromtxt(Path(path) / "metrics.csv", delimiter=",", names=True, ndmin=1)
-    floats = ("total_uncertainty", "certainty")
-    return {
-        name: table[name].astype(np.float64 if name in floats else np.int64)
-        for name in METRICS_COLUMNS
-    }
+    floats = ("total_uncertainty", "certainty", "pos")
+    names = [n for n in (*METRICS_COLUMNS, "pos") if table.dtype.names and n in table.dtype.names]
+    return {name: table[name].astype(np.float64 if name in floats else np.int64) for name in names}
 
 
 def read_paths(path: str | Path) -> dict[str, NDArray[np.int64]]:

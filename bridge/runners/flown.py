@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.build import build_search
+from bridge.build import area_report, build_search
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
@@ -30,6 +30,7 @@ from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_sum
 from bridge.outputs.run_folder import RunFolder
 from bridge.outputs.targets import write_targets
 from bridge.outputs.training import write_training
+from planner.uncertainty import probability_of_success
 
 
 @dataclass(frozen=True)
@@ -71,8 +72,12 @@ def run_flight(
     bar = _progress_bar(parts.steps) if progress else None
     log = FlightLog()
     try:
-        with RunFolder(out, scenario.resolved()) as folder:
+        poc = scenario.poc
+        with RunFolder(out, scenario.resolved(), with_pos=poc is not None) as folder:
             ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+            report = area_report(scenario)
+            if report is not None:
+                folder.extra["area"] = report
             if parts.protocol is not None:
                 folder.extra["protocol"] = write_training(
                     folder.path, parts.train(), parts.protocol, parts.copies)
@@ -83,6 +88,7 @@ def run_flight(
                     fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
                     n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
                     alive=ev.alive,
+                    pos=None if poc is None else probability_of_success(ev.z, poc),
                 )
                 folder.set_final_map(ev.z)
                 if tracker is not None:  # targets are sensed from the flown scans

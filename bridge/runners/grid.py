@@ -11,12 +11,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bridge.build import build_search
+from bridge.build import area_report, build_search
 from bridge.config.scenario import Scenario
 from bridge.outputs.run_folder import RunFolder
 from bridge.outputs.targets import write_targets
 from bridge.outputs.training import write_training
 from planner.simulation import run_search
+from planner.uncertainty import probability_of_success
 
 StepHook = Callable[[int], None]
 """Called with each finished step number after its rows are written (tests use it to stop)."""
@@ -55,13 +56,17 @@ def run_grid(
 
     parts = build_search(scenario)
     grid, tracker = scenario.grid, parts.targets
-    folder = RunFolder(out, scenario.resolved())
+    poc = scenario.poc
+    folder = RunFolder(out, scenario.resolved(), with_pos=poc is not None)
     with (
         folder,
         tqdm(total=parts.steps, disable=not progress, unit="step", desc=scenario.name,
              leave=False) as bar,
     ):
         folder.extra["lost_vehicles"] = {}
+        report = area_report(scenario)
+        if report is not None:
+            folder.extra["area"] = report
         if parts.protocol is not None:
             folder.extra["protocol"] = write_training(
                 folder.path, parts.train(), parts.protocol, parts.copies)
@@ -81,6 +86,7 @@ def run_grid(
                     y=state.y,
                     heading=state.o,
                     alive=state.alive,
+                    pos=None if poc is None else probability_of_success(record.z, poc),
                 )
                 folder.set_final_map(record.z)
                 for vid in record.lost:  # lost at the start of its scheduled step

@@ -40,6 +40,9 @@ def plot_certainty(run_dir: str | Path, out: str | Path | None = None) -> Path:
     fig = _new_figure(6.4, 4.0)
     ax = fig.add_subplot()
     ax.plot(metrics["step"], 100.0 * metrics["certainty"], color="C0", lw=1.6, label="certainty")
+    if "pos" in metrics:
+        ax.plot(metrics["step"], 100.0 * metrics["pos"], color="C2", lw=1.6,
+                label="probability of success (POS)")
     reached = summary.get("steps_to_certainty", {})
     for level in CERTAINTY_LEVELS:
         ax.axhline(level, color="0.75", lw=0.8, ls="--", zorder=0)
@@ -61,6 +64,9 @@ def plot_certainty(run_dir: str | Path, out: str | Path | None = None) -> Path:
     status = summary.get("status", "")
     ax.set_title(f"{name}" + (f" ({status})" if status and status != "complete" else ""))
     ax.grid(alpha=0.3)
+    if "pos" in metrics:
+        ax.set_ylabel("certainty, POS [%]")
+        ax.legend(loc="lower right", fontsize=8)
     fig.savefig(out)
     return out
 
