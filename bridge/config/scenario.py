@@ -756,6 +756,9 @@ class Scenario(_Model):
         }
         placed = self.area.placed
         if placed is not None:
+            if isinstance(data.get("flight"), dict):  # the polygon places the grid, not these
+                data["flight"].pop("origin_lat", None)
+                data["flight"].pop("origin_lon", None)
             data["resolved"]["place"] = {
                 "origin_lat": placed.origin_lat, "origin_lon": placed.origin_lon,
                 "rotation_deg": placed.rotation_deg,

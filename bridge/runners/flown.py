@@ -27,9 +27,11 @@ from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
+from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import RunFolder
 from bridge.outputs.targets import write_targets
 from bridge.outputs.training import write_training
+from bridge.runners.export import mission_of_record
 from planner.uncertainty import probability_of_success
 
 
@@ -105,7 +107,7 @@ def run_flight(
                     bar.close()
                     bar = None
                 if log.started:  # write what finished, then let the exception carry on
-                    _write_flight_outputs(folder, log.record(), None, _plot_label(scenario),
+                    _write_flight_outputs(folder, log.record(), None, scenario,
                                           plots=plots, recording=recording, partial=True)
                 if tracker is not None:
                     folder.extra["targets"] = write_targets(folder.path, tracker)
@@ -116,7 +118,7 @@ def run_flight(
             if tracker is not None:
                 folder.extra["targets"] = write_targets(folder.path, tracker)
             grid = grid_only_certainty(scenario) if compare_grid else None
-            _write_flight_outputs(folder, record, grid, _plot_label(scenario), plots=plots,
+            _write_flight_outputs(folder, record, grid, scenario, plots=plots,
                                   recording=recording, partial=False)
     except BaseException:
         if bar is not None:
@@ -143,16 +145,20 @@ def _plot_label(scenario: Scenario) -> str:
 
 
 def _write_flight_outputs(
-    folder: RunFolder, record: FlightRecord, grid: NDArray[np.float64] | None, name: str, *,
-    plots: bool, recording: bool, partial: bool,
+    folder: RunFolder, record: FlightRecord, grid: NDArray[np.float64] | None,
+    scenario: Scenario, *, plots: bool, recording: bool, partial: bool,
 ) -> None:
-    """Write tracks, the recording and the 3D PNG of ``record``; set the ``flight`` section.
+    """Write tracks, mission/, the recording and the 3D PNG of ``record``; set ``flight``.
+
+    A place with keep-outs adds ``flight.airspace``: flown samples inside a keep-out, and each
+    entry with its aircraft and times.
 
     ``partial``: the flight stopped early (the section says so, with ``steps_flown``); a file
     that cannot be written then is named in ``outputs_failed`` rather than hiding the error
     that stopped the flight.
     """
     out = folder.path
+    name = _plot_label(scenario)
     section: dict[str, Any] = {}
     failed: dict[str, str] = {}
 
@@ -182,8 +188,15 @@ def _write_flight_outputs(
 
     def summary() -> None:
         section.update(flight_summary(record, grid))
+        place = scenario.area.placed
+        if place is not None and place.keep_outs_ll:
+            section["airspace"] = airspace_violations(record.flown, place.keep_outs_ll)
+
+    def mission() -> None:
+        mission_of_record(record, scenario, out)
 
     attempt("tracks", tracks)
+    attempt("mission", mission)
     if recording:
         attempt("recording", rrd)
     if plots:
