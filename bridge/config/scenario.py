@@ -124,14 +124,19 @@ class KeepOutSpec(_Model):
         return tuple((float(a), float(b)) for a, b in self.ring or ())
 
 
-def resolve_file(value: str, info: ValidationInfo, suffixes: tuple[str, ...]) -> str:
-    """Resolve a path against the scenario file's folder; it must exist and have a suffix given."""
+def resolve_file(
+    value: str, info: ValidationInfo, suffixes: tuple[str, ...], field: str = ""
+) -> str:
+    """Resolve a path against the scenario file's folder; it must exist and have a suffix given.
+
+    ``field``: the key named in errors, when raised above the field itself.
+    """
     base = Path((info.context or {}).get("base_dir", "."))
     path = (base / value).resolve()
     if not path.is_file():
-        raise FieldProblem("", value, f"an existing file (looked for {path})")
+        raise FieldProblem(field, value, f"an existing file (looked for {path})")
     if path.suffix.lower() not in suffixes:
-        raise FieldProblem("", value, "a file ending in " + " or ".join(suffixes))
+        raise FieldProblem(field, value, "a file ending in " + " or ".join(suffixes))
     return str(path)
 
 
@@ -205,7 +210,7 @@ class AreaSpec(_Model):
         ):
             raise FieldProblem("orientation", orientation,
                                '"auto" or a bearing in degrees in [-90, 90]')
-        polygon = resolve_file(data["polygon"], info, (".geojson", ".json", ".kml"))
+        polygon = resolve_file(data["polygon"], info, (".geojson", ".json", ".kml"), "polygon")
         kos = []
         for k in data.get("keep_out") or ():
             try:
@@ -636,6 +641,8 @@ class Scenario(_Model):
                 )
         if self.flight is not None:
             self.flight.check_team(n, self.steps)
+        if self.strategy.weight == "poc" and self.area.poc is None:
+            raise FieldProblem("strategy.weight", "poc", "an area.poc map with it")
         if self.strategy.estimator == "learned" and self.learning is None:
             raise FieldProblem(
                 "strategy.estimator", "learned", "a [learning] section with it (mode, pi, ...)"
@@ -732,9 +739,17 @@ class Scenario(_Model):
         """Build the a priori map ``z`` before the start scan, (lx, ly) float64 in [C, 1]."""
         return initial_map(self.grid, self.sensor.C, self.prior)
 
+    def dump(self, mode: Literal["python", "json"]) -> dict[str, Any]:
+        """The model as data that validates again (a place's grid is not re-placed by [flight])."""
+        data = self.model_dump(mode=mode)
+        if self.area.polygon is not None and isinstance(data.get("flight"), dict):
+            data["flight"].pop("origin_lat", None)
+            data["flight"].pop("origin_lon", None)
+        return data
+
     def with_overrides(self, *, seed: int | None = None, steps: int | None = None) -> Scenario:
         """Return a copy with ``seed`` and/or ``steps`` replaced, validated again."""
-        data = self.model_dump(mode="python")
+        data = self.dump(mode="python")
         if seed is not None:
             data["seed"] = seed
         if steps is not None:
@@ -743,7 +758,7 @@ class Scenario(_Model):
 
     def resolved(self) -> dict[str, Any]:
         """Return the scenario as resolved (defaults, start states, absolute paths), JSON-ready."""
-        data = self.model_dump(mode="json")
+        data = self.dump(mode="json")
         x, y, o = self.start_states
         data["resolved"] = {
             "n_vehicles": self.team.n_vehicles,
@@ -756,9 +771,6 @@ class Scenario(_Model):
         }
         placed = self.area.placed
         if placed is not None:
-            if isinstance(data.get("flight"), dict):  # the polygon places the grid, not these
-                data["flight"].pop("origin_lat", None)
-                data["flight"].pop("origin_lon", None)
             data["resolved"]["place"] = {
                 "origin_lat": placed.origin_lat, "origin_lon": placed.origin_lon,
                 "rotation_deg": placed.rotation_deg,

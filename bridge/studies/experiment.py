@@ -224,7 +224,7 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
     for base in spec.bases:
         base_path = (experiment_dir / base).resolve()
         scenario = load_scenario(base_path)
-        base_data = scenario.model_dump(mode="json")
+        base_data = scenario.dump(mode="json")
         for variant in spec.variants:
             for combo in combos:
                 live = [k for k in keys if not _superseded(k, variant.set)]
@@ -250,7 +250,7 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
                             variant=variant.name,
                             seed=seed,
                             params=params,
-                            scenario=checked.model_dump(mode="json"),
+                            scenario=checked.dump(mode="json"),
                             base_dir=str(base_path.parent),
                             threads=spec.threads,
                         )
