@@ -57,12 +57,16 @@ def planned_cells(planned: Table, vehicle_id: int, dt_step_s: float) -> NDArray[
 def waypoints(
     frame: GridFrame, planned: Table, vehicle_id: int, layer: int, dt_step_s: float
 ) -> NDArray[np.float64]:
-    """(k, 3) ``lat, lon`` (deg) and altitude above the origin (m) of one aircraft's mission."""
+    """(k, 3) ``lat, lon`` (deg) and height above the origin's (m) of one aircraft's mission.
+
+    The height is geodetic (as an autopilot holds it), not ENU ``up``: they part by the Earth's
+    curvature, about 0.3 m at 2 km from the origin.
+    """
     cells = planned_cells(planned, vehicle_id, dt_step_s)
     e, n = frame.cell_centre(cells[:, 0], cells[:, 1])
     up = np.full(e.shape, float(frame.layer_altitude(layer)))
-    lat, lon, _ = frame.to_geodetic(e, n, up)
-    return np.column_stack([lat, lon, up])
+    lat, lon, alt = frame.to_geodetic(e, n, up)
+    return np.column_stack([lat, lon, alt - frame.origin_alt_m])
 
 
 def flyable_polygon(frame: GridFrame) -> Polygon:
