@@ -25,11 +25,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario
+from planner.analysis import reachable_cells
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
 from planner.lookahead import LookaheadStrategy
 from planner.protocol import ProtocolSettings, TrainStep, train
-from planner.analysis import reachable_cells
 from planner.simulation import Loss, SearchParams
 from planner.strategies import (
     CooperativeStrategy,
@@ -151,7 +151,7 @@ def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> 
 
 
 def _build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
-    """The strategy of ``[strategy]`` before any POC weighting."""
+    """Build the strategy of ``[strategy]`` before any POC weighting."""
     st, eta = scenario.strategy, scenario.sensor.eta
     if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
         return LookaheadStrategy(eta, st.plan_ahead, estimator, st.tie_break)
@@ -167,7 +167,7 @@ def _build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) ->
 
 
 def area_report(scenario: Scenario) -> dict[str, Any] | None:
-    """What a place leaves out: blocked, wasted and unreachable cells, POC lost (None for lx x ly).
+    """Report what a place leaves out: blocked, wasted, unreachable cells, POC lost (or None).
 
     ``unreachable_cells``: cells of interest no vehicle can enter from the start states, where
     completeness (Prop. 1) cannot hold; ``poc_outside_share``: POC mass dropped on cells of no

@@ -119,14 +119,14 @@ class GridFrame:
         return east * c - north * s, east * s + north * c
 
     def course_of_heading(self, o: ArrayLike) -> NDArray[np.float64]:
-        """Cell heading index -> true course, rad clockwise from north, in ``[0, 2 pi)``."""
+        """Convert a cell heading index to a true course, rad clockwise from north, in [0, 2 pi)."""
         psi = heading_to_radians(o)
         if self.rotation_deg == 0.0:
             return psi
         return np.asarray(np.mod(psi + math.radians(self.rotation_deg), 2.0 * math.pi))
 
     def heading_of_course(self, psi: ArrayLike) -> NDArray[np.int64]:
-        """True course (rad clockwise from north) -> nearest cell heading index 0..7."""
+        """Convert a true course (rad clockwise from north) to the nearest cell heading 0..7."""
         if self.rotation_deg == 0.0:
             return radians_to_heading(psi)
         return radians_to_heading(np.asarray(psi, dtype=np.float64) - math.radians(

@@ -286,7 +286,7 @@ def reachable_cells(
         nxt[graph.succ[src][graph.allowed[src]]] = True
         frontier = nxt & ~seen
         seen |= nxt
-    cells = seen.reshape(*area.flyable_shape, N_HEADINGS).any(axis=-1)
+    cells = np.asarray(seen.reshape(*area.flyable_shape, N_HEADINGS).any(axis=-1))
     return np.asarray(cells[m : m + area.lx, m : m + area.ly])
 
 

@@ -176,6 +176,6 @@ class PocWeightedStrategy:
     def decide(
         self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
     ) -> NDArray[np.int64]:
-        """The inner strategy's decision from POC-weighted candidate values."""
+        """Decide with the inner strategy from POC-weighted candidate values."""
         weighted = dataclasses.replace(ctx, z_k=ctx.z_k * self._padded[ctx.cand_flat])
         return self.inner.decide(weighted, state, rng)

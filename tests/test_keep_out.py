@@ -22,7 +22,7 @@ from planner.viability import Area
 
 
 def blocked_area(lx: int, ly: int, margin: int, seeds: list[tuple[int, int, int, int]]) -> Area:
-    """An area with keep-out rectangles ``(x, y, w, h)`` (clipped to area-plus-margin)."""
+    """Build an area with keep-out rectangles ``(x, y, w, h)`` (clipped to area-plus-margin)."""
     cells = {
         (x + i, y + j)
         for x, y, w, h in seeds for i in range(w) for j in range(h)

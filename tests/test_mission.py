@@ -133,7 +133,7 @@ def test_geojson_reads_back_with_shapely(run: Path) -> None:
 
 
 def parse_acmi(path: Path) -> tuple[dict[str, str], dict[str, list[tuple[float, list[float]]]]]:
-    """A small ACMI 2.2 reader: header properties and each object's (time, T fields)."""
+    """Read ACMI 2.2 (a small parser): header properties and each object's (time, T fields)."""
     lines = path.read_text().splitlines()
     assert lines[0] == "FileType=text/acmi/tacview" and lines[1] == "FileVersion=2.2"
     header, objects, t = {}, {}, 0.0

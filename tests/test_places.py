@@ -155,5 +155,5 @@ def test_bad_places_are_refused_in_one_line_naming_the_field(tmp_path, area, fil
 
 
 def test_poc_weighting_needs_a_poc_map(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="strategy.weight"):
+    with pytest.raises(ScenarioError, match=r"strategy\.weight"):
         load_scenario(write_scenario(tmp_path, "lx = 4\nly = 4", 'weight = "poc"'))

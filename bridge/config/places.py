@@ -69,11 +69,11 @@ class PlacedGrid:
     keep_outs_ll: tuple[Polygon | MultiPolygon, ...]
 
     def to_grid(self, geom: Any) -> Any:
-        """Geometry in lon/lat -> grid metres (``x`` along cells' x, origin cell (0, 0)'s corner)."""
+        """Geometry in lon/lat -> grid metres (``x`` along cells' x, origin at cell (0, 0))."""
         return to_grid(geom, self.origin_lat, self.origin_lon, self.rotation_deg)
 
     def wasted_cells(self, min_share: float) -> int:
-        """Searched cells of no interest: their share inside the polygon is below ``min_share``."""
+        """Count searched cells of no interest: share inside the polygon below ``min_share``."""
         return int(np.count_nonzero(self.share < min_share))
 
 
@@ -171,7 +171,7 @@ def kml_polygons(path: Path, field: str) -> list[Any]:
 
 
 def ring_polygon(ring: Sequence[Sequence[float]], field: str) -> Polygon:
-    """An inline ring of ``[lon, lat]`` pairs as a validated polygon."""
+    """Make a validated polygon of an inline ring of ``[lon, lat]`` pairs."""
     if len(ring) < 3:
         raise FieldProblem(field, list(map(list, ring)), "a ring of at least 3 [lon, lat] points")
     for lon, lat in ring:
@@ -196,7 +196,7 @@ def check_valid(geom: Any, field: str, what: str) -> None:
 
 
 def as_polygonal(geom: Any, field: str, what: str) -> Polygon | MultiPolygon:
-    """The polygonal part of a union (lines and points of a collection dropped)."""
+    """Keep the polygonal part of a union (lines and points of a collection dropped)."""
     if isinstance(geom, Polygon | MultiPolygon):
         return geom
     parts = [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon | MultiPolygon)]
@@ -219,8 +219,8 @@ def auto_rotation(geom_enu: Any) -> float:
 def cell_boxes(x0: int, x1: int, y0: int, y1: int, s: float) -> tuple[Any, NDArray[np.int64],
                                                                         NDArray[np.int64]]:
     """Square boxes of cells ``x0 <= x < x1``, ``y0 <= y < y1`` (grid m) and their indices."""
-    gx, gy = np.meshgrid(np.arange(x0, x1), np.arange(y0, y1), indexing="ij")
-    gx, gy = gx.ravel(), gy.ravel()
+    mx, my = np.meshgrid(np.arange(x0, x1), np.arange(y0, y1), indexing="ij")
+    gx, gy = mx.ravel(), my.ravel()
     return shapely.box(gx * s, gy * s, (gx + 1) * s, (gy + 1) * s), gx, gy
 
 
@@ -283,7 +283,7 @@ def placed_grid(
     keep_outs: tuple[str | Ring, ...],
     keep_out_buffer_m: float,
 ) -> PlacedGrid:
-    """The grid of a scenario's ``[area]`` (cached: a scenario is validated more than once).
+    """Lay the grid of a scenario's ``[area]`` (cached: a scenario is validated more than once).
 
     ``keep_outs``: resolved file paths or inline ``(lon, lat)`` rings, in scenario order.
     """

@@ -301,7 +301,7 @@ class AreaSpec(_Model):
         return self
 
     def poc_mass(self) -> NDArray[np.float64]:
-        """The POC file as an (lx, ly) mass per cell, not normalised."""
+        """Read the POC file as an (lx, ly) mass per cell, not normalised."""
         if self.poc is None:
             raise ValueError("no POC map")
         path = Path(self.poc)
@@ -565,7 +565,7 @@ class Scenario(_Model):
     @model_validator(mode="before")
     @classmethod
     def _flight_cell_from_area(cls, data: Any) -> Any:
-        """A place's ``area.cell_size_m`` is the flight's; the flight may not re-place the grid."""
+        """Give a place's ``area.cell_size_m`` to the flight, which may not re-place the grid."""
         if not isinstance(data, dict):
             return data
         area, flight = data.get("area"), data.get("flight")
@@ -740,7 +740,7 @@ class Scenario(_Model):
         return initial_map(self.grid, self.sensor.C, self.prior)
 
     def dump(self, mode: Literal["python", "json"]) -> dict[str, Any]:
-        """The model as data that validates again (a place's grid is not re-placed by [flight])."""
+        """Dump the model as data that validates again (a place is not re-placed by [flight])."""
         data = self.model_dump(mode=mode)
         if self.area.polygon is not None and isinstance(data.get("flight"), dict):
             data["flight"].pop("origin_lat", None)

@@ -88,7 +88,7 @@ def flight_setup(
 
 
 def grid_frame(scenario: Scenario) -> GridFrame:
-    """The scenario's grid on the Earth: a place's corner and rotation, or ``[flight]``'s origin."""
+    """Place the scenario's grid: a place's corner and rotation, or ``[flight]``'s origin."""
     spec = scenario.flight
     if spec is None:
         raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")

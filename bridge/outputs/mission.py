@@ -49,7 +49,7 @@ def planned_cells(planned: Table, vehicle_id: int, dt_step_s: float) -> NDArray[
     t, cx, cy = planned["time"][rows], planned["cell_x"][rows], planned["cell_y"][rows]
     if t.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    steps = np.arange(0, int(math.floor(t[-1] / dt_step_s + 1e-6)) + 1)
+    steps = np.arange(0, math.floor(t[-1] / dt_step_s + 1e-6) + 1)
     idx = np.clip(np.searchsorted(t, steps * dt_step_s - 1e-6), 0, t.size - 1)
     return np.column_stack([cx[idx], cy[idx]]).astype(np.int64)
 

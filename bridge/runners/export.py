@@ -12,7 +12,7 @@ from bridge.config.errors import ScenarioError
 from bridge.config.places import PlacedGrid
 from bridge.config.scenario import Scenario, load_scenario
 from bridge.loop.setup import grid_frame
-from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, TRACK_COLUMNS
+from bridge.outputs.flight_records import FLIGHT_FILES, TRACK_COLUMNS, FlightRecord
 from bridge.outputs.mission import MISSION_DIR, Table, write_mission
 from bridge.outputs.run_folder import RESOLVED_NAME, SUMMARY_NAME
 
@@ -31,7 +31,7 @@ def lost_points(flown: Table, lost: dict[int, float]) -> dict[int, tuple[float, 
 
 
 def place_polygons(place: PlacedGrid | None) -> tuple[Any, tuple[Any, ...]]:
-    """The area and keep-out polygons (lon/lat) of a place, or ``(None, ())``."""
+    """Return the area and keep-out polygons (lon/lat) of a place, or ``(None, ())``."""
     return (None, ()) if place is None else (place.area_ll, place.keep_outs_ll)
 
 
