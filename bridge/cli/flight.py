@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from bridge.cli.messages import protocol_line
+from bridge.cli.messages import place_lines, protocol_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 
 VIEW_HINT = "rerun {path}"
@@ -53,6 +53,9 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
         f"{f['fallbacks']['solves']} solves; steps to 98 % flown {f['steps_to_98_flown']} vs "
         f"grid-only {f['steps_to_98_grid_only']}; lost: {lost or 'none'}"
     )
+    for line in place_lines(s):
+        print(line)
+    print(f"mission exports (QGC .plan, WPL, KML, GeoJSON, ACMI): {out / 'mission'}")
     print(f"3D tracks: {out / FLIGHT_FILES['tracks_png']}; recording: uavsearch view {out}")
     return 0
 
@@ -64,6 +67,21 @@ def add_validate(parser: argparse.ArgumentParser) -> None:
         "--fly", action="store_true",
         help="also fly a route of the worst turns and report the realised figures",
     )
+
+
+def area_line(scenario: Scenario) -> str | None:
+    """One line on what a place leaves out (blocked, outside, unreachable cells), or None."""
+    from bridge.build import area_report
+
+    report = area_report(scenario)
+    if report is None:
+        return None
+    lost = report["unreachable_cells"]
+    return (f"area: {report['cells_of_interest']} of {report['cells']} cells of interest, "
+            f"{report.get('blocked_cells', 0)} blocked by keep-outs, "
+            f"{report.get('cells_outside_polygon', 0)} mostly outside the polygon; "
+            f"{len(lost)} cells of interest unreachable from the starts"
+            + (f" (Prop. 1 cannot hold for them): {lost}" if lost else ""))
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -84,6 +102,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {profile.dt_step_s:.2f} s, "
           f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
     print(format_checks(checks))
+    if (line := area_line(scenario)) is not None:
+        print(line)
     ok = all(c.flyable for c in checks)
     if args.fly:
         flown = fly_check(scenario, profile)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bridge.cli.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
-from bridge.cli.messages import protocol_line
+from bridge.cli.messages import place_lines, protocol_line
 from bridge.config.scenario import ScenarioError, load_scenario
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
@@ -134,6 +134,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps; "
         f"steps to certainty {reached}"
     )
+    for line in place_lines(s):
+        print(line)
     return 0
 
 

@@ -14,3 +14,24 @@ def protocol_line(summary: dict[str, Any]) -> str | None:
                f"{p['reset_after_visits']} visits)" if p["n_train"] else "nothing to train")
     return (f"[learning]: {trained}, then searched {p['n_eval']} steps (learning.n_eval) with "
             f"learning off; train.csv")
+
+
+def place_lines(summary: dict[str, Any]) -> list[str]:
+    """Lines on POS, cells a place leaves out and airspace violations, when the run has them."""
+    lines = []
+    if "steps_to_pos" in summary:
+        reached = ", ".join(f"{k}%: {v}" for k, v in summary["steps_to_pos"].items())
+        lines.append(f"steps to probability of success (POS) {reached}")
+    area = summary.get("area")
+    if area is not None:
+        lost = area["unreachable_cells"]
+        lines.append(f"area: {area['cells_of_interest']} cells of interest, "
+                     f"{area.get('blocked_cells', 0)} blocked by keep-outs, {len(lost)} "
+                     f"unreachable from the starts{': ' + str(lost) if lost else ''}")
+    airspace = (summary.get("flight") or {}).get("airspace")
+    if airspace is not None:
+        entries = "; ".join(f"uav_{e['vehicle_id']} {e['time_in_s']:.1f}-{e['time_out_s']:.1f} s"
+                            for e in airspace["entries"])
+        lines.append(f"airspace violations: {airspace['samples']} flown samples inside keep-outs"
+                     + (f" ({entries})" if entries else ""))
+    return lines
