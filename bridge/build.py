@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from bridge.config.errors import ScenarioError
 from bridge.config.scenario import Scenario
+from planner.analysis import reachable_cells
 from planner.claims import ClaimsStrategy, SequentialStrategy
 from planner.decision import DecisionContext
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
@@ -38,6 +39,7 @@ from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
     LawnMowerStrategy,
+    PocWeightedStrategy,
     RandomStrategy,
     Strategy,
 )
@@ -147,6 +149,14 @@ def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> 
     Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
     (:class:`~planner.lookahead.LookaheadStrategy`).
     """
+    inner = _build_strategy(scenario, estimator)
+    if scenario.strategy.weight == "poc" and scenario.poc is not None:
+        return PocWeightedStrategy(inner, scenario.grid, scenario.poc)
+    return inner
+
+
+def _build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
+    """Build the strategy of ``[strategy]`` before any POC weighting."""
     st, eta = scenario.strategy, scenario.sensor.eta
     if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
         return LookaheadStrategy(eta, st.plan_ahead, estimator, st.tie_break)
@@ -261,6 +271,32 @@ def build_plugin(scenario: Scenario) -> PluginStrategy:
         raise ScenarioError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
                             "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
     return PluginStrategy(name, inner)
+
+
+def area_report(scenario: Scenario) -> dict[str, Any] | None:
+    """Report what a place leaves out: blocked, wasted, unreachable cells, POC lost (or None).
+
+    ``unreachable_cells``: cells of interest no vehicle can enter from the start states, where
+    completeness (Prop. 1) cannot hold; ``poc_outside_share``: POC mass dropped on cells of no
+    interest or blocked ones before normalising.
+    """
+    placed = scenario.area.placed
+    if placed is None and not scenario.area.poc:
+        return None
+    interest = scenario.prior > scenario.sensor.C
+    reach = reachable_cells(scenario.grid, *scenario.start_states)
+    lost = np.argwhere(interest & ~reach)
+    out: dict[str, Any] = {
+        "cells": scenario.grid.n_cells,
+        "cells_of_interest": int(interest.sum()),
+        "unreachable_cells": [[int(a), int(b)] for a, b in lost],
+        "poc_outside_share": scenario.poc_outside_share,
+    }
+    if placed is not None:
+        out.update(rotation_deg=placed.rotation_deg, origin_lat=placed.origin_lat,
+                   origin_lon=placed.origin_lon, blocked_cells=len(placed.blocked),
+                   cells_outside_polygon=placed.wasted_cells(float(scenario.area.min_share)))
+    return out
 
 
 def build_targets(scenario: Scenario) -> TargetTracker | None:
