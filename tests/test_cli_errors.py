@@ -15,6 +15,7 @@ import pytest
 
 import bridge.cli.main as cli
 import bridge.runners.flown as flight_run
+from bridge.cli.exits import EXIT_INTERRUPTED
 from bridge.loop.closed_loop import StepEvent
 from bridge.outputs.run_folder import read_metrics, read_paths
 
@@ -158,7 +159,7 @@ def test_flown_interrupt_exits_130(
     monkeypatch.setattr(flight_run, "fly_search", fly)
     out = tmp_path / "run"
     status = cli.main(["run", str(write()), "--out", str(out), "--quiet", "--no-plots"])
-    assert status == cli.EXIT_INTERRUPTED == 130
+    assert status == EXIT_INTERRUPTED == 130
     assert capsys.readouterr().err.strip() == f"interrupted: the finished steps are in {out}"
     assert _summary(out)["status"] == "interrupted"
 

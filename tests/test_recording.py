@@ -46,7 +46,7 @@ def record(
 
 def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: Path) -> None:
     assert [x.vehicle_id for x in record.losses] == [1]  # vehicle 1 flies off and is lost
-    path = write_recording(record, tmp_path / "run.rrd")
+    path = write_recording(record, tmp_path / "run.rrd", recording_id="rec-seed5-test")
     entities = set(recording_entities(path))
     expected = {
         "/world/area",

@@ -1,10 +1,20 @@
-"""Exit statuses of ``uavsearch``: 0 done, 1 failed, 2 bad input, 130 interrupted."""
+"""Exit statuses of ``uavsearch``: 0 done, 1 failed, 2 bad input, 130 Ctrl-C, 143 SIGTERM."""
+
+import signal
 
 EXIT_USAGE = 2
-"""Exit status for a bad scenario or bad arguments (argparse uses 2 as well)."""
+"""Exit status for a bad scenario, bad arguments or an unusable output folder (argparse: 2)."""
 
 EXIT_FAILED = 1
 """Exit status for a run that failed part way (or any unexpected error)."""
 
-EXIT_INTERRUPTED = 130
-"""Exit status after Ctrl-C (128 + SIGINT), the shell convention."""
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+"""Exit status after Ctrl-C (SIGINT): 130, the shell convention."""
+
+EXIT_TERMINATED = 128 + signal.SIGTERM
+"""Exit status after SIGTERM (``kill``, ``timeout``, batch schedulers): 143."""
+
+
+def stopped_status(signum: int | None) -> int:
+    """Exit status of a command stopped by signal ``signum`` (None: a bare KeyboardInterrupt)."""
+    return EXIT_TERMINATED if signum == signal.SIGTERM else EXIT_INTERRUPTED

@@ -11,35 +11,39 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
-from bridge.cli.messages import protocol_line
+from bridge.cli.messages import protocol_line, stopped_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.outputs.claim import Claim
 
 VIEW_HINT = "rerun {path}"
 """How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
 
 
-def run_flown(args: argparse.Namespace, scenario: Scenario, out: Path) -> int:
-    """Fly a scenario that has ``[flight]`` and write its run folder; print what it wrote."""
-    from bridge.cli.exits import EXIT_INTERRUPTED
+def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int:
+    """Fly a scenario that has ``[flight]`` into the claimed run folder; print what it wrote."""
+    from bridge.cli.exits import stopped_status
     from bridge.loop.preflight import preflight
     from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.outputs.signals import stop_signal
     from bridge.runners.flown import run_flight
 
+    out = claim.path
     profile = preflight(scenario, source=str(args.scenario))
     try:
         result = run_flight(
-            scenario, out, progress=not args.quiet, plots=not args.no_plots,
+            scenario, claim, progress=not args.quiet, plots=not args.no_plots,
             workers=getattr(args, "workers", None), profile=profile,
         )
     except KeyboardInterrupt:
-        print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print(stopped_line(out), file=sys.stderr)
+        return stopped_status(stop_signal())
     s = result.summary
     f = s["flight"]
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
-    print(f"wrote {out}")
+    print(f"wrote {out}" + (" (every aircraft lost)" if s["status"] == "all-lost" else ""))
     if (line := protocol_line(s)) is not None:
         print(line)
     print(
@@ -111,8 +115,10 @@ def has_display() -> bool:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    """Open a run's recording in the rerun viewer, or say exactly how to."""
+    """Check a run's recording reads, then open it in the viewer (or say how); 1 if it fails."""
+    from bridge.cli.exits import EXIT_FAILED
     from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.views.recording import check_recording
 
     path = Path(args.run_dir)
     rrd = path if path.suffix == ".rrd" else path / FLIGHT_FILES["recording"]
@@ -121,6 +127,10 @@ def cmd_view(args: argparse.Namespace) -> int:
             f"{args.run_dir}: no recording {rrd.name} here; expected the folder of a flown run "
             "(uavsearch run SCENARIO with a [flight] section)"
         )
+    try:
+        recording_id = check_recording(rrd)
+    except ValueError as err:
+        raise ScenarioError(f"{rrd}: not a readable rerun recording ({err})") from None
     viewer = _viewer_command()
     if args.no_spawn or not has_display() or viewer is None:
         why = ("no display found" if not has_display() else
@@ -130,9 +140,40 @@ def cmd_view(args: argparse.Namespace) -> int:
         print(f"{why}; open the recording with:\n  {hint}")
         print("(or drag the file into the viewer at https://app.rerun.io)")
         return 0
-    subprocess.Popen([*viewer, str(rrd)], start_new_session=True)
-    print(f"opened {rrd} in the rerun viewer")
+    failure = _spawn_viewer([*viewer, str(rrd)])
+    if failure is not None:
+        print(f"error: the rerun viewer did not open {rrd}: {failure}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"opened {rrd} (recording {recording_id}) in the rerun viewer")
     return 0
+
+
+VIEWER_CHECK_S = 3.0
+"""How long ``view`` watches the viewer it started for an early failure, s."""
+
+
+def _spawn_viewer(command: list[str]) -> str | None:
+    """Start the viewer detached; return why it failed within :data:`VIEWER_CHECK_S`, or None.
+
+    A viewer still running then (or done with status 0, e.g. handed to a running viewer) has
+    opened the recording; its stderr goes to an unnamed temporary file, read only on failure.
+    """
+    with tempfile.TemporaryFile() as errors:
+        try:
+            proc = subprocess.Popen(command, start_new_session=True, stdin=subprocess.DEVNULL,
+                                    stdout=subprocess.DEVNULL, stderr=errors)
+        except OSError as err:
+            return f"cannot start {command[0]} ({err.strerror})"
+        try:
+            status = proc.wait(timeout=VIEWER_CHECK_S)
+        except subprocess.TimeoutExpired:
+            return None
+        if status == 0:
+            return None
+        errors.seek(0)
+        lines = errors.read().decode("utf-8", "replace").strip().splitlines()
+    last = f": {lines[-1].strip()}" if lines else ""
+    return f"it exited with status {status}{last}"
 
 
 def _viewer_command() -> list[str] | None:

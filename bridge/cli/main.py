@@ -5,11 +5,14 @@ modules inside ``cmd_<name>`` so ``--help`` stays fast) and append one :class:`C
 :data:`COMMANDS`.
 
 Errors reach the user as one line on stderr, never a traceback: a
-:class:`~bridge.config.errors.ScenarioError` (bad input) prints ``error: <message>`` and exits 2; a
-run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the finished
-steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status": "failed"`` and
-the error text; Ctrl-C exits 130; any other exception (a bug) prints ``error: <type>: <message>``
-and exits 1. ``--debug`` or ``UAVSEARCH_DEBUG=1`` re-raises instead, with the full traceback.
+:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that cannot
+be used, :class:`~bridge.outputs.claim.OutputFolderError`) prints ``error: <message>`` and exits
+2; a run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the
+finished steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status":
+"failed"`` and the error text; Ctrl-C exits 130 and SIGTERM 143, both keeping the finished steps
+(:class:`~bridge.outputs.signals.StopHandler`); any other exception (a bug) prints ``error:
+<type>: <message>`` and exits 1. ``--debug`` or ``UAVSEARCH_DEBUG=1`` re-raises instead, with
+the full traceback.
 """
 
 from __future__ import annotations
@@ -23,8 +26,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from bridge.cli.exits import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE
-from bridge.cli.messages import protocol_line
+from bridge.cli.exits import EXIT_FAILED, EXIT_USAGE, stopped_status
+from bridge.cli.messages import protocol_line, stopped_line
 from bridge.config.scenario import ScenarioError, load_scenario
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
@@ -83,9 +86,14 @@ def add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", type=Path, help="scenario file (.toml, or a resolved .json)")
     parser.add_argument(
         "--out",
-        type=Path,
         default=None,
-        help="run folder to write (default: runs/<scenario name>-<seed>)",
+        help="run folder to write, new or empty (default: runs/<scenario name>-<seed>, or "
+        "with -2, -3 ... when that exists)",
+    )
+    parser.add_argument(
+        "--force", action="store_true",
+        help="clear the --out folder first if it holds a previous run (a folder holding "
+        "anything else is never cleared)",
     )
     parser.add_argument("--seed", type=int, default=None, help="seed overriding the scenario's")
     parser.add_argument(
@@ -113,26 +121,34 @@ def _worker_count(text: str) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario (flown when it has ``[flight]``), write its run folder, say where."""
+    from bridge.outputs.claim import claim_folder
+    from bridge.outputs.signals import stop_signal
     from bridge.runners.grid import default_run_dir, run_grid
 
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
-    out = args.out if args.out is not None else default_run_dir(scenario)
-    try:
-        if scenario.flight is not None:  # a [flight] section: fly it (bridge.cli.flight)
-            from bridge.cli.flight import run_flown
+    if args.out is None:
+        claim = claim_folder(default_run_dir(scenario), fresh=True)
+    else:
+        claim = claim_folder(args.out, force=args.force)
+    with claim:  # released at the end; a folder left empty (scenario refused) is removed
+        out = claim.path
+        try:
+            if scenario.flight is not None:  # a [flight] section: fly it (bridge.cli.flight)
+                from bridge.cli.flight import run_flown
 
-            return run_flown(args, scenario, out)
-        result = run_grid(scenario, out, progress=not args.quiet, plots=not args.no_plots)
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished steps are in {out}", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except ScenarioError:
-        raise
-    except Exception as err:  # the run folder says "failed"; say so in one line
-        raise run_failure(err, out) from err
+                return run_flown(args, scenario, claim)
+            result = run_grid(scenario, claim, progress=not args.quiet,
+                              plots=not args.no_plots)
+        except KeyboardInterrupt:
+            print(stopped_line(out), file=sys.stderr)
+            return stopped_status(stop_signal())
+        except ScenarioError:
+            raise
+        except Exception as err:  # the run folder says "failed"; say so in one line
+            raise run_failure(err, out) from err
     s = result.summary
     reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
-    print(f"wrote {out}")
+    print(f"wrote {out}" + (" (every vehicle lost)" if s["status"] == "all-lost" else ""))
     if (line := protocol_line(s)) is not None:
         print(line)
     print(
@@ -365,9 +381,11 @@ DEBUG_HELP = f"show the full traceback of an error instead of one line (or set {
 
 ERRORS_HELP = textwrap.fill(
     "errors: one line on stderr, 'error: <what failed> (<where the finished steps are>)'; "
-    "exit status 2 for bad input (scenario or arguments), 1 for a run that failed (its run "
+    "exit status 2 for bad input (scenario, arguments, or an output folder that holds another "
+    "run, is locked by a running one, or cannot be written), 1 for a run that failed (its run "
     "folder keeps the finished steps and summary.json status \"failed\" with the error), 130 "
-    f"for Ctrl-C. --debug or {DEBUG_ENV}=1 re-raises with the full traceback.",
+    "for Ctrl-C and 143 for SIGTERM (the finished steps kept, status \"interrupted\"). "
+    f"--debug or {DEBUG_ENV}=1 re-raises with the full traceback.",
     88,
 )
 """The top-level help's paragraph on errors and exit statuses."""
@@ -380,9 +398,13 @@ def debugging(args: argparse.Namespace) -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``uavsearch`` console script; return the exit status."""
+    from bridge.outputs.signals import StopHandler
+
     args = build_parser().parse_args(argv)
+    stop = StopHandler()  # SIGTERM stops as Ctrl-C does; a second signal cannot cut it short
     try:
-        status: int = args._run(args)
+        with stop:
+            status: int = args._run(args)
     except BrokenPipeError:  # output piped into e.g. `head`, which closed it: not an error
         sys.stdout = open(os.devnull, "w")  # the Python docs recipe for a closed pipe
         return 0
@@ -390,7 +412,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debugging(args):
             raise
         print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return stopped_status(stop.signum)
     except Exception as err:
         if debugging(args):
             raise

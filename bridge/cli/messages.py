@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
+import signal
+from pathlib import Path
 from typing import Any
+
+from bridge.outputs.signals import stop_signal
+
+
+def stopped_line(out: Path) -> str:
+    """Say a run was stopped (Ctrl-C, or the signal named) and where its finished steps are."""
+    signum = stop_signal()
+    how = ("interrupted" if signum in (None, signal.SIGINT)
+           else f"stopped by {signal.Signals(signum).name}")
+    return f"{how}: the finished steps are in {out}"
 
 
 def protocol_line(summary: dict[str, Any]) -> str | None:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.frames import GridFrame
+from bridge.outputs.atomic import replacing
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 TRACK_COLUMNS = (
@@ -193,7 +194,7 @@ class FlightRecord:
 
 
 def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
-    """Write ``planned_tracks.parquet`` and ``flown_tracks.parquet``; returns their paths."""
+    """Write ``planned_tracks.parquet`` and ``flown_tracks.parquet`` (atomically); return paths."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -201,7 +202,8 @@ def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
     for kind in ("planned", "flown"):
         table = getattr(record, kind)
         path = run_dir / FLIGHT_FILES[kind]
-        pq.write_table(pa.table({c: table[c] for c in TRACK_COLUMNS}), path)
+        with replacing(path) as tmp:
+            pq.write_table(pa.table({c: table[c] for c in TRACK_COLUMNS}), tmp)
         out[kind] = path
     return out
 

@@ -10,10 +10,20 @@ Files (all in one folder):
 - ``paths.csv``: one row per vehicle per step: ``step, vehicle_id, x, y, heading, alive``
   (cells in the flyable frame, heading 0..7 clockwise from north); flushed with the metrics.
 - ``final_map.npy``: the uncertainty map after the last finished step, (lx, ly) float64.
-- ``summary.json``: ``status`` (``"complete"``, ``"interrupted"`` or ``"failed"``),
-  ``steps_run``, ``steps_to_certainty`` (keys ``"50"``, ``"75"``, ``"90"``, ``"98"``: first
-  step whose certainty reaches that percentage, or null), ``final_certainty``, and more;
-  written when the run ends, however it ends.
+- ``summary.json``: ``status``, ``steps_run``, ``steps_to_certainty`` (keys ``"50"``, ``"75"``,
+  ``"90"``, ``"98"``: first step whose certainty reaches that percentage, or null),
+  ``final_certainty``, and more.
+
+The folder is claimed first (:mod:`bridge.outputs.claim`: never another run's folder, one
+writer at a time). ``summary.json`` says ``"running"`` (with the pid, the start time and the
+steps so far, refreshed at most every :data:`RUNNING_REFRESH_S`) from the start, so a run killed
+outright (SIGKILL) leaves a summary that says it is partial; when the run ends it becomes
+``"complete"``, ``"all-lost"`` (every vehicle lost: the run stops there), ``"interrupted"``
+(Ctrl-C, SIGTERM; ``"signal"`` names it) or ``"failed"`` (with ``"error"``). While the end-of-run
+outputs are written it keeps the final status and lists them in ``"outputs_pending"``; after,
+``"outputs_failed"`` names any that could not be written (with the error) and
+``"outputs_missing"`` any expected file that is not there. Every end-of-run file is written
+atomically (:mod:`bridge.outputs.atomic`), with SIGINT and SIGTERM held meanwhile.
 """
 
 from __future__ import annotations
@@ -21,6 +31,11 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import signal
+import time
+from collections.abc import Callable, Iterable, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Self, TextIO
@@ -28,6 +43,9 @@ from typing import Any, Self, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from bridge.outputs.atomic import replacing, write_text
+from bridge.outputs.claim import Claim, claim_folder
+from bridge.outputs.signals import deferred_signals, stop_signal
 from planner.certainty import CERTAINTY_LEVELS, reaches
 
 METRICS_COLUMNS = (
@@ -40,37 +58,61 @@ METRICS_COLUMNS = (
 PATHS_COLUMNS = ("step", "vehicle_id", "x", "y", "heading", "alive")
 RESOLVED_NAME = "scenario.resolved.json"
 SUMMARY_NAME = "summary.json"
+FINAL_MAP_NAME = "final_map.npy"
+RUNNING_REFRESH_S = 1.0
+"""Least time between two rewrites of a running run's summary, s."""
+
+Output = tuple[str, Callable[[], object]]
+"""An end-of-run output: its name (as listed in the summary) and the function writing it."""
 
 
 class RunFolder:
     """Writer of one run folder; use as a context manager so the summary is always written.
 
-    Leaving the ``with`` block normally marks the run ``"complete"``; a ``KeyboardInterrupt``
-    marks it ``"interrupted"`` and any other exception ``"failed"`` (with the error), after
-    which the exception carries on. Rows already written stay on disk either way.
+    Leaving the ``with`` block normally marks the run ``"complete"`` (``"all-lost"`` when no
+    vehicle is left); a ``KeyboardInterrupt`` marks it ``"interrupted"`` and any other exception
+    ``"failed"`` (with the error), after which the exception carries on. Rows already written
+    stay on disk either way. Runners with end-of-run outputs call :meth:`close` (or
+    :meth:`stop`) themselves with them.
+
+    ``path``: a folder claimed by the caller (:func:`~bridge.outputs.claim.claim_folder`; the
+    caller releases it), or a path claimed here (an existing folder must be empty) and released
+    on close. ``expected``: the files the run should leave, checked at the end.
     """
 
-    def __init__(self, path: str | Path, resolved_scenario: dict[str, Any]) -> None:
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-        (self.path / RESOLVED_NAME).write_text(
-            json.dumps(resolved_scenario, indent=2) + "\n", encoding="utf-8"
-        )
-        self._metrics_file: TextIO = (self.path / "metrics.csv").open(
-            "w", newline="", encoding="utf-8"
-        )
-        self._paths_file: TextIO = (self.path / "paths.csv").open("w", newline="", encoding="utf-8")
-        self._metrics = csv.writer(self._metrics_file)
-        self._paths = csv.writer(self._paths_file)
-        self._metrics.writerow(METRICS_COLUMNS)
-        self._paths.writerow(PATHS_COLUMNS)
-        self._flush()
+    def __init__(
+        self, path: str | Path | Claim, resolved_scenario: dict[str, Any], *,
+        expected: Iterable[str] = (),
+    ) -> None:
+        self._claim = path if isinstance(path, Claim) else claim_folder(path)
+        self._owns_claim = not isinstance(path, Claim)
+        self.path = self._claim.path
+        self.started = datetime.now(UTC)
+        self.expected = [FINAL_MAP_NAME, *expected]
         self.steps_to_certainty: dict[str, int | None] = {str(p): None for p in CERTAINTY_LEVELS}
         self.last: dict[str, float | int] | None = None
         self.fully_searched_step: int | None = None
         self.extra: dict[str, Any] = {}
         self._final_map: NDArray[np.float64] | None = None
         self._closed = False
+        self._refreshed = 0.0
+        try:
+            write_text(self.path / RESOLVED_NAME, json.dumps(resolved_scenario, indent=2) + "\n")
+            self._write_running()
+            self._metrics_file: TextIO = (self.path / "metrics.csv").open(
+                "w", newline="", encoding="utf-8"
+            )
+            self._paths_file: TextIO = (self.path / "paths.csv").open(
+                "w", newline="", encoding="utf-8")
+        except BaseException:
+            if self._owns_claim:
+                self._claim.release()
+            raise
+        self._metrics = csv.writer(self._metrics_file)
+        self._paths = csv.writer(self._paths_file)
+        self._metrics.writerow(METRICS_COLUMNS)
+        self._paths.writerow(PATHS_COLUMNS)
+        self._flush()
 
     def record_step(
         self,
@@ -122,6 +164,18 @@ class RunFolder:
             "fully_searched_cells": int(fully_searched_cells),
             "live_vehicles": live,
         }
+        if time.monotonic() - self._refreshed >= RUNNING_REFRESH_S:
+            self._write_running()
+
+    @property
+    def all_lost(self) -> bool:
+        """Whether the last finished step had no live vehicle (the run cannot go on)."""
+        return self.last is not None and self.last["live_vehicles"] == 0
+
+    @property
+    def end_status(self) -> str:
+        """The status of a run that ran to its end: ``"all-lost"`` or ``"complete"``."""
+        return "all-lost" if self.all_lost else "complete"
 
     def set_final_map(self, z: NDArray[np.float64]) -> None:
         """Keep the latest uncertainty map, (lx, ly); written as ``final_map.npy`` on close."""
@@ -141,24 +195,78 @@ class RunFolder:
             "fully_searched_step": self.fully_searched_step,
         }
         out.update(self.extra)
+        if status == "interrupted" and (signum := stop_signal()) is not None:
+            out["signal"] = signal.Signals(signum).name
         if error is not None:
             out["error"] = error
         return out
 
-    def close(self, status: str = "complete", error: str | None = None) -> dict[str, Any]:
-        """Write ``final_map.npy`` and ``summary.json``, close the tables; returns the summary."""
-        summary = self.summary(status, error)
+    def stop(self, err: BaseException, outputs: Sequence[Output] = ()) -> dict[str, Any]:
+        """Close a run stopped by ``err``: ``"interrupted"`` (KeyboardInterrupt) or ``"failed"``."""
+        if isinstance(err, KeyboardInterrupt):
+            return self.close("interrupted", outputs=outputs)
+        return self.close("failed", f"{type(err).__name__}: {err}", outputs=outputs)
+
+    def close(
+        self, status: str = "complete", error: str | None = None, *,
+        outputs: Sequence[Output] = (),
+    ) -> dict[str, Any]:
+        """Write ``final_map.npy``, then ``outputs``, then ``summary.json``; returns the summary.
+
+        SIGINT and SIGTERM are held meanwhile. An output that fails is named in
+        ``outputs_failed``; in a run that had not failed already, the status becomes
+        ``"failed"`` and the first such error is raised once the summary is written.
+        """
         if self._closed:
-            return summary
+            return self.summary(status, error)
         self._closed = True
-        self._metrics_file.close()
-        self._paths_file.close()
-        if self._final_map is not None:
-            np.save(self.path / "final_map.npy", self._final_map)
-        (self.path / SUMMARY_NAME).write_text(
-            json.dumps(_json_safe(summary), indent=2) + "\n", encoding="utf-8"
-        )
+        first: Exception | None = None
+        with deferred_signals():
+            try:
+                self._metrics_file.close()
+                self._paths_file.close()
+                if self._final_map is not None:
+                    with replacing(self.path / FINAL_MAP_NAME) as tmp:
+                        np.save(tmp, self._final_map)
+                pending = self.summary(status, error)
+                if outputs:
+                    pending["outputs_pending"] = [name for name, _ in outputs]
+                    self._write_summary(pending)
+                failed: dict[str, str] = {}
+                for name, write in outputs:
+                    try:
+                        write()
+                    except Exception as err:  # name it, keep writing the others
+                        failed[name] = f"{type(err).__name__}: {err}"
+                        first = first or err
+                if first is not None and status in ("complete", "all-lost"):
+                    status, error = "failed", f"{type(first).__name__}: {first}"
+                else:
+                    first = None
+                summary = self.summary(status, error)
+                if failed:
+                    summary["outputs_failed"] = failed
+                missing = [n for n in self.expected if not (self.path / n).exists()]
+                if missing:
+                    summary["outputs_missing"] = missing
+                self._write_summary(summary)
+            finally:
+                if self._owns_claim:
+                    self._claim.release()
+        if first is not None:
+            raise first
         return summary
+
+    def _write_running(self) -> None:
+        """Write the summary of a run in progress: ``"running"``, its pid, start, steps so far."""
+        running = self.summary("running")
+        running["pid"] = os.getpid()
+        running["started"] = self.started.isoformat()
+        self._write_summary(running)
+        self._refreshed = time.monotonic()
+
+    def _write_summary(self, summary: dict[str, Any]) -> None:
+        write_text(self.path / SUMMARY_NAME, json.dumps(_json_safe(summary), indent=2) + "\n")
 
     def _flush(self) -> None:
         self._metrics_file.flush()
@@ -174,11 +282,9 @@ class RunFolder:
         traceback: TracebackType | None,
     ) -> None:
         if kind is None:
-            self.close("complete")
-        elif issubclass(kind, KeyboardInterrupt):
-            self.close("interrupted")
-        else:
-            self.close("failed", f"{kind.__name__}: {error}")
+            self.close(self.end_status)
+        elif error is not None:
+            self.stop(error)
 
 
 def _json_safe(value: Any) -> Any:

@@ -8,7 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from bridge.outputs.atomic import replacing
 from planner.targets import TargetTracker
+
+TARGET_FILES = ("targets.csv", "final_belief.npy")
+"""The files :func:`write_targets` writes."""
 
 
 def targets_summary(tracker: TargetTracker) -> dict[str, Any]:
@@ -26,14 +30,15 @@ def targets_summary(tracker: TargetTracker) -> dict[str, Any]:
 
 
 def write_targets(path: Path, tracker: TargetTracker) -> dict[str, Any]:
-    """Write ``targets.csv`` and ``final_belief.npy`` into ``path``; return the summary's part."""
+    """Write ``targets.csv`` and ``final_belief.npy`` (atomically); return the summary's part."""
     first = tracker.first_confirmed
-    with (path / "targets.csv").open("w", newline="", encoding="utf-8") as f:
+    with replacing(path / "targets.csv") as tmp, tmp.open("w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
         writer.writerow(("target", "x", "y", "first_confirmed_step", "final_belief"))
         belief = tracker.belief
         for i, (x, y) in enumerate(zip(tracker.tx.tolist(), tracker.ty.tolist(), strict=True)):
             step = int(first[i])
             writer.writerow((i, x, y, step if step >= 0 else "", repr(float(belief[x, y]))))
-    np.save(path / "final_belief.npy", tracker.belief)
+    with replacing(path / "final_belief.npy") as tmp:
+        np.save(tmp, tracker.belief)
     return targets_summary(tracker)

@@ -6,6 +6,7 @@ import csv
 from pathlib import Path
 from typing import Any
 
+from bridge.outputs.atomic import replacing
 from planner.protocol import ProtocolSettings, TrainStep
 
 
@@ -13,7 +14,7 @@ def write_training(
     path: Path, steps: list[TrainStep], protocol: ProtocolSettings, copies: int
 ) -> dict[str, Any]:
     """Write ``train.csv`` (step, certainty, copies) into ``path``; return the summary's part."""
-    with (path / "train.csv").open("w", newline="", encoding="utf-8") as f:
+    with replacing(path / "train.csv") as tmp, tmp.open("w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f)
         writer.writerow(("step", "certainty", "copies"))
         for s in steps:

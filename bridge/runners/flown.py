@@ -6,15 +6,15 @@ Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv``
 cells and
 headings, a flown run writes ``planned_tracks.parquet`` and ``flown_tracks.parquet``
 (:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
-``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C or an
-error writes all of these for the steps it finished (``flight.partial``, ``flight.steps_flown``).
+``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C, SIGTERM
+or an error writes all of these for the steps it finished (``flight.partial``,
+``flight.steps_flown``). The recording's id is the run's own (:func:`run_recording_id`).
 """
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -26,10 +26,12 @@ from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
+from bridge.outputs.claim import Claim
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
-from bridge.outputs.run_folder import RunFolder
-from bridge.outputs.targets import write_targets
+from bridge.outputs.run_folder import Output, RunFolder
+from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
+from bridge.runners.grid import PLOT_FILES, plot_run
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,7 @@ class FlightRunResult:
 
 def run_flight(
     scenario: Scenario,
-    out: str | Path,
+    out: str | Path | Claim,
     *,
     progress: bool = True,
     plots: bool = True,
@@ -59,71 +61,85 @@ def run_flight(
     or failing part way still writes every output for the steps it finished, its ``flight``
     section marked ``"partial": true`` with ``steps_flown`` (no grid-only comparison), and
     the summary's status ``"interrupted"`` or ``"failed"``; then the exception carries on.
+    A team all lost ends the flight there, status ``"all-lost"``.
     ``profile``: the scenario's pre-flight profile; without one :func:`preflight` runs first,
-    so a refused scenario writes no folder.
+    so a refused scenario writes no folder. ``out``: a folder claimed by the caller, or a path
+    claimed here (see :class:`~bridge.outputs.run_folder.RunFolder`).
     """
     if profile is None:
         profile = preflight(scenario)
-    out = Path(out)
     area, C = scenario.grid, float(scenario.sensor.C)
     parts = build_search(scenario)
     tracker = parts.targets
+    expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"],
+                *((FLIGHT_FILES["recording"],) if recording else ()),
+                *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
+                *(TARGET_FILES if tracker is not None else ()),
+                *(("train.csv",) if parts.protocol is not None else ())]
+    folder = RunFolder(out, scenario.resolved(), expected=expected)
+    label = _plot_label(scenario)
+    recording_id = run_recording_id(scenario, folder.started)
     bar = _progress_bar(parts.steps) if progress else None
     log = FlightLog()
-    try:
-        with RunFolder(out, scenario.resolved()) as folder:
-            ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+
+    def outputs(
+        record: FlightRecord | None, grid: NDArray[np.float64] | None, partial: bool,
+    ) -> list[Output]:
+        """List the end-of-run outputs of ``record`` (None: the flight never started)."""
+        done: list[Output] = []
+        if tracker is not None:
+            done.append(("targets", lambda: folder.extra.update(
+                targets=write_targets(folder.path, tracker))))
+        if record is not None:
+            done += _flight_outputs(folder, record, grid, label, plots=plots,
+                                    recording=recording, recording_id=recording_id,
+                                    partial=partial)
+            if plots:
+                done.append(("plots", lambda: plot_run(folder.path)))
+        return done
+
+    with folder:
+        ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+
+        def on_step(ev: StepEvent) -> None:
+            folder.record_step(
+                ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
+                fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
+                n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
+                alive=ev.alive,
+            )
+            folder.set_final_map(ev.z)
+            if tracker is not None:  # targets are sensed from the flown scans
+                tracker.observe(ev.counts, ev.step, parts.sense_rng)
+            if bar is not None and ev.step > 0:
+                bar.update(1)
+                bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
+
+        try:
             if parts.protocol is not None:
                 folder.extra["protocol"] = write_training(
                     folder.path, parts.train(), parts.protocol, parts.copies)
-
-            def on_step(ev: StepEvent) -> None:
-                folder.record_step(
-                    ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
-                    fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
-                    n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
-                    alive=ev.alive,
-                )
-                folder.set_final_map(ev.z)
-                if tracker is not None:  # targets are sensed from the flown scans
-                    tracker.observe(ev.counts, ev.step, parts.sense_rng)
-                if bar is not None and ev.step > 0:
-                    bar.update(1)
-                    bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
-
-            try:
-                record = fly_search(scenario, workers=workers, progress=on_step, log=log,
-                                    profile=profile, parts=parts)
-            except BaseException:
-                if bar is not None:
-                    bar.close()
-                    bar = None
-                if log.started:  # write what finished, then let the exception carry on
-                    _write_flight_outputs(folder, log.record(), None, _plot_label(scenario),
-                                          plots=plots, recording=recording, partial=True)
-                if tracker is not None:
-                    folder.extra["targets"] = write_targets(folder.path, tracker)
-                raise
+            record = fly_search(scenario, workers=workers, progress=on_step, log=log,
+                                profile=profile, parts=parts)
+            grid = grid_only_certainty(scenario) if compare_grid else None
+        except BaseException as err:
             if bar is not None:
                 bar.close()
-                bar = None
-            if tracker is not None:
-                folder.extra["targets"] = write_targets(folder.path, tracker)
-            grid = grid_only_certainty(scenario) if compare_grid else None
-            _write_flight_outputs(folder, record, grid, _plot_label(scenario), plots=plots,
-                                  recording=recording, partial=False)
-    except BaseException:
+            # write what finished, then let the exception carry on
+            folder.stop(err, outputs(log.record() if log.started else None, None, True))
+            raise
         if bar is not None:
             bar.close()
-        if plots and log.started:
-            _plot_run_quietly(out)
-        raise
-    if plots:
-        from bridge.views.plots import plot_run
+        summary = folder.close(folder.end_status, outputs=outputs(record, grid, False))
+    return FlightRunResult(folder.path, summary, record)
 
-        plot_run(out)
-    summary = folder.summary("complete")
-    return FlightRunResult(out, summary, record)
+
+def run_recording_id(scenario: Scenario, started: datetime) -> str:
+    """Name a run's rerun recording: scenario name, seed and start time (UTC, microseconds).
+
+    Rerun merges recordings that share an id; this one is the run's own.
+    """
+    return f"{scenario.name}-seed{scenario.seed}-{started.strftime('%Y%m%dT%H%M%S.%fZ')}"
 
 
 def _plot_label(scenario: Scenario) -> str:
@@ -136,36 +152,26 @@ def _plot_label(scenario: Scenario) -> str:
     return f"{scenario.name} (wind {speed:g} m/s from {origin:g} deg{turb})"
 
 
-def _write_flight_outputs(
+def _flight_outputs(
     folder: RunFolder, record: FlightRecord, grid: NDArray[np.float64] | None, name: str, *,
-    plots: bool, recording: bool, partial: bool,
-) -> None:
-    """Write tracks, the recording and the 3D PNG of ``record``; set the ``flight`` section.
+    plots: bool, recording: bool, recording_id: str, partial: bool,
+) -> list[Output]:
+    """List the flight's end-of-run outputs: ``flight`` section, tracks, recording, 3D PNG.
 
-    ``partial``: the flight stopped early (the section says so, with ``steps_flown``); a file
-    that cannot be written then is named in ``outputs_failed`` rather than hiding the error
-    that stopped the flight.
+    ``partial``: the flight stopped early (the section says so, with ``steps_flown``).
     """
     out = folder.path
-    section: dict[str, Any] = {}
-    failed: dict[str, str] = {}
 
-    def attempt(what: str, write: Callable[[], object]) -> None:
-        if not partial:
-            write()
-            return
-        try:
-            write()
-        except Exception as err:  # keep the original error; say which output is missing
-            failed[what] = f"{type(err).__name__}: {err}"
-
-    def tracks() -> None:
-        write_tracks(record, out)
+    def section() -> None:
+        flight = flight_summary(record, grid)
+        if partial:
+            flight.update(partial=True, steps_flown=record.steps)
+        folder.extra["flight"] = flight
 
     def rrd() -> None:
         from bridge.views.recording import write_recording
 
-        write_recording(record, out / FLIGHT_FILES["recording"], application_id="uavsearch")
+        write_recording(record, out / FLIGHT_FILES["recording"], recording_id=recording_id)
 
     def png() -> None:
         from bridge.views.plots3d import plot_tracks_3d
@@ -174,32 +180,12 @@ def _write_flight_outputs(
         plot_tracks_3d(record, out / FLIGHT_FILES["tracks_png"],
                        title=f"{name}: {what} over the final map")
 
-    def summary() -> None:
-        section.update(flight_summary(record, grid))
-
-    attempt("tracks", tracks)
+    done: list[Output] = [("flight", section), ("tracks", lambda: write_tracks(record, out))]
     if recording:
-        attempt("recording", rrd)
+        done.append(("recording", rrd))
     if plots:
-        attempt("tracks_png", png)
-    attempt("summary", summary)
-    if partial:
-        section["partial"] = True
-        section["steps_flown"] = record.steps
-        if failed:
-            section["outputs_failed"] = failed
-    folder.extra["flight"] = section
-
-
-def _plot_run_quietly(out: Path) -> None:
-    """Draw the run folder's certainty and paths plots after a stopped run, never raising.
-
-    The run is already ending with its own error; a plot of too few rows must not replace it.
-    """
-    from bridge.views.plots import plot_run
-
-    with contextlib.suppress(Exception):
-        plot_run(out)
+        done.append(("tracks_png", png))
+    return done
 
 
 def _progress_bar(total: int) -> Any:

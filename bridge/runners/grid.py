@@ -13,10 +13,14 @@ from typing import Any
 
 from bridge.build import build_search
 from bridge.config.scenario import Scenario
-from bridge.outputs.run_folder import RunFolder
-from bridge.outputs.targets import write_targets
+from bridge.outputs.claim import Claim
+from bridge.outputs.run_folder import Output, RunFolder
+from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
 from planner.simulation import run_search
+
+PLOT_FILES = ("certainty.png", "paths.png")
+"""The plots of every run folder (:func:`bridge.views.plots.plot_run`)."""
 
 StepHook = Callable[[int], None]
 """Called with each finished step number after its rows are written (tests use it to stop)."""
@@ -31,13 +35,13 @@ class GridRunResult:
 
 
 def default_run_dir(scenario: Scenario, root: str | Path = "runs") -> Path:
-    """Default run folder ``runs/<scenario name>-<seed>``."""
+    """Default run folder ``runs/<scenario name>-<seed>`` (claimed with a suffix if it exists)."""
     return Path(root) / f"{scenario.name}-{scenario.seed}"
 
 
 def run_grid(
     scenario: Scenario,
-    out: str | Path,
+    out: str | Path | Claim,
     *,
     progress: bool = True,
     plots: bool = True,
@@ -47,27 +51,37 @@ def run_grid(
 
     Built by :func:`bridge.build.build_search`; with ``[learning]`` the protocol's training
     phase runs first (``train.csv``) and the search is its evaluation phase. Rows are flushed
-    as steps finish; ``summary.json`` is written however the run ends (``"interrupted"`` on
-    KeyboardInterrupt, which is re-raised). Plots are drawn from the folder's files at the end
-    of a complete run (``plots=False`` skips them).
+    as steps finish; a team all lost ends the run there (status ``"all-lost"``). However the run
+    ends, the targets' files, the plots (``plots=False`` skips them) and ``summary.json`` are
+    written for the finished steps (``"interrupted"`` on KeyboardInterrupt, which is re-raised).
+    ``out``: a folder claimed by the caller, or a path claimed here (see :class:`RunFolder`).
     """
     from tqdm import tqdm
 
     parts = build_search(scenario)
     grid, tracker = scenario.grid, parts.targets
-    folder = RunFolder(out, scenario.resolved())
+    expected = [*(TARGET_FILES if tracker is not None else ()),
+                *(PLOT_FILES if plots else ()), *(("train.csv",) if parts.protocol else ())]
+    folder = RunFolder(out, scenario.resolved(), expected=expected)
+    outputs: list[Output] = []
+    if tracker is not None:
+        outputs.append(("targets", lambda: folder.extra.update(
+            targets=write_targets(folder.path, tracker))))
+    if plots:
+        outputs.append(("plots", lambda: plot_run(folder.path)))
     with (
         folder,
         tqdm(total=parts.steps, disable=not progress, unit="step", desc=scenario.name,
              leave=False) as bar,
     ):
-        folder.extra["lost_vehicles"] = {}
-        if parts.protocol is not None:
-            folder.extra["protocol"] = write_training(
-                folder.path, parts.train(), parts.protocol, parts.copies)
-        records = run_search(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
-                             parts.steps, estimator=parts.estimator, losses=parts.losses)
         try:
+            folder.extra["lost_vehicles"] = {}
+            if parts.protocol is not None:
+                folder.extra["protocol"] = write_training(
+                    folder.path, parts.train(), parts.protocol, parts.copies)
+            records = run_search(parts.team, parts.z_prior, parts.strategy, parts.params,
+                                 parts.rng, parts.steps, estimator=parts.estimator,
+                                 losses=parts.losses)
             for record in records:
                 state = record.state
                 folder.record_step(
@@ -92,12 +106,18 @@ def run_grid(
                     bar.set_postfix(certainty=f"{record.certainty:.3f}", refresh=False)
                 if on_step is not None:
                     on_step(record.step)
-        finally:
-            if tracker is not None:
-                folder.extra["targets"] = write_targets(folder.path, tracker)
-    summary = folder.summary("complete")
-    if plots:
-        from bridge.views.plots import plot_run
-
-        plot_run(folder.path)
+                if folder.all_lost:  # nobody left to search: as a flown run, stop here
+                    break
+        except BaseException as err:
+            bar.close()
+            folder.stop(err, outputs)
+            raise
+        summary = folder.close(folder.end_status, outputs=outputs)
     return GridRunResult(folder.path, summary)
+
+
+def plot_run(path: Path) -> None:
+    """Draw the run folder's plots (matplotlib imported only when a run draws them)."""
+    from bridge.views.plots import plot_run as draw
+
+    draw(path)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from bridge.outputs.atomic import replacing
 from bridge.outputs.run_folder import RESOLVED_NAME, SUMMARY_NAME, read_metrics, read_paths
 from planner.certainty import CERTAINTY_LEVELS
 
@@ -61,7 +62,8 @@ def plot_certainty(run_dir: str | Path, out: str | Path | None = None) -> Path:
     status = summary.get("status", "")
     ax.set_title(f"{name}" + (f" ({status})" if status and status != "complete" else ""))
     ax.grid(alpha=0.3)
-    fig.savefig(out)
+    with replacing(out) as tmp:
+        fig.savefig(tmp)
     return out
 
 
@@ -147,7 +149,8 @@ def plot_paths(
     ax.set_ylabel("y (cells, north)")
     ax.set_title(f"{resolved.get('name', run_dir.name)}: paths of {len(ids)} vehicles")
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08), ncol=4, fontsize=8, frameon=False)
-    fig.savefig(out)
+    with replacing(out) as tmp:
+        fig.savefig(tmp)
     return out
 
 

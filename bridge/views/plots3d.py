@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from bridge.outputs.atomic import replacing
 from bridge.outputs.flight_records import FlightRecord
 from bridge.views.recording import PALETTE
 
@@ -110,6 +111,7 @@ def plot_tracks_3d(record: FlightRecord, path: Path, *, title: str | None = None
     import matplotlib.pyplot as plt
 
     fig = tracks_3d_figure(record, title=title)
-    fig.savefig(path)
+    with replacing(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return path

@@ -18,13 +18,18 @@ rerun is imported lazily, so the rest of the package works without it being load
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from bridge.outputs.atomic import replacing
 from bridge.outputs.flight_records import FlightRecord
+
+APPLICATION_ID = "uavsearch"
+"""The rerun application id of every recording (the recording id is each run's own)."""
 
 PALETTE = np.array(
     [[230, 57, 70], [29, 53, 87], [69, 123, 157], [244, 162, 97], [42, 157, 143],
@@ -54,11 +59,49 @@ def _vehicle_rows(table: dict[str, NDArray[Any]], vid: int) -> dict[str, NDArray
     return {k: v[sel] for k, v in table.items()}
 
 
-def write_recording(record: FlightRecord, path: Path, *, application_id: str = "uavsearch") -> Path:
-    """Write ``record`` to the ``.rrd`` file ``path`` (no viewer is spawned); returns the path."""
+def write_recording(
+    record: FlightRecord, path: Path, *, recording_id: str, application_id: str = APPLICATION_ID,
+) -> Path:
+    """Write ``record`` to the ``.rrd`` file ``path`` atomically (no viewer); returns the path.
+
+    ``recording_id``: the run's own (rerun merges recordings that share application and
+    recording ids, so two runs opened together must differ).
+    """
+    with replacing(path) as tmp:
+        _write(record, tmp, recording_id, application_id)
+    return path
+
+
+def check_recording(path: Path) -> str:
+    """Read an ``.rrd`` file with rerun's reader; return its recording id, or raise ValueError.
+
+    The whole recording is streamed, so an empty, truncated (no footer: rerun warns) or damaged
+    file is found here, not in the viewer.
+    """
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        try:
+            reader = RrdReader(path)
+            stores = reader.recordings()
+            rows = sum(chunk.num_rows for chunk in reader.stream().to_chunks()) if stores else 0
+        except Exception as err:  # rerun's reader raises RuntimeError for unreadable files
+            raise ValueError(str(err).splitlines()[0] if str(err) else type(err).__name__) from None
+    if seen:
+        raise ValueError(f"truncated or damaged: {str(seen[0].message).splitlines()[0]}")
+    if not stores:
+        raise ValueError("it holds no recording")
+    if rows == 0:
+        raise ValueError("it holds no logged data")
+    return str(stores[0].recording_id)
+
+
+def _write(record: FlightRecord, path: Path, recording_id: str, application_id: str) -> None:
+    """Log ``record`` into a new ``.rrd`` file ``path``."""
     import rerun as rr
 
-    rec = rr.RecordingStream(application_id, recording_id=f"{application_id}-{path.stem}")
+    rec = rr.RecordingStream(application_id, recording_id=recording_id)
     rec.save(str(path))
     frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
     e0, e1, n0, n1 = frame.flyable_bounds()
@@ -126,7 +169,6 @@ def write_recording(record: FlightRecord, path: Path, *, application_id: str = "
                 )
     rec.flush()
     rec.disconnect()
-    return path
 
 
 def _log_step_tracks(
