@@ -75,13 +75,15 @@ class Claim:
 
 
 def claim_folder(
-    path: str | Path, *, fresh: bool = False, force: bool = False, what: str = "--out"
+    path: str | Path, *, fresh: bool = False, force: bool = False, resume: bool = False,
+    what: str = "--out",
 ) -> Claim:
     """Create or check the run folder ``path`` and take its lock; ``what`` names it in messages.
 
     ``fresh``: ``path`` is a default name; if it exists, the first free ``path-2``, ``path-3`` ...
     is used instead. Otherwise an existing folder must be empty, or a run folder with ``force``
-    (then cleared). Raises :class:`OutputFolderError`.
+    (then cleared), or anything with ``resume`` (kept: an experiment goes on where it stopped).
+    Raises :class:`OutputFolderError`.
     """
     if str(path) == "":
         raise OutputFolderError(f"{what} '': expected the name of a folder for the run")
@@ -95,6 +97,8 @@ def claim_folder(
     except OSError as err:
         raise _cannot_create(path, err, what) from None
     claim = _lock(path, created, what)
+    if resume:
+        return claim
     try:
         _check_contents(path, force, what)
     except BaseException:

@@ -41,18 +41,24 @@ class StopHandler:
     def __enter__(self) -> StopHandler:
         if threading.current_thread() is threading.main_thread():
             self._old = {s: signal.signal(s, self) for s in STOP_SIGNALS}
+            _installed.append(self)
         return self
 
     def __exit__(self, *exc: object) -> None:
         for s, old in self._old.items():
             signal.signal(s, signal.SIG_DFL if old is None else old)
+        if self._old:
+            _installed.remove(self)
         self._old = {}
+
+
+_installed: list[StopHandler] = []
+"""The installed handlers, innermost last (signal dispositions change while outputs are held)."""
 
 
 def stop_signal() -> int | None:
     """Return the signal that started stopping under the installed :class:`StopHandler`, if any."""
-    handler = signal.getsignal(signal.SIGTERM)
-    return handler.signum if isinstance(handler, StopHandler) else None
+    return _installed[-1].signum if _installed else None
 
 
 @contextlib.contextmanager

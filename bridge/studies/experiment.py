@@ -28,11 +28,17 @@ Output folder (default ``runs/experiments/<name>``, or ``--out``):
   are the part of the prediction error made by vehicles sharing cell and heading with
   another, ``planner.protocol.packed``), ``paths.csv`` (evaluation phase: ``step,
   vehicle_id, x, y, heading, alive``) and ``train.csv`` (training phase: ``step,
-  certainty, copies``). A run's folder is written to a temporary name and renamed when
-  complete, so an interrupted experiment keeps exactly the runs that finished, and a
-  rerun skips every run whose folder exists.
+  certainty, copies``), and ``settings.json``: the SHA-256 of the run's resolved scenario
+  (``settings_sha256``, :attr:`RunSpec.settings_hash`) and that scenario. A run's folder is
+  written to a temporary name and renamed when complete, so an interrupted experiment keeps
+  exactly the runs that finished. A rerun skips every finished run whose stored hash matches
+  its settings now, and re-runs only those whose settings changed (the experiment file was
+  edited; a run folder without ``settings.json`` counts as changed): each new folder replaces
+  the outdated one when it is complete, and until then the tables leave the outdated run out,
+  so old results are never reported as the new settings'.
 - ``runs.csv`` (one row per run) and ``certainty.csv`` (``run_id, step, certainty``), rebuilt
-  from the run folders at the end (also after an interruption).
+  from the run folders whose settings match the experiment file at the end (also after an
+  interruption).
 
 Executors: local processes (``concurrent.futures.ProcessPoolExecutor``; ``workers = 1`` runs
 in this process) with a tqdm progress bar, or Ray (``--executor ray``; the optional ``ray``
@@ -44,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import itertools
 import json
 import os
@@ -65,6 +72,8 @@ from bridge.config.scenario import (
     load_scenario,
     scenario_from_dict,
 )
+from bridge.outputs.atomic import write_text
+from bridge.outputs.claim import claim_folder
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
@@ -74,6 +83,7 @@ Executor = Literal["local", "ray"]
 EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
+SETTINGS = "settings.json"
 EVAL_COLUMNS = (
     "step",
     "certainty",
@@ -161,6 +171,12 @@ class RunSpec:
     scenario: dict[str, Any]
     base_dir: str
     threads: int = 1
+
+    @property
+    def settings_hash(self) -> str:
+        """SHA-256 of the resolved scenario (canonical JSON): what makes the run's results."""
+        text = json.dumps(self.scenario, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def load_experiment(path: str | Path) -> ExperimentSpec:
@@ -362,20 +378,39 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
         "wall_s": wall,
         **fields,
     }
+    (tmp / SETTINGS).write_text(json.dumps(
+        {"settings_sha256": run.settings_hash, "scenario": run.scenario}, indent=2) + "\n",
+        encoding="utf-8")
     (tmp / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    if final.exists():  # another worker finished the same run first
+    if stored_hash(final) == run.settings_hash:  # another worker finished the same run first
         shutil.rmtree(tmp)
+    elif final.exists():  # made with other settings: the new run replaces it
+        old = final.with_name(f".{run.run_id}.old{os.getpid()}")
+        final.rename(old)
+        tmp.rename(final)
+        shutil.rmtree(old)
     else:
         tmp.rename(final)
     return summary
 
 
-def finished(out_dir: Path) -> set[str]:
-    """Run ids whose folders are complete."""
+def stored_hash(folder: Path) -> str | None:
+    """Read the settings hash a run folder was made with (None: no folder, or none recorded)."""
+    try:
+        data = json.loads((folder / SETTINGS).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    value = data.get("settings_sha256") if isinstance(data, dict) else None
+    return value if isinstance(value, str) else None
+
+
+def finished(out_dir: Path) -> dict[str, str | None]:
+    """Map the run ids whose folders are complete to the settings hash each was made with."""
     root = out_dir / RUNS_DIR
     if not root.is_dir():
-        return set()
-    return {p.name for p in root.iterdir() if p.is_dir() and (p / SUMMARY).is_file()}
+        return {}
+    return {p.name: stored_hash(p) for p in root.iterdir()
+            if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY).is_file()}
 
 
 def _run_local(
@@ -451,8 +486,6 @@ def run_experiment(
     Returns the output folder. ``limit`` runs at most that many new runs, ``seeds`` replaces
     the file's seeds by ``0..seeds-1`` (both for measuring on a smaller experiment).
     """
-    from tqdm import tqdm
-
     path = Path(path)
     spec = load_experiment(path)
     if seeds is not None:
@@ -460,15 +493,35 @@ def run_experiment(
     out_dir = Path(out) if out is not None else Path("runs") / "experiments" / spec.name
     runs = expand(spec, path.parent)
     done = finished(out_dir)
-    todo = [r for r in runs if r.run_id not in done]
+    todo = [r for r in runs if done.get(r.run_id) != r.settings_hash]
+    changed = [r.run_id for r in todo if r.run_id in done]
+    if changed:
+        sys.stderr.write(
+            f"{out_dir}: {len(changed)} finished run(s) were made with other settings than "
+            f"{path} gives now (first: {changed[0]}); re-running them\n")
+    up_to_date = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
     n_workers = workers or spec.workers or os.cpu_count() or 1
+    with claim_folder(out_dir, resume=True):  # one experiment at a time writes here
+        _run_all(path, spec, out_dir, runs, todo, up_to_date, executor, n_workers, address,
+                 progress_bar)
+    return out_dir
+
+
+def _run_all(
+    path: Path, spec: ExperimentSpec, out_dir: Path, runs: list[RunSpec], todo: list[RunSpec],
+    up_to_date: int, executor: Executor, n_workers: int, address: str | None,
+    progress_bar: bool,
+) -> None:
+    """Run ``todo`` into the claimed ``out_dir`` with a progress bar, then rebuild the tables."""
+    from tqdm import tqdm
+
     (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
-    (out_dir / "experiment.toml").write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
+    write_text(out_dir / "experiment.toml", path.read_text(encoding="utf-8"))
     bar = tqdm(
         total=len(runs),
-        initial=len(runs) - len(todo) if limit is None else len(done),
+        initial=up_to_date,
         desc=spec.name,
         unit="run",
         disable=not progress_bar,
@@ -486,8 +539,7 @@ def run_experiment(
             pass
     finally:
         bar.close()
-        write_tables(out_dir, [r.run_id for r in runs])
-    return out_dir
+        write_tables(out_dir, runs)
 
 
 def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -500,10 +552,10 @@ def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
     return row
 
 
-def write_tables(out_dir: Path, order: list[str] | None = None) -> None:
-    """Rebuild ``runs.csv`` and ``certainty.csv`` from the finished run folders."""
+def write_tables(out_dir: Path, runs: list[RunSpec]) -> None:
+    """Rebuild ``runs.csv`` and ``certainty.csv`` from the runs finished with their settings now."""
     done = finished(out_dir)
-    ids = [r for r in (order or sorted(done)) if r in done]
+    ids = [r.run_id for r in runs if done.get(r.run_id) == r.settings_hash]
     rows = []
     curves: list[tuple[str, int, float]] = []
     for run_id in ids:
