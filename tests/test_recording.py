@@ -1,17 +1,25 @@
-"""The rerun recording of a flown run (bridge/views/recording.py), read back with rerun's reader."""
+"""The rerun recording of a flown run (bridge/views/recording.py), read back with rerun's reader.
 
+Also ``uavsearch view``: it checks the recording reads before opening it, and reports a viewer
+that fails.
+"""
+
+import sys
 from collections.abc import Callable
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
+from bridge.cli.main import main
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search
 from bridge.outputs.flight_records import FlightRecord
+from bridge.runners.flown import run_recording_id
 from bridge.views.plots3d import plot_tracks_3d
-from bridge.views.recording import uncertainty_colours, write_recording
+from bridge.views.recording import check_recording, uncertainty_colours, write_recording
 
 FAILING_GUIDANCE = """
 [[flight.failures]]
@@ -104,3 +112,58 @@ def test_3d_png_explains_its_colours_and_marks_lost_aircraft(
         plt.close(fig)
     out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_each_recording_carries_its_run_id(record: FlightRecord, tmp_path: Path) -> None:
+    ids = {}
+    for k in (1, 2):
+        path = write_recording(record, tmp_path / f"run{k}.rrd", recording_id=f"rec-seed5-{k}")
+        (store,) = RrdReader(path).recordings()
+        assert store.application_id == "uavsearch"
+        ids[k] = check_recording(path)
+    assert ids == {1: "rec-seed5-1", 2: "rec-seed5-2"}  # two runs opened together stay apart
+    started = datetime(2025, 5, 6, 7, 8, 9, 123456, tzinfo=UTC)
+    scenario = load_scenario(Path(__file__).resolve().parents[1] / "scenarios/paper-greedy.toml")
+    assert run_recording_id(scenario, started) == "paper-greedy-seed0-20250506T070809.123456Z"
+    assert not [p for p in tmp_path.iterdir() if ".tmp" in p.name]  # written whole, renamed
+
+
+@pytest.fixture
+def rrd(record: FlightRecord, tmp_path: Path) -> Path:
+    """Write a good recording into a run folder; its path."""
+    run = tmp_path / "run"
+    run.mkdir()
+    return write_recording(record, run / "run.rrd", recording_id="rec-seed5-view")
+
+
+@pytest.mark.parametrize("damage", ["empty", "junk", "truncated"])
+def test_view_refuses_a_recording_it_cannot_read(
+    rrd: Path, damage: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = rrd.read_bytes()
+    rrd.write_bytes({"empty": b"", "junk": b"not a recording" * 20,
+                     "truncated": data[: len(data) // 2]}[damage])
+    assert main(["view", str(rrd.parent), "--no-spawn"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {rrd}: not a readable rerun recording")
+
+
+def test_view_reports_a_viewer_that_fails_and_one_that_opens(
+    rrd: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import bridge.cli.flight as flight_cli
+
+    monkeypatch.setattr(flight_cli, "has_display", lambda: True)
+    monkeypatch.setattr(flight_cli, "VIEWER_CHECK_S", 5.0)
+    fails = [sys.executable, "-c", "import sys; sys.exit('viewer: no GPU found')"]
+    monkeypatch.setattr(flight_cli, "_viewer_command", lambda: fails)
+    assert main(["view", str(rrd.parent)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == (f"error: the rerun viewer did not open {rrd}: it exited with status 1: "
+                   "viewer: no GPU found")
+    monkeypatch.setattr(flight_cli, "VIEWER_CHECK_S", 0.3)
+    stays = [sys.executable, "-c", "import time; time.sleep(3)"]
+    monkeypatch.setattr(flight_cli, "_viewer_command", lambda: stays)
+    assert main(["view", str(rrd.parent)]) == 0
+    assert capsys.readouterr().out.strip() == (
+        f"opened {rrd} (recording rec-seed5-view) in the rerun viewer")

@@ -127,7 +127,7 @@ def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 
 def _assert_stopped_whole(out: Path, signal_name: str) -> dict[str, Any]:
-    """An interrupted run: its summary, every finished step's rows and end-of-run files."""
+    """Check an interrupted run: summary, every finished step's rows, end-of-run files."""
     s = _summary(out)
     assert s["status"] == "interrupted" and s["signal"] == signal_name
     m = read_metrics(out)
@@ -344,3 +344,23 @@ def test_a_grid_run_whose_team_is_all_lost_says_so(
     s = _summary(out)
     assert s["status"] == "all-lost" and s["steps_run"] == 3 and s["final_live_vehicles"] == 0
     assert read_metrics(out)["live_vehicles"].tolist() == [2, 2, 1, 0]
+
+
+def test_a_stop_whose_interrupt_was_swallowed_still_stops_at_the_next_step(
+    tmp_path: Path,
+) -> None:
+    from bridge.config.scenario import load_scenario
+    from bridge.outputs.signals import StopHandler
+    from bridge.runners.grid import run_grid
+
+    scenario, out = load_scenario(_scenario(tmp_path, steps=20)), tmp_path / "run"
+    with StopHandler():
+        try:  # as CasADi does with a KeyboardInterrupt raised inside a solve
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler runs here
+        except KeyboardInterrupt:
+            pass
+        with pytest.raises(KeyboardInterrupt):
+            run_grid(scenario, out, progress=False, plots=False)
+    s = _summary(out)
+    assert s["status"] == "interrupted" and s["signal"] == "SIGTERM" and s["steps_run"] == 0

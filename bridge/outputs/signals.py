@@ -5,6 +5,10 @@ The command line installs a :class:`StopHandler` for both signals: the first rai
 stops a run exactly as Ctrl-C does), and every later one only says the run is stopping, so a
 second Ctrl-C cannot cut short the writing of the finished steps' outputs. Writers of
 end-of-run files hold both signals in :func:`deferred_signals` and deliver them afterwards.
+
+A KeyboardInterrupt raised inside a native call can be swallowed there: CasADi catches it in a
+trajectory solve, which then just fails (and falls back). Runners therefore call
+:func:`raise_if_stopping` after every step, so a stop that was asked for always happens.
 """
 
 from __future__ import annotations
@@ -59,6 +63,12 @@ _installed: list[StopHandler] = []
 def stop_signal() -> int | None:
     """Return the signal that started stopping under the installed :class:`StopHandler`, if any."""
     return _installed[-1].signum if _installed else None
+
+
+def raise_if_stopping() -> None:
+    """Raise KeyboardInterrupt if a stop signal came (its own KeyboardInterrupt was swallowed)."""
+    if stop_signal() is not None:
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager

@@ -29,6 +29,7 @@ from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.claim import Claim
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.outputs.run_folder import Output, RunFolder
+from bridge.outputs.signals import raise_if_stopping
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
 from bridge.runners.grid import PLOT_FILES, plot_run
@@ -114,6 +115,7 @@ def run_flight(
             if bar is not None and ev.step > 0:
                 bar.update(1)
                 bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
+            raise_if_stopping()  # a stop whose KeyboardInterrupt a solver swallowed
 
         try:
             if parts.protocol is not None:

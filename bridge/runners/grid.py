@@ -15,6 +15,7 @@ from bridge.build import build_search
 from bridge.config.scenario import Scenario
 from bridge.outputs.claim import Claim
 from bridge.outputs.run_folder import Output, RunFolder
+from bridge.outputs.signals import raise_if_stopping
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
 from planner.simulation import run_search
@@ -108,6 +109,7 @@ def run_grid(
                     on_step(record.step)
                 if folder.all_lost:  # nobody left to search: as a flown run, stop here
                     break
+                raise_if_stopping()
         except BaseException as err:
             bar.close()
             folder.stop(err, outputs)
