@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -123,3 +124,72 @@ def test_ray_executor_matches_local(local_run: Path, tmp_path: Path) -> None:
     ray_runs = _summaries(out)
     assert len(ray_runs) == 1
     assert ray_runs == {k: v for k, v in _summaries(local_run).items() if k in ray_runs}
+
+
+TINY_BASE = """\
+name = "tiny"
+seed = 0
+steps = 10
+[area]
+lx = 6
+ly = 5
+[sensor]
+eta = 0.5
+C = 0.1
+[team]
+count = 2
+layout = "south-edge"
+[strategy]
+kind = "greedy"
+"""
+
+TINY_EXPERIMENT = """\
+name = "tiny"
+bases = ["tiny.toml"]
+seeds = 2
+workers = 1
+[[variants]]
+name = "greedy"
+set = {{ "steps" = {greedy} }}
+[[variants]]
+name = "random"
+set = {{ "steps" = 10, "strategy" = {{ kind = "random" }} }}
+"""
+
+
+def _n_eval(out: Path) -> dict[str, int]:
+    with (out / "runs.csv").open() as f:
+        return {r["run_id"]: int(r["n_eval"]) for r in csv.DictReader(f)}
+
+
+def test_a_changed_experiment_reruns_only_what_changed(tmp_path: Path) -> None:
+    (tmp_path / "tiny.toml").write_text(TINY_BASE)
+    path, out = tmp_path / "exp.toml", tmp_path / "out"
+    path.write_text(TINY_EXPERIMENT.format(greedy=10))
+    run_experiment(path, out=out, progress_bar=False)
+    greedy, random = ["tiny-greedy-s0", "tiny-greedy-s1"], ["tiny-random-s0", "tiny-random-s1"]
+    assert _n_eval(out) == dict.fromkeys(greedy + random, 10)
+    kept = {r: (out / "runs" / r / "summary.json").stat().st_mtime_ns for r in random}
+    path.write_text(TINY_EXPERIMENT.format(greedy=6))  # n_eval 10 -> 6 for greedy only
+    run_experiment(path, out=out, progress_bar=False, limit=1)  # stopped after one run
+    assert _n_eval(out) == {greedy[0]: 6, **dict.fromkeys(random, 10)}  # the old one left out
+    run_experiment(path, out=out, progress_bar=False)
+    assert _n_eval(out) == {**dict.fromkeys(greedy, 6), **dict.fromkeys(random, 10)}
+    assert {r: (out / "runs" / r / "summary.json").stat().st_mtime_ns for r in random} == kept
+    for r in greedy:
+        settings = json.loads((out / "runs" / r / "settings.json").read_text())
+        assert settings["scenario"]["steps"] == 6 and len(settings["settings_sha256"]) == 64
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(greedy + random)
+
+
+def test_an_experiment_folder_being_written_is_refused(tmp_path: Path) -> None:
+    from bridge.outputs.claim import LOCK_NAME, OutputFolderError
+
+    (tmp_path / "tiny.toml").write_text(TINY_BASE)
+    path, out = tmp_path / "exp.toml", tmp_path / "out"
+    path.write_text(TINY_EXPERIMENT.format(greedy=10))
+    out.mkdir()
+    (out / LOCK_NAME).write_text(f"{os.getppid()}\n")  # a live process holds it
+    with pytest.raises(OutputFolderError, match=f"another run \\(pid {os.getppid()}\\)"):
+        run_experiment(path, out=out, progress_bar=False)
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
