@@ -155,7 +155,13 @@ def test_validate_refuses_a_grid_only_scenario(capsys: pytest.CaptureFixture[str
 def test_view_without_a_display_says_how_to_open_the_recording(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    (tmp_path / "run.rrd").write_bytes(b"")
+    import rerun as rr
+
+    rec = rr.RecordingStream("uavsearch", recording_id="view-test")
+    rec.save(str(tmp_path / "run.rrd"))
+    rec.log("world/point", rr.Points3D([[0.0, 0.0, 0.0]]))
+    rec.flush()
+    rec.disconnect()  # a readable recording: view checks it before saying how to open it
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["view", str(tmp_path)]) == 0

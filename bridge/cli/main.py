@@ -257,8 +257,12 @@ COMMANDS: list[Command] = [
             "certainty, fully_searched_cells, live_vehicles), paths.csv (step, vehicle_id, "
             "x, y, heading, alive), final_map.npy, summary.json (steps_to_certainty for 50/75/"
             "90/98 %, final_certainty, status) and the plots certainty.png and paths.png. "
-            "Rows are flushed as steps finish: an interrupted run (Ctrl-C) keeps its finished "
-            'steps and a summary with status "interrupted". Flown runs add '
+            "The folder must be new or empty (--force clears a previous run's folder; the "
+            "default name gets -2, -3 ... when it exists) and is locked while the run writes. "
+            'Rows are flushed as steps finish; summary.json says "running" until the run ends. '
+            "A run stopped by Ctrl-C or SIGTERM keeps its finished steps and every output of "
+            'them, with a summary with status "interrupted"; a run whose vehicles are all lost '
+            'stops there with status "all-lost". Flown runs add '
             "flown_tracks.parquet, planned_tracks.parquet, tracks3d.png, run.rrd (rerun) and "
             "a flight section in summary.json."
         ),
@@ -292,7 +296,8 @@ COMMANDS: list[Command] = [
             "Run every run of an experiment file (base scenarios x variants x parameter grid x "
             "seeds, each through the Sec. 8 protocol: training with resets, then a frozen "
             "evaluation) on local processes (default) or Ray, with a progress bar. Each "
-            "finished run is written at once to runs/<run_id>/; a rerun skips finished runs. "
+            "finished run is written at once to runs/<run_id>/ with the hash of its settings; a "
+            "rerun skips finished runs and re-runs only those whose settings changed. "
             "Then runs.csv, certainty.csv, steps_to.csv, prediction_mae.csv, the figures and "
             "report.md (the paper's claims checked one by one) are written."
         ),

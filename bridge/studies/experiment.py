@@ -481,7 +481,7 @@ def run_experiment(
     limit: int | None = None,
     seeds: int | None = None,
 ) -> Path:
-    """Run every unfinished run of an experiment file, then write the aggregate tables.
+    """Run every run of an experiment file not yet finished with its settings, then the tables.
 
     Returns the output folder. ``limit`` runs at most that many new runs, ``seeds`` replaces
     the file's seeds by ``0..seeds-1`` (both for measuring on a smaller experiment).

@@ -87,9 +87,11 @@ def check_recording(path: Path) -> str:
             stores = reader.recordings()
             rows = sum(chunk.num_rows for chunk in reader.stream().to_chunks()) if stores else 0
         except Exception as err:  # rerun's reader raises RuntimeError for unreadable files
-            raise ValueError(str(err).splitlines()[0] if str(err) else type(err).__name__) from None
+            text = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise ValueError(text.removeprefix(f"Failed to read RRD file at {path}: ")) from None
     if seen:
-        raise ValueError(f"truncated or damaged: {str(seen[0].message).splitlines()[0]}")
+        first = str(seen[0].message).splitlines()[0].split(": it may be")[0]
+        raise ValueError(f"truncated or damaged: {first}")
     if not stores:
         raise ValueError("it holds no recording")
     if rows == 0:
