@@ -399,12 +399,14 @@ def _expect(msg: object, expected: type[M]) -> M:
 
 
 def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
-    """Worker process: serve ``setups`` on ``conn`` (:func:`_serve`) with SIGINT ignored.
+    """Worker process: serve ``setups`` on ``conn`` (:func:`_serve`) with SIGINT, SIGTERM ignored.
 
-    A terminal's Ctrl-C reaches the whole process group, and it is the parent's to handle (it
-    finishes, then sends :class:`Stop`).
+    A terminal's Ctrl-C, or a batch scheduler's SIGTERM to the process group, reaches every
+    process, and it is the parent's to handle (it finishes, then sends :class:`Stop`); a parent
+    that dies closes the pipe, which ends the worker.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _serve(conn, setups)
 
 

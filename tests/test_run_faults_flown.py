@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 
 from bridge.config.scenario import load_scenario
@@ -39,23 +40,30 @@ step = 2
 """
 
 
+@pytest.mark.parametrize("workers", [1, 2])
 def test_sigterm_mid_flight_keeps_tracks_and_recording(
     tmp_path: Path, tiny_flight_toml: Callable[..., str],
-    read_tracks: Callable[[Path], dict[str, NDArray[Any]]],
+    read_tracks: Callable[[Path], dict[str, NDArray[Any]]], workers: int,
 ) -> None:
+    """SIGTERM to the run (one process), or to its whole process group (with a worker)."""
     path, out = tmp_path / "tiny.toml", tmp_path / "run"
     path.write_text(tiny_flight_toml("tiny-term", 40), encoding="utf-8")
     exe = Path(sys.executable).with_name("uavsearch")
-    proc = subprocess.Popen([str(exe), "run", str(path), "--out", str(out), "--quiet"],
+    proc = subprocess.Popen([str(exe), "run", str(path), "--out", str(out), "--quiet",
+                             "--workers", str(workers)],
                             env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     deadline = time.monotonic() + 120
     metrics = out / "metrics.csv"
     while not (metrics.exists() and len(metrics.read_text().splitlines()) >= K + 2):
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline, "no steps flown"
         time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
+    if workers == 1:
+        proc.send_signal(signal.SIGTERM)
+    else:  # what a batch scheduler does: the whole group, flight workers included
+        os.killpg(proc.pid, signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     assert err.strip().splitlines()[-1] == f"stopped by SIGTERM: the finished steps are in {out}"
