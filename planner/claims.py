@@ -77,15 +77,19 @@ def _best_sequence(value: NDArray[np.float64], rng: np.random.Generator) -> NDAr
     return np.argmax(np.where(ties, rng.random(value.shape), -1.0), axis=1)
 
 
-class ClaimsStrategy:
-    """Depth-``d`` look-ahead best-responding to the claims of higher-ranked vehicles."""
+class _DepthStrategy:
+    """Settings shared by the depth-``d`` look-aheads: sensor ``eta``, depth, tie-break rule."""
 
     def __init__(self, eta: float, depth: int = 3, tie_break: TieBreak = "random") -> None:
         if not 1 <= depth <= MAX_DEPTH:
-            raise ValueError(f"claims depth must be in 1..{MAX_DEPTH}, got {depth}")
+            raise ValueError(f"{type(self).__name__} depth must be in 1..{MAX_DEPTH}, got {depth}")
         self.eta = check_eta(eta)
         self.depth = depth
         self.tie_break = check_tie_break(tie_break)
+
+
+class ClaimsStrategy(_DepthStrategy):
+    """Depth-``d`` look-ahead best-responding to the claims of higher-ranked vehicles."""
 
     def decide(
         self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
@@ -112,19 +116,12 @@ class ClaimsStrategy:
         return np.where(ctx.alive, np.where(keep, own, moves), 1).astype(np.int64)
 
 
-class SequentialStrategy:
+class SequentialStrategy(_DepthStrategy):
     """Centralised reference: in id order, each vehicle best-responds to the choices before it.
 
     Not a decentralised strategy: vehicle ``i`` needs the sequences vehicles ``0 .. i-1`` chose
     at this step, i.e. ``n - 1`` exchanges per step. Labelled as a reference in the benchmark.
     """
-
-    def __init__(self, eta: float, depth: int = 3, tie_break: TieBreak = "random") -> None:
-        if not 1 <= depth <= MAX_DEPTH:
-            raise ValueError(f"sequential depth must be in 1..{MAX_DEPTH}, got {depth}")
-        self.eta = check_eta(eta)
-        self.depth = depth
-        self.tie_break = check_tie_break(tie_break)
 
     def decide(
         self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
