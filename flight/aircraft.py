@@ -19,7 +19,13 @@ from typing import NamedTuple
 import jsbsim
 import numpy as np
 
-from flight.envelope import Envelope, TrimRange, envelope_for, measure_trim_range
+from flight.envelope import (
+    LOSS_FLOOR_M,
+    Envelope,
+    TrimRange,
+    envelope_for,
+    measure_trim_range,
+)
 from flight.frame import LocalFrame
 from flight.models import FT, engine_count, make_fdm, trim_level
 
@@ -210,7 +216,7 @@ class Aircraft:
         aircraft_dir: str | os.PathLike[str] | None = None,
         rate_hz: float = 120.0,
         envelope: Envelope | None = None,
-        floor_m: float = 20.0,
+        floor_m: float = LOSS_FLOOR_M,
         stall_hold_s: float = 1.0,
         stall_alpha_margin_rad: float = math.radians(2.0),
         stall_speed_factor: float = 0.9,

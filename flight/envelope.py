@@ -195,6 +195,13 @@ def flies_level_at(
     return all(trims_level_at(m, aircraft_dir, altitude_m, v) for m in models for v in airspeeds)
 
 
+LOSS_FLOOR_M = 20.0
+"""Height above ground (m) below which an aircraft is lost (:class:`flight.aircraft.Aircraft`)."""
+
+MIN_BASE_M = LOSS_FLOOR_M + 25.0
+"""Lowest layer a flight may start in: the loss floor plus room for the altitude hold's
+excursions (three c172x at 45 m flew the quickstart's first 25 steps without a loss)."""
+
 LEVEL_FLOOR_M = 10.0
 """Lowest altitude (m) searched for level flight."""
 

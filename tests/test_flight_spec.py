@@ -98,11 +98,11 @@ def _toml(tmp_path: Path, flight_lines: str = "", tail: str = "") -> Path:
         ("cell_size_m = 100.0", "", "flight.cell_size_m = 100.0: expected at least 191 m: the "
          "smallest cell in which c172x can fly"),
         ('cell_size_m = "big"', "", 'flight.cell_size_m = "big": expected the side of a cell in '
-         "m (> 0)"),
+         "m, in (0, 10000]"),
         ("colour = 1", "", "flight.colour = 1: unknown key; accepted keys here: aircraft, "),
         ("airspeed_mps = -5.0", "", "flight.airspeed_mps = -5.0: expected a true airspeed in m/s "
-         "> 0"),
-        ("airspeed_mps = 60.0", "", "flight.airspeed_mps = 60.0: expected a speed in [25.8, 46.2] "
+         "in (0, 400]"),
+        ("airspeed_mps = 60.0", "", "flight.airspeed_mps = 60.0: expected a speed in [25.84, 46.15] "
          "m/s for c172x"),
         ("bank_limit_deg = 60.0", "", "flight.bank_limit_deg = 60.0: expected at most 45.0 deg "
          "for c172x"),

@@ -48,14 +48,14 @@ BAD: list[tuple[str, Callable[[dict[str, Any]], object], str, str]] = [
     ("wrong type bool for int", lambda d: d["area"].update(ly=True), "area.ly", "integer"),
     ("wrong type str for float", lambda d: d["sensor"].update(eta="0.5"), "sensor.eta", "(0, 1]"),
     ("wrong type table", lambda d: d.update(sensor=0.5), "sensor", "keys eta, C"),
-    ("missing key", lambda d: d["sensor"].pop("C"), "sensor.C", "(0, 1)"),
+    ("missing key", lambda d: d["sensor"].pop("C"), "sensor.C", "[1e-100, 1)"),
     ("eta zero", lambda d: d["sensor"].update(eta=0.0), "sensor.eta", "(0, 1]"),
     ("eta above one", lambda d: d["sensor"].update(eta=1.5), "sensor.eta", "(0, 1]"),
     ("eta negative", lambda d: d["sensor"].update(eta=-0.1), "sensor.eta", "(0, 1]"),
-    ("C zero", lambda d: d["sensor"].update(C=0.0), "sensor.C", "(0, 1)"),
-    ("C one", lambda d: d["sensor"].update(C=1.0), "sensor.C", "(0, 1)"),
-    ("steps zero", lambda d: d.update(steps=0), "steps", ">= 1"),
-    ("margin negative", lambda d: d["area"].update(margin=-1), "area.margin", ">= 0"),
+    ("C zero", lambda d: d["sensor"].update(C=0.0), "sensor.C", "[1e-100, 1)"),
+    ("C one", lambda d: d["sensor"].update(C=1.0), "sensor.C", "[1e-100, 1)"),
+    ("steps zero", lambda d: d.update(steps=0), "steps", "1..1000000"),
+    ("margin negative", lambda d: d["area"].update(margin=-1), "area.margin", "0..1000"),
     (
         "start east of the area",
         _starts({"x": 3, "y": 2, "heading": "N"}, {"x": 12, "y": 2, "heading": "N"}),
@@ -283,7 +283,7 @@ def test_file_problems_are_scenario_errors(tmp_path: Path) -> None:
     (tmp_path / "binary.toml").write_bytes(b"\xff\xfe steps = 3\n")
     with pytest.raises(ScenarioError, match=r"not a text file .*expected a TOML or JSON"):
         load_scenario(tmp_path / "binary.toml")
-    with pytest.raises(ScenarioError, match="cannot read the scenario file"):
+    with pytest.raises(ScenarioError, match="expected a regular file .* is a folder"):
         load_scenario(tmp_path)
 
 

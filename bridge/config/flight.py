@@ -14,7 +14,7 @@ schedule physics it uses is in :mod:`flight.schedule`.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -30,6 +30,7 @@ from pydantic import (
 )
 
 from bridge.config.errors import FieldProblem, check_vehicle_events
+from bridge.config.limits import MAX_FLOWN_TEAM, MAX_STEPS
 from flight.catalog import available_models
 from flight.envelope import SUPPORTED_MODELS
 
@@ -45,8 +46,22 @@ def _problem(path: str, value: Any, accepted: str) -> ValueError:
     return FieldProblem(path, value, accepted)
 
 
+MAX_CELL_M = 10_000.0
+"""Largest cell: a step lasts cell / V, about 7 minutes of flight for 10 km at 25 m/s (48 000
+JSBSim steps per aircraft per planner step)."""
+
+MAX_ALTITUDE_M = 20_000.0
+"""Largest base altitude or layer top the schema takes (pre-flight checks each model's ceiling)."""
+
+MAX_STEP_S = 3600.0
+"""Longest step the schema takes (pre-flight checks it against the cell and speed band)."""
+
+MAX_FOOTPRINT_M = 100_000.0
+"""Largest footprint radius: a sensor that sees 100 km is no longer a cell sensor."""
+
+
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class WindSpec(_Section):
@@ -70,8 +85,12 @@ class WindSpec(_Section):
 class FailureSpec(_Section):
     """``[[flight.failures]]``: vehicle ``vehicle`` fails at the start of flight step ``step``."""
 
-    vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
-    step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it fails")
+    vehicle: StrictInt = Field(
+        ge=0, le=MAX_FLOWN_TEAM, description="a vehicle id 0..team.count-1"
+    )
+    step: StrictInt = Field(
+        ge=1, le=MAX_STEPS, description="an integer step 1..steps at which it fails"
+    )
     kind: Literal["engine", "guidance"] = Field(
         default="engine",
         description='"engine" (all engines cut: the aircraft glides down) or "guidance" (the '
@@ -82,19 +101,23 @@ class FailureSpec(_Section):
 class FlightSpec(_Section):
     """``[flight]``: fly the planner's cells with JSBSim aircraft (SI units, degrees)."""
 
-    aircraft: StrictStr | tuple[StrictStr, ...] = Field(
+    aircraft: Annotated[StrictStr, Field(max_length=200)] | Annotated[
+        tuple[Annotated[StrictStr, Field(max_length=200)], ...], Field(max_length=MAX_FLOWN_TEAM)
+    ] = Field(
         default="c172x",
         description="a JSBSim model name for every vehicle, or a list with one per vehicle",
     )
     aircraft_dir: StrictStr | None = Field(
-        default=None,
+        default=None, max_length=4096,
         description="a folder of JSBSim models <name>/<name>.xml (relative to the scenario file)",
     )
-    cell_size_m: Number = Field(gt=0, description="the side of a cell in m (> 0)")
+    cell_size_m: Number = Field(
+        gt=0, le=MAX_CELL_M, description=f"the side of a cell in m, in (0, {MAX_CELL_M:.0f}]"
+    )
     airspeed_mps: Number | None = Field(
-        default=None, gt=0,
-        description="a true airspeed in m/s > 0 for straight steps (default: derived from the "
-        "aircraft's speed band)",
+        default=None, gt=0, le=400,
+        description="a true airspeed in m/s in (0, 400] for straight steps (default: derived "
+        "from the aircraft's speed band)",
     )
     origin_lat: Number = Field(
         default=47.3977, gt=-90, lt=90,
@@ -105,32 +128,38 @@ class FlightSpec(_Section):
         description="longitude (deg) of the area's south-west corner, in [-180, 180]",
     )
     base_altitude_m: Number = Field(
-        default=300.0, gt=0, description="altitude (m above the area) of the lowest layer, > 0"
+        default=300.0, gt=0, le=MAX_ALTITUDE_M,
+        description="altitude (m above the area) of the lowest layer, in "
+        f"(0, {MAX_ALTITUDE_M:.0f}]",
     )
     layer_spacing_m: Number = Field(
-        default=30.0, ge=0, description="vertical spacing (m) between vehicles' layers, >= 0"
+        default=30.0, ge=0, le=1000,
+        description="vertical spacing (m) between vehicles' layers, 0..1000",
     )
     bank_limit_deg: Number | None = Field(
         default=None, gt=0, lt=90,
         description="a bank limit in degrees (0, 90), at most the aircraft's (the default)",
     )
     dt_step_s: Number | None = Field(
-        default=None, gt=0, description="seconds of flight per planner step, default cell/airspeed"
+        default=None, gt=0, le=MAX_STEP_S,
+        description=f"seconds of flight per planner step in (0, {MAX_STEP_S:.0f}], default "
+        "cell/airspeed",
     )
     tolerance_share: Number = Field(
         default=0.6, gt=0, le=1,
         description="waypoint box half-width as a share of half a cell, in (0, 1]",
     )
     footprint_radius_m: Number | None = Field(
-        default=None, ge=0,
-        description="a sensor footprint radius in m (default: the cell under the aircraft)",
+        default=None, ge=0, le=MAX_FOOTPRINT_M,
+        description=f"a sensor footprint radius in m, 0..{MAX_FOOTPRINT_M:.0f} (default: the "
+        "cell under the aircraft)",
     )
     workers: StrictInt = Field(
         default=1, ge=1, le=64, description="processes stepping the aircraft, 1..64"
     )
     wind: WindSpec | None = None
     failures: tuple[FailureSpec, ...] = Field(
-        default=(), description="a list of {vehicle, step, kind}"
+        default=(), max_length=MAX_FLOWN_TEAM, description="a list of {vehicle, step, kind}"
     )
 
     @field_validator("aircraft_dir")
@@ -151,6 +180,11 @@ class FlightSpec(_Section):
         if not names:
             raise _problem("aircraft", [], "a model name or a non-empty list of names")
         known = available_models(self.aircraft_dir)
+        if not known:
+            raise _problem(
+                "aircraft_dir", self.aircraft_dir,
+                "a folder of JSBSim models <name>/<name>.xml; this folder has no models",
+            )
         for i, name in enumerate(names):
             if name not in known:
                 where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
@@ -161,6 +195,11 @@ class FlightSpec(_Section):
 
     def check_team(self, n: int, steps: int) -> None:
         """Check against the team and run length: one model per vehicle, failures in range."""
+        if n > MAX_FLOWN_TEAM:
+            raise _problem(
+                "team.count", n,
+                f"at most {MAX_FLOWN_TEAM} vehicles in a flown run (one JSBSim model each)",
+            )
         if isinstance(self.aircraft, tuple) and len(self.aircraft) != n:
             raise _problem(
                 "flight.aircraft", list(self.aircraft),

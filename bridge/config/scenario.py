@@ -16,6 +16,7 @@ moves ``l``, ``f``, ``r``.
 from __future__ import annotations
 
 import json
+import stat
 import tomllib
 from collections.abc import Callable, Mapping
 from functools import cached_property
@@ -47,6 +48,28 @@ from bridge.config.errors import (
     show,
 )
 from bridge.config.flight import FlightSpec
+from bridge.config.limits import (
+    MAX_DAMPING,
+    MAX_DEPTH,
+    MAX_FLYABLE_CELLS,
+    MAX_HIDDEN,
+    MAX_LM_ITERATIONS,
+    MAX_MARGIN,
+    MAX_MASK_BYTES,
+    MAX_SCENARIO_BYTES,
+    MAX_SEED,
+    MAX_SIDE,
+    MAX_STEPS,
+    MAX_TEAM,
+    MAX_WINDOW,
+    MEMORY_BUDGET_BYTES,
+    MIN_THRESHOLD,
+    WORK_BUDGET,
+    RunSize,
+    footprint_cells,
+    run_cost,
+    show_bytes,
+)
 from planner.estimators import LearningMode
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES, MoveName
 from planner.layouts import south_edge_layout
@@ -75,21 +98,23 @@ Its keys are checked against :data:`LayoutName` by mypy and by ``tests/test_scen
 
 
 class _Model(BaseModel):
-    """Base of every section: unknown keys refused, values frozen once validated."""
+    """Base of every section: unknown keys, inf and nan refused, values frozen once validated."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 PositiveInt = Annotated[StrictInt, Field(ge=1)]
+Coordinate = Annotated[StrictInt, Field(ge=-MAX_SIDE, le=MAX_SIDE)]
+"""A cell coordinate, bounded so numpy's int64 holds it (the area check says the rest)."""
 
 
 class Rectangle(_Model):
     """An a priori rectangle of cells ``x_min..x_max`` by ``y_min..y_max`` (inclusive)."""
 
-    x_min: StrictInt = Field(description="an integer cell column 0 <= x_min < area.lx")
-    x_max: StrictInt = Field(description="an integer cell column x_min <= x_max < area.lx")
-    y_min: StrictInt = Field(description="an integer cell row 0 <= y_min < area.ly")
-    y_max: StrictInt = Field(description="an integer cell row y_min <= y_max < area.ly")
+    x_min: Coordinate = Field(description="an integer cell column 0 <= x_min < area.lx")
+    x_max: Coordinate = Field(description="an integer cell column x_min <= x_max < area.lx")
+    y_min: Coordinate = Field(description="an integer cell row 0 <= y_min < area.ly")
+    y_max: Coordinate = Field(description="an integer cell row y_min <= y_max < area.ly")
     value: StrictFloat | None = Field(
         default=None,
         description="a start uncertainty in [sensor.C, 1] (default sensor.C: of no interest)",
@@ -99,13 +124,19 @@ class Rectangle(_Model):
 class AreaSpec(_Model):
     """``[area]``: the searched cells, the flyable margin and the a priori map."""
 
-    lx: PositiveInt = Field(description="an integer number of cells >= 1 (east-west)")
-    ly: PositiveInt = Field(description="an integer number of cells >= 1 (north-south)")
+    lx: PositiveInt = Field(
+        le=MAX_SIDE, description=f"an integer number of cells 1..{MAX_SIDE} (east-west)"
+    )
+    ly: PositiveInt = Field(
+        le=MAX_SIDE, description=f"an integer number of cells 1..{MAX_SIDE} (north-south)"
+    )
     margin: StrictInt = Field(
-        default=1, ge=0, description="an integer number of flyable margin cells >= 0"
+        default=1, ge=0, le=MAX_MARGIN,
+        description=f"an integer number of flyable margin cells 0..{MAX_MARGIN}",
     )
     prior: tuple[Rectangle, ...] = Field(
-        default=(), description="a list of rectangles {x_min, x_max, y_min, y_max, value}"
+        default=(), max_length=10_000,
+        description="a list of at most 10000 rectangles {x_min, x_max, y_min, y_max, value}",
     )
     prior_mask: StrictStr | None = Field(
         default=None,
@@ -123,15 +154,24 @@ class AreaSpec(_Model):
             return None
         base = Path((info.context or {}).get("base_dir", "."))
         path = (base / value).resolve()
-        if not path.is_file():
+        if not path.exists():
             raise FieldProblem("", value, f"an existing file (looked for {path})")
+        _check_regular(path, MAX_MASK_BYTES, lambda accepted: FieldProblem("", value, accepted))
         if path.suffix.lower() not in (".csv", ".npy"):
             raise FieldProblem("", value, "a file ending in .csv or .npy")
         return str(path)
 
     @model_validator(mode="after")
     def _check_prior(self) -> AreaSpec:
-        """Rectangles lie inside the area; the mask has the area's shape and holds only 0/1."""
+        """Check the area fits the cell bound, rectangles lie inside, the mask is its shape, 0/1."""
+        cells = (self.lx + 2 * self.margin) * (self.ly + 2 * self.margin)
+        if cells > MAX_FLYABLE_CELLS:
+            raise FieldProblem(
+                "lx", self.lx,
+                f"an area of at most {MAX_FLYABLE_CELLS} cells with its margin, (lx + 2 margin) "
+                f"x (ly + 2 margin); {self.lx} x {self.ly} with margin {self.margin} has {cells} "
+                "(its viable set would take about 1.4 kB per cell)",
+            )
         for i, r in enumerate(self.prior):
             if not (0 <= r.x_min <= r.x_max < self.lx and 0 <= r.y_min <= r.y_max < self.ly):
                 raise FieldProblem(
@@ -160,15 +200,16 @@ class SensorSpec(_Model):
 
     eta: StrictFloat = Field(gt=0, le=1, description="a number in (0, 1] (z <- eta**m z, Eq. 2)")
     C: StrictFloat = Field(
-        gt=0, lt=1, description="a number in (0, 1) (fully searched when z <= C)"
+        ge=MIN_THRESHOLD, lt=1,
+        description=f"a number in [{MIN_THRESHOLD:g}, 1) (fully searched when z <= C)",
     )
 
 
 class StartState(_Model):
     """One vehicle's start cell and heading."""
 
-    x: StrictInt = Field(description="an integer cell column inside the area")
-    y: StrictInt = Field(description="an integer cell row inside the area")
+    x: Coordinate = Field(description="an integer cell column inside the area")
+    y: Coordinate = Field(description="an integer cell row inside the area")
     heading: StrictInt = Field(
         ge=0, le=7, description="a heading 0..7 or one of N, NE, E, SE, S, SW, W, NW"
     )
@@ -186,13 +227,15 @@ class TeamSpec(_Model):
     """``[team]``: vehicle count and start states (a named layout or explicit ``starts``)."""
 
     count: PositiveInt | None = Field(
-        default=None, description="an integer number of vehicles >= 1 (required with layout)"
+        default=None, le=MAX_TEAM,
+        description=f"an integer number of vehicles 1..{MAX_TEAM} (required with layout)",
     )
     layout: LayoutName | None = Field(
         default=None, description="one of: " + ", ".join(f'"{n}"' for n in LAYOUTS)
     )
     starts: tuple[StartState, ...] | None = Field(
-        default=None, description="a list of {x, y, heading}, one per vehicle"
+        default=None, max_length=MAX_TEAM,
+        description=f"a list of {{x, y, heading}}, one per vehicle (at most {MAX_TEAM})",
     )
     first_move: MoveName = Field(
         default="f",
@@ -210,7 +253,9 @@ class TeamSpec(_Model):
                 "exactly one of team.layout and team.starts",
             )
         if self.layout is not None and self.count is None:
-            raise FieldProblem("count", None, "an integer number of vehicles >= 1 with a layout")
+            raise FieldProblem(
+                "count", None, f"an integer number of vehicles 1..{MAX_TEAM} with a layout"
+            )
         if self.starts is not None:
             if len(self.starts) == 0:
                 raise FieldProblem("starts", [], "at least one start state")
@@ -271,16 +316,28 @@ class LMSpec(_Model):
     """``[learning.lm]``: Levenberg-Marquardt settings (``planner.levenberg_marquardt``)."""
 
     iterations: PositiveInt = Field(
-        default=3, description="an integer >= 1 (LM iterations per update)"
+        default=3, le=MAX_LM_ITERATIONS,
+        description=f"an integer 1..{MAX_LM_ITERATIONS} (LM iterations per update)",
     )
     window: PositiveInt = Field(
-        default=64,
-        description="an integer >= 1 (steps of experience kept per vehicle feeding a network set)",
+        default=64, le=MAX_WINDOW,
+        description=f"an integer 1..{MAX_WINDOW} (steps of experience kept per vehicle feeding "
+        "a network set)",
     )
-    mu_init: StrictFloat = Field(default=1e-2, gt=0, description="a damping > 0")
-    mu_min: StrictFloat = Field(default=1e-3, gt=0, description="a damping > 0, <= mu_init")
-    mu_max: StrictFloat = Field(default=1e8, gt=0, description="a damping >= mu_init")
-    factor: StrictFloat = Field(default=10.0, gt=1, description="a number > 1 (damping change)")
+    mu_init: StrictFloat = Field(
+        default=1e-2, gt=0, le=MAX_DAMPING, description=f"a damping in (0, {MAX_DAMPING:g}]"
+    )
+    mu_min: StrictFloat = Field(
+        default=1e-3, gt=0, le=MAX_DAMPING,
+        description=f"a damping in (0, {MAX_DAMPING:g}], <= mu_init",
+    )
+    mu_max: StrictFloat = Field(
+        default=1e8, gt=0, le=MAX_DAMPING,
+        description=f"a damping in (0, {MAX_DAMPING:g}], >= mu_init",
+    )
+    factor: StrictFloat = Field(
+        default=10.0, gt=1, le=1e6, description="a number in (1, 1e6] (damping change)"
+    )
 
     @model_validator(mode="after")
     def _ordered(self) -> LMSpec:
@@ -312,12 +369,19 @@ class LearningSpec(_Model):
         default=0.1, gt=0, le=1, description="a reward-average rate in (0, 1] (OCL)"
     )
     hidden: PositiveInt = Field(
-        default=6, description="an integer >= 1 (tanh units per sub-network)"
+        default=6, le=MAX_HIDDEN,
+        description=f"an integer 1..{MAX_HIDDEN} (tanh units per sub-network)",
     )
-    n_train: StrictInt = Field(default=100, ge=0, description="an integer >= 0 (training steps)")
-    n_eval: PositiveInt = Field(default=400, description="an integer >= 1 (evaluation steps)")
+    n_train: StrictInt = Field(
+        default=100, ge=0, le=MAX_STEPS, description=f"an integer 0..{MAX_STEPS} (training steps)"
+    )
+    n_eval: PositiveInt = Field(
+        default=400, le=MAX_STEPS, description=f"an integer 1..{MAX_STEPS} (evaluation steps)"
+    )
     reset_after_visits: PositiveInt = Field(
-        default=3, description="an integer >= 1 (visits after which a cell resets to 1 in training)"
+        default=3, le=MAX_STEPS,
+        description=f"an integer 1..{MAX_STEPS} (visits after which a cell resets to 1 in "
+        "training)",
     )
     lm: LMSpec = Field(default_factory=LMSpec)
 
@@ -325,15 +389,18 @@ class LearningSpec(_Model):
 class LossSpec(_Model):
     """``[[losses]]``: vehicle ``vehicle`` (its id) is lost at step ``step``."""
 
-    vehicle: StrictInt = Field(ge=0, description="a vehicle id 0..team.count-1")
-    step: StrictInt = Field(ge=1, description="an integer step 1..steps at which it is lost")
+    vehicle: StrictInt = Field(ge=0, le=MAX_TEAM, description="a vehicle id 0..team.count-1")
+    step: StrictInt = Field(
+        ge=1, le=MAX_STEPS, description="an integer step 1..steps at which it is lost"
+    )
 
 
 class TargetsSpec(_Model):
     """``[targets]``: ground-truth target cells and the detection model of the sensor."""
 
-    cells: tuple[tuple[StrictInt, StrictInt], ...] = Field(
-        min_length=1, description="a non-empty list of [x, y] cells inside the area"
+    cells: tuple[tuple[Coordinate, Coordinate], ...] = Field(
+        min_length=1, max_length=MAX_TEAM,
+        description=f"a non-empty list of at most {MAX_TEAM} [x, y] cells inside the area",
     )
     p_detect: StrictFloat = Field(
         default=0.9, gt=0, le=1, description="a probability of detection in (0, 1]"
@@ -374,22 +441,76 @@ class Scenario(_Model):
     """A whole grid-search scenario, validated and frozen; derived objects as properties."""
 
     name: StrictStr = Field(
-        min_length=1, pattern=r"^[A-Za-z0-9._-]+$", description="a name of letters, digits, . _ -"
+        min_length=1, max_length=200, pattern=r"^[A-Za-z0-9._-]+$",
+        description="a name of 1-200 letters, digits, . _ -",
     )
-    description: StrictStr = Field(default="", description="a free text")
-    seed: StrictInt = Field(default=0, ge=0, description="an integer seed >= 0")
+    description: StrictStr = Field(
+        default="", max_length=10_000, description="a free text of at most 10000 characters"
+    )
+    seed: StrictInt = Field(
+        default=0, ge=0, le=MAX_SEED, description=f"an integer seed 0..{MAX_SEED}"
+    )
     steps: PositiveInt = Field(
-        description="an integer number of steps >= 1 (with [learning], learning.n_eval is the "
-        "search's length)"
+        le=MAX_STEPS,
+        description=f"an integer number of steps 1..{MAX_STEPS} (with [learning], "
+        "learning.n_eval is the search's length)",
     )
     area: AreaSpec
     sensor: SensorSpec
     team: TeamSpec
     strategy: StrategySpec
-    losses: tuple[LossSpec, ...] = Field(default=(), description="a list of {vehicle, step}")
+    losses: tuple[LossSpec, ...] = Field(
+        default=(), max_length=MAX_TEAM, description="a list of {vehicle, step}"
+    )
     targets: TargetsSpec | None = None
     flight: FlightSpec | None = None
     learning: LearningSpec | None = None
+
+    @model_validator(mode="after")
+    def _fits(self) -> Scenario:
+        """Check the run's estimated memory and work against the budgets, before allocating."""
+        n, steps = self.team.n_vehicles, self.steps
+        learner: dict[str, int] = {}
+        if self.learning is not None:
+            steps = self.learning.n_train + self.learning.n_eval
+            if self.strategy.estimator == "learned":
+                lm = self.learning.lm
+                learner = {
+                    "learner_sets": 1 if self.learning.mode == "cl" else n,
+                    "learner_samples": n * lm.window, "hidden": self.learning.hidden,
+                    "iterations": lm.iterations,
+                }
+        a = self.area
+        flight = self.flight
+        size = RunSize(
+            flyable_cells=(a.lx + 2 * a.margin) * (a.ly + 2 * a.margin),
+            searched_cells=a.lx * a.ly, vehicles=n, steps=steps, flown=flight is not None,
+            footprint_cells=0 if flight is None else footprint_cells(
+                flight.footprint_radius_m, float(flight.cell_size_m)),
+            **learner,
+        )
+        cost = run_cost(size)
+        if cost.memory_bytes > MEMORY_BUDGET_BYTES:
+            part = max(cost.memory, key=lambda k: cost.memory[k])
+            path, value = _COST_FIELDS[part](self)
+            raise FieldProblem(
+                path, value,
+                f"a run that fits in {show_bytes(MEMORY_BUDGET_BYTES)} (estimated "
+                f"{show_bytes(cost.memory_bytes)}, {part} {show_bytes(cost.memory[part])})",
+            )
+        if cost.operations > WORK_BUDGET:
+            part = max(cost.work, key=lambda k: cost.work[k])
+            path, value = ("steps", self.steps) if self.learning is None else (
+                "learning.n_eval", self.learning.n_eval)
+            if part == "learner":
+                path, value = _COST_FIELDS["learner"](self)
+            raise FieldProblem(
+                path, value,
+                f"a run of at most {WORK_BUDGET:.0e} operations (estimated "
+                f"{cost.operations:.1e}, {part} {cost.work[part]:.1e}): fewer steps, cells or "
+                "vehicles",
+            )
+        return self
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -411,12 +532,7 @@ class Scenario(_Model):
                     f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly} (inside the area)",
                 )
             if not viable[i]:
-                raise FieldProblem(
-                    f"{where}[{i}]",
-                    state,
-                    f"a viable state (one that can keep flying inside the area plus a margin of "
-                    f"{area.margin}); turn the heading towards the area",
-                )
+                raise FieldProblem(f"{where}[{i}]", state, _viable_advice(area, x[i], y[i]))
             if not first[i]:
                 raise FieldProblem(
                     "team.first_move",
@@ -535,16 +651,105 @@ class Scenario(_Model):
         return data
 
 
+def _learner_field(s: Scenario) -> tuple[str, Any]:
+    """Name the learner setting that dominates its cost: the window when it outnumbers weights."""
+    learning = s.learning
+    if learning is None:  # no learner without [learning]
+        return "learning", None
+    feeders = s.team.n_vehicles if learning.mode == "cl" else 1
+    if learning.lm.window * feeders >= 8 * learning.hidden + 1:
+        return "learning.lm.window", learning.lm.window
+    return "learning.hidden", learning.hidden
+
+
+def _sensing_field(s: Scenario) -> tuple[str, Any]:
+    """Name the setting that dominates a flown run's look table: the footprint, else the team."""
+    f = s.flight
+    if f is not None and footprint_cells(f.footprint_radius_m, float(f.cell_size_m)) > (
+        s.area.lx * s.area.ly
+    ):
+        return "flight.footprint_radius_m", f.footprint_radius_m
+    return "team.count", s.team.n_vehicles
+
+
+_COST_FIELDS: dict[str, Callable[[Scenario], tuple[str, Any]]] = {
+    "viability": lambda s: ("area.lx", s.area.lx),
+    "maps": lambda s: ("area.lx", s.area.lx),
+    "team": lambda s: ("team.count", s.team.n_vehicles),
+    "sensing": _sensing_field,
+    "learner": _learner_field,
+}
+"""The field a refusal names for each part of :func:`bridge.config.limits.run_cost`."""
+
+
+def _viable_advice(area: Area, x: np.int64, y: np.int64) -> str:
+    """Say what a start that is not viable needs: another heading here, or another cell."""
+    headings = np.arange(8, dtype=np.int64)
+    here = area.is_viable(np.full(8, x), np.full(8, y), headings)
+    if here.any():
+        names = ", ".join(HEADING_NAMES[int(o)] for o in headings[here])
+        return (f"a viable state (one that can keep flying inside the area plus a margin of "
+                f"{area.margin}); turn the heading towards the area (viable here: {names})")
+    if not area.viable.any():
+        return (f"an area with room to turn: {area.lx} x {area.ly} cells with a margin of "
+                f"{area.margin} hold no state that can keep flying (a 45-degree turn per cell "
+                "needs a 3 x 3 block); widen area.lx, area.ly or area.margin")
+    return (f"a viable state: no heading can keep flying from this cell inside the area plus "
+            f"a margin of {area.margin}; start further inside or widen area.margin")
+
+
+def _check_regular(path: Path, limit: int, problem: Callable[[str], Exception]) -> None:
+    """Refuse what is not a regular file of at most ``limit`` bytes (a FIFO, /dev/zero, a dir)."""
+    try:
+        info = path.stat()
+    except OSError as err:
+        raise problem(f"a readable file ({err.strerror})") from None
+    if not stat.S_ISREG(info.st_mode):
+        kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+        raise problem(f"a regular file ({path} is {kind})")
+    if info.st_size > limit:
+        size = show_bytes(info.st_size)
+        raise problem(f"a file of at most {show_bytes(limit)} ({path} has {size})")
+
+
+def _read_bounded(path: Path, limit: int) -> bytes:
+    """Read a regular file of at most ``limit`` bytes (checked again while reading)."""
+    with path.open("rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path} grew beyond {show_bytes(limit)} while read")
+    return data
+
+
+def _too_deep(data: Any, limit: int = MAX_DEPTH) -> str | None:
+    """Find the key path of the first value nested deeper than ``limit`` levels (iteratively)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, where, depth = stack.pop()
+        if depth > limit:
+            return where or "(top level)"
+        if isinstance(value, dict):
+            stack.extend(
+                (v, f"{where}.{k}" if where else str(k), depth + 1) for k, v in value.items()
+            )
+        elif isinstance(value, list | tuple):
+            stack.extend((v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value))
+    return None
+
+
 def read_mask(path: Path) -> NDArray[np.int64]:
     """Read a 0/1 table from a ``.csv`` (comma-separated) or ``.npy`` file: (rows, columns)."""
+    def problem(accepted: str) -> FieldProblem:
+        return FieldProblem("prior_mask", str(path), accepted)
+
+    _check_regular(path, MAX_MASK_BYTES, problem)
     try:
         if path.suffix.lower() == ".npy":
-            table = np.load(path, allow_pickle=False)
+            table = _read_npy(path)
         else:
-            table = np.loadtxt(path, delimiter=",", ndmin=2)
-    except (OSError, ValueError) as err:
-        raise FieldProblem("prior_mask", str(path), f"a readable table of 0/1 ({err})") from err
-    table = np.asarray(table)
+            table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+    except (OSError, ValueError, EOFError) as err:
+        raise problem(f"a readable table of 0/1 ({_one_line(err)})") from None
     if table.ndim != 2:
         raise FieldProblem(
             "prior_mask", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)"
@@ -552,6 +757,27 @@ def read_mask(path: Path) -> NDArray[np.int64]:
     if not np.isfinite(table).all() or not np.array_equal(table, np.round(table)):
         raise FieldProblem("prior_mask", "non-integer values", "a table of 0 and 1 only")
     return table.astype(np.int64)
+
+
+def _read_npy(path: Path) -> NDArray[Any]:
+    """Read a ``.npy`` table of numbers (bool, integer or float), its header checked first."""
+    with path.open("rb") as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+        else:
+            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+    if dtype.kind not in "biuf" or dtype.hasobject:
+        raise ValueError(f"holds {dtype} values; expected numbers (bool, integer or float)")
+    if len(shape) == 2 and shape[0] * shape[1] > MAX_FLYABLE_CELLS:
+        raise ValueError(f"shape {shape} is larger than any area")
+    return np.asarray(np.load(path, allow_pickle=False))
+
+
+def _one_line(err: BaseException) -> str:
+    """Put an error's text on one line, shortened."""
+    text = " ".join(str(err).split())
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 # ----- reading files and turning pydantic errors into one line ---------------------------
@@ -564,10 +790,12 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     file's stem. Raises :class:`ScenarioError` with a one-line message on any problem.
     """
     path = Path(path)
+    if not path.exists():
+        raise ScenarioError(f"{path}: no such scenario file")
+    _check_regular(path, MAX_SCENARIO_BYTES, lambda accepted: ScenarioError(
+        f"{path}: expected {accepted} holding a TOML or JSON scenario"))
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
+        text = _read_bounded(path, MAX_SCENARIO_BYTES).decode("utf-8")
     except OSError as err:
         raise ScenarioError(f"{path}: cannot read the scenario file ({err.strerror})") from None
     except UnicodeDecodeError as err:
@@ -575,12 +803,22 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
             f"{path}: not a text file (byte {err.start} is not UTF-8); expected a TOML or JSON "
             "scenario"
         ) from None
+    except ValueError as err:
+        raise ScenarioError(f"{path}: {err}") from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
-        raise ScenarioError(f"{path}: not valid {path.suffix.lstrip('.').upper()}: {err}") from None
+        raise ScenarioError(
+            f"{path}: not valid {path.suffix.lstrip('.').upper()}: {_one_line(err)}"
+        ) from None
+    except RecursionError:
+        raise ScenarioError(
+            f"{path}: {_deep_line(text)}: nested too deep to read; expected at most {MAX_DEPTH} "
+            "levels of tables and lists"
+        ) from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: expected a table of keys at the top level")
+
     data.pop("resolved", None)  # derived values a run folder adds; recomputed on load
     data.setdefault("name", path.stem)
     if seed is not None:
@@ -588,6 +826,35 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     if steps is not None:
         data = _with_steps(data, steps)
     return scenario_from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def _deep_line(text: str) -> str:
+    """Name where brackets nest deepest in a file's text: the key opening that line, its number.
+
+    A rough scan (quotes on one line are skipped) for the message of a file too deep to parse.
+    """
+    depth, deepest, line_no, key = 0, -1, 1, "(top level)"
+    where = key
+    for number, line in enumerate(text.splitlines(), start=1):
+        quote = ""
+        for ch in line:
+            if quote:
+                quote = "" if ch == quote else quote
+            elif ch in "\"'":
+                quote = ch
+            elif ch in "[{":
+                depth += 1
+            elif ch in "]}":
+                depth -= 1
+            if depth > deepest:
+                deepest, line_no = depth, number
+                where = line.split("=", 1)[0].strip(" [{\t") if "=" in line else key
+    return f"{_shorten(where) or '(top level)'} (line {line_no})"
+
+
+def _shorten(where: str) -> str:
+    """Cut a key path to its first 60 characters."""
+    return where if len(where) <= 60 else where[:57] + "..."
 
 
 def _with_steps(data: dict[str, Any], steps: int) -> dict[str, Any]:
@@ -623,6 +890,11 @@ def scenario_from_dict(
     data: Mapping[str, Any], *, source: str = "scenario", base_dir: str | Path = "."
 ) -> Scenario:
     """Validate a parsed scenario; ``base_dir`` resolves relative file paths (the mask)."""
+    if (deep := _too_deep(dict(data))) is not None:
+        raise ScenarioError(
+            f"{source}: {_shorten(deep)}: nested more than {MAX_DEPTH} levels deep; expected at "
+            f"most {MAX_DEPTH} levels of tables and lists (the schema's deepest is 4)"
+        )
     try:
         return Scenario.model_validate(dict(data), context={"base_dir": str(base_dir)})
     except ValidationError as err:

@@ -20,7 +20,11 @@ from bridge.config.errors import FieldProblem, ScenarioError
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario
 from flight.envelope import (
+    LEVEL_CEILING_M,
     LEVEL_FLOOR_M,
+    LOSS_FLOOR_M,
+    MIN_BASE_M,
+    SUPPORTED_MODELS,
     Envelope,
     TrimRange,
     envelope_for,
@@ -43,6 +47,18 @@ from flight.schedule import (
     speed_band,
 )
 from flight.trajectory import TrajectorySettings
+
+EARTH_RADIUS_M = 6_371_000.0
+"""Mean Earth radius (m), for the frame's validity checks (a sphere is close enough here)."""
+
+MAX_EXTENT_M = 100_000.0
+"""Farthest a point of area-plus-margin may lie from the origin: the flat local frame rises
+``d**2 / (2 R)`` above the ground there, 0.8 km at 100 km (added to the top layer's altitude)."""
+
+MAX_CONVERGENCE_DEG = 1.0
+"""Largest angle between the grid's north and true north across the area (meridians converge
+by ``width tan(lat) / R``); at 88 deg the quickstart's 0.77 deg flew all its visits, at 89.999
+its area crosses the pole and a third of the visits were missed."""
 
 
 @dataclass(frozen=True)
@@ -94,15 +110,16 @@ def preflight(scenario: Scenario, *, source: str = "scenario") -> FlightProfile:
     if spec is None:
         raise ScenarioError(f"{source}: no [flight] section, nothing to fly")
     try:
-        return _profile(spec, scenario.team.n_vehicles)
+        a = scenario.area
+        return _profile(spec, scenario.team.n_vehicles, a.lx, a.ly, a.margin)
     except FieldProblem as err:
         raise ScenarioError(f"{source}: {err}") from None
 
 
-def _profile(spec: FlightSpec, n: int) -> FlightProfile:
+def _profile(spec: FlightSpec, n: int, lx: int, ly: int, margin: int) -> FlightProfile:
     """Measure and check (raises FieldProblem with the field path under ``flight``)."""
     names = spec.model_names
-    base = {m: envelope_for(m, spec.aircraft_dir) for m in names}
+    base = {m: _measured(m, spec.aircraft_dir) for m in names}
     band = speed_band(list(base.values()))
     w = spec.wind_speed
     sched = schedule_band(band, w)
@@ -110,6 +127,7 @@ def _profile(spec: FlightSpec, n: int) -> FlightProfile:
     given = None if spec.airspeed_mps is None else float(spec.airspeed_mps)
     v = given if given is not None else derived_airspeed(*sched, share, cell)
     _check_speeds(spec, band, sched, v)
+    flown_v = v if spec.dt_step_s is None else _check_step(spec, sched)
     models = []
     for name in names:
         env = _scenario_envelope(base[name], spec, v)
@@ -120,19 +138,124 @@ def _profile(spec: FlightSpec, n: int) -> FlightProfile:
                 f"at most {math.degrees(most):.1f} deg for {name}",
             )
         bank = planning_bank_rad(env, FLOWN_TRAJECTORY)
-        _check_cell(spec, name, env, bank, v)
+        _check_cell(spec, name, env, bank, max(v, flown_v))
         models.append(ModelProfile(
             model=name, envelope=env,
             trim_range=measure_trim_range(name, spec.aircraft_dir),
-            authority=measure_authority(name, spec.aircraft_dir), planning_bank_rad=bank,
+            authority=_authority(name, spec.aircraft_dir), planning_bank_rad=bank,
             smallest_cell_m=smallest_cell_for(bank, sched, share, given),
         ))
-    _check_layers(spec, n, v)
+    rise = _check_frame(spec, lx, ly, margin)
+    _check_layers(spec, n, v, rise)
     dt = float(spec.dt_step_s) if spec.dt_step_s is not None else cell / v
     return FlightProfile(
         models=tuple(models), speed_band=band, schedule_band=sched, wind_mps=w,
         airspeed_mps=v, dt_step_s=dt, trajectory=FLOWN_TRAJECTORY,
     )
+
+
+def _flying(folder: str | None) -> str:
+    """List the models measured to fly (``SUPPORTED_MODELS``), for refusals."""
+    where = "" if folder is None else " (bundled with jsbsim, no aircraft_dir)"
+    return ", ".join(SUPPORTED_MODELS) + where
+
+
+def _unflyable(name: str, folder: str | None, err: Exception) -> FieldProblem:
+    """Refuse a model JSBSim cannot load or trim, naming it and the models that fly."""
+    text = " ".join(str(err).split())
+    why = text if len(text) <= 100 else text[:97] + "..."
+    return FieldProblem(
+        "flight.aircraft", name,
+        f"a model that loads and trims in level flight ({name}: {why}); these fly: "
+        + _flying(folder),
+    )
+
+
+def _measured(name: str, folder: str | None) -> Envelope:
+    """``name``'s envelope by trim sweeps; a model that fails to load or trim is bad input."""
+    try:
+        return envelope_for(name, folder)
+    except (RuntimeError, ValueError) as err:  # jsbsim's errors are RuntimeErrors
+        raise _unflyable(name, folder, err) from None
+
+
+def _authority(name: str, folder: str | None) -> Authority:
+    """``name``'s control authority, measured; a model that cannot be measured is bad input."""
+    try:
+        return measure_authority(name, folder)
+    except (RuntimeError, ValueError) as err:
+        raise _unflyable(name, folder, err) from None
+
+
+def _down(x: float) -> str:
+    """``x`` rounded down to 2 decimals, so a value shown as accepted is accepted."""
+    return f"{math.floor(x * 100.0) / 100.0:.2f}"
+
+
+def _up(x: float) -> str:
+    """``x`` rounded up to 2 decimals, so a value shown as accepted is accepted."""
+    return f"{math.ceil(x * 100.0) / 100.0:.2f}"
+
+
+def _check_step(spec: FlightSpec, sched: tuple[float, float]) -> float:
+    """Check ``dt_step_s`` against the cell and speed band; return the ground speed it asks.
+
+    A step of ``dt`` flies a straight cell at ``cell / dt`` and a diagonal one at ``sqrt(2)``
+    that, so ``cell / dt`` must lie in the straight-step band ``[lo, hi / sqrt(2)]``.
+    """
+    cell, dt = float(spec.cell_size_m), float(spec.dt_step_s or 0.0)
+    g_lo, g_hi = sched
+    v = cell / dt
+    if not (g_lo <= v and DIAGONAL * v <= g_hi):
+        w = spec.wind_speed
+        raise FieldProblem(
+            "flight.dt_step_s", spec.dt_step_s,
+            f"a step of {_up(DIAGONAL * cell / g_hi)}..{_down(cell / g_lo)} s in {cell:g} m cells "
+            f"for {_team(spec)}" + (f", in {w:g} m/s wind" if w > 0 else "")
+            + f" (straight steps at cell / step in [{_up(g_lo)}, {_down(g_hi / DIAGONAL)}] m/s "
+            f"over the ground, diagonal steps sqrt(2) faster); {v:.3g} m/s asked",
+        )
+    return v
+
+
+def _check_frame(spec: FlightSpec, lx: int, ly: int, margin: int) -> float:
+    """Check area-plus-margin lies where the flat local frame holds; return its rise (m).
+
+    The frame is the tangent plane at the south-west corner: its farthest point must be within
+    :data:`MAX_EXTENT_M`, and across the area the meridians may turn by at most
+    :data:`MAX_CONVERGENCE_DEG` (the grid's north is the corner's). The rise is the plane's
+    height above the ground at its farthest point, ``d**2 / (2 R)``.
+    """
+    s = float(spec.cell_size_m)
+    east = max(margin, lx + margin) * s
+    north = max(margin, ly + margin) * s
+    far = math.hypot(east, north)
+    if far > MAX_EXTENT_M:
+        most = MAX_EXTENT_M / math.hypot(max(margin, lx + margin), max(margin, ly + margin))
+        raise FieldProblem(
+            "flight.cell_size_m", spec.cell_size_m,
+            f"at most {math.floor(most)} m for {lx} x {ly} cells with a margin of {margin}: "
+            f"area-plus-margin must lie within {MAX_EXTENT_M / 1000:.0f} km of its south-west "
+            f"corner, where the flat local frame holds ({far / 1000:.0f} km asked)",
+        )
+    lat = float(spec.origin_lat)
+    south = math.degrees(-margin * s / EARTH_RADIUS_M) + lat
+    north_lat = math.degrees((ly + margin) * s / EARTH_RADIUS_M) + lat
+    pole = max(abs(south), abs(north_lat))
+    width = (lx + 2 * margin) * s
+    turn = (math.degrees(width * math.tan(math.radians(pole)) / EARTH_RADIUS_M)
+            if pole < 90.0 else math.inf)
+    if turn > MAX_CONVERGENCE_DEG:
+        # the latitude at which the area's meridians turn by the limit, its poleward edge there
+        reach = math.degrees(math.atan(math.radians(MAX_CONVERGENCE_DEG) * EARTH_RADIUS_M / width))
+        edge = max(pole - abs(lat), 0.0)
+        raise FieldProblem(
+            "flight.origin_lat", spec.origin_lat,
+            f"a latitude within +-{_down(reach - edge)} deg for this area ({width / 1000:.3g} km "
+            f"wide): the meridians across it turn by {turn:.3g} deg there, at most "
+            f"{MAX_CONVERGENCE_DEG:g} deg keeps the grid's north true north",
+        )
+    return far**2 / (2.0 * EARTH_RADIUS_M)
 
 
 def _scenario_envelope(base: Envelope, spec: FlightSpec, v: float) -> Envelope:
@@ -159,14 +282,14 @@ def _check_speeds(
     if g_lo > g_hi / DIAGONAL and w > 0 and lo <= hi / DIAGONAL:
         raise FieldProblem(
             "flight.wind.speed_mps", w,
-            f"at most {(hi - DIAGONAL * lo) / (1 + DIAGONAL):.1f} m/s for {_team(spec)}: "
+            f"at most {_down((hi - DIAGONAL * lo) / (1 + DIAGONAL))} m/s for {_team(spec)}: "
             f"straight steps flown downwind need >= {lo:.1f} m/s through the air (stall "
             f"margin) and diagonal steps flown upwind <= {hi:.1f} m/s",
         )
     if spec.airspeed_mps is not None and not (g_lo <= v and DIAGONAL * v <= g_hi):
         raise FieldProblem(
             "flight.airspeed_mps", spec.airspeed_mps,
-            f"a speed in [{g_lo:.1f}, {g_hi / DIAGONAL:.1f}] m/s for {_team(spec)}{in_wind}"
+            f"a speed in [{_up(g_lo)}, {_down(g_hi / DIAGONAL)}] m/s for {_team(spec)}{in_wind}"
             f" (straight steps >= {lo:.1f} m/s through the air, above stall; diagonal steps "
             f"sqrt(2) faster <= {hi:.1f} m/s)",
         )
@@ -201,18 +324,37 @@ def _check_cell(spec: FlightSpec, name: str, env: Envelope, bank: float, v: floa
     )
 
 
-def _check_layers(spec: FlightSpec, n: int, v: float) -> None:
-    """Check every model trims level at the step airspeeds in the lowest and highest layer.
+def _check_layers(spec: FlightSpec, n: int, v: float, rise: float = 0.0) -> None:
+    """Check the layers clear the loss floor and every model trims level in the lowest and highest.
 
-    The speed band is measured at one altitude; the layers of ``n`` vehicles reach
-    ``base + (n - 1) * spacing``, where a model may no longer fly the slowest (straight,
-    downwind) or fastest (diagonal, upwind) step. A refusal names the nearest base at which
-    the whole team does (checked), when the search finds one.
+    The lowest layer must be at least :data:`flight.envelope.MIN_BASE_M` up; the highest,
+    ``base + (n - 1) * spacing`` plus the frame's ``rise`` (m) at its far corner, at most
+    :data:`flight.envelope.LEVEL_CEILING_M`. The speed band is measured at one altitude; in the
+    layers a model may no longer fly the slowest (straight, downwind) or fastest (diagonal,
+    upwind) step. A refusal names the nearest base at which the whole team does (checked),
+    when the search finds one.
     """
     speeds = (v - spec.wind_speed, DIAGONAL * v + spec.wind_speed)
     base = float(spec.base_altitude_m)
-    span = (n - 1) * float(spec.layer_spacing_m)
+    span = (n - 1) * float(spec.layer_spacing_m) + rise
     top = base + span
+    if base < MIN_BASE_M:
+        raise FieldProblem(
+            "flight.base_altitude_m", spec.base_altitude_m,
+            f"at least {MIN_BASE_M:g} m: aircraft are lost below {LOSS_FLOOR_M:g} m above the "
+            "ground, and the altitude hold needs room above that",
+        )
+    if top > LEVEL_CEILING_M:
+        layers = (f"{n} layers {spec.layer_spacing_m:g} m apart" if n > 1 else "one layer")
+        field, value = ("flight.layer_spacing_m", spec.layer_spacing_m) if (
+            n > 1 and base + rise < LEVEL_CEILING_M) else ("flight.base_altitude_m", base)
+        raise FieldProblem(
+            field, value,
+            f"a top layer at most {LEVEL_CEILING_M:.0f} m up (the highest level flight searched); "
+            f"{layers} from {base:g} m reach {top:.0f} m"
+            + (f" (with the flat frame's {rise:.0f} m rise at its far corner)"
+               if rise >= 1 else ""),
+        )
     names, folder = spec.model_names, spec.aircraft_dir
     failing = [m for m in names
                if not all(flies_level_at((m,), folder, alt, speeds) for alt in (base, top))]
@@ -233,7 +375,8 @@ def _flying_base(
     """Say where the team flies level and which base (m, whole metres) flies, when one does."""
     band = level_band(names, folder, speeds, base + 0.5 * span)
     if band is None:
-        return f"{model} trims at both only up to about 0 m"
+        return (f"{model} trims level at these airspeeds at no altitude from "
+                f"{LEVEL_FLOOR_M:.0f} to {LEVEL_CEILING_M:.0f} m")
     low, high = band
     if base + span > high:
         where = f"up to about {high} m" if low <= LEVEL_FLOOR_M else (
