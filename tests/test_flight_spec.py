@@ -102,8 +102,8 @@ def _toml(tmp_path: Path, flight_lines: str = "", tail: str = "") -> Path:
         ("colour = 1", "", "flight.colour = 1: unknown key; accepted keys here: aircraft, "),
         ("airspeed_mps = -5.0", "", "flight.airspeed_mps = -5.0: expected a true airspeed in m/s "
          "in (0, 400]"),
-        ("airspeed_mps = 60.0", "", "flight.airspeed_mps = 60.0: expected a speed in [25.84, 46.15] "
-         "m/s for c172x"),
+        ("airspeed_mps = 60.0", "", "flight.airspeed_mps = 60.0: expected a speed in "
+         "[25.84, 46.15] m/s for c172x"),
         ("bank_limit_deg = 60.0", "", "flight.bank_limit_deg = 60.0: expected at most 45.0 deg "
          "for c172x"),
         ("base_altitude_m = 9000", "", "flight.base_altitude_m = 9000: expected a base altitude "

@@ -283,7 +283,7 @@ def test_file_problems_are_scenario_errors(tmp_path: Path) -> None:
     (tmp_path / "binary.toml").write_bytes(b"\xff\xfe steps = 3\n")
     with pytest.raises(ScenarioError, match=r"not a text file .*expected a TOML or JSON"):
         load_scenario(tmp_path / "binary.toml")
-    with pytest.raises(ScenarioError, match="expected a regular file .* is a folder"):
+    with pytest.raises(ScenarioError, match=r"expected a regular file .* is a folder"):
         load_scenario(tmp_path)
 
 
