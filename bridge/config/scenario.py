@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import stat
 import tomllib
+import warnings
 from collections.abc import Callable, Mapping
 from functools import cached_property
 from pathlib import Path
@@ -747,7 +748,9 @@ def read_mask(path: Path) -> NDArray[np.int64]:
         if path.suffix.lower() == ".npy":
             table = _read_npy(path)
         else:
-            table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+            with warnings.catch_warnings():  # an empty file warns, then fails the shape check
+                warnings.simplefilter("ignore")
+                table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
     except (OSError, ValueError, EOFError) as err:
         raise problem(f"a readable table of 0/1 ({_one_line(err)})") from None
     if table.ndim != 2:
