@@ -115,6 +115,16 @@ _GENERIC = _ModelLimits(30.0, 15.0, 2.5, math.nan, math.nan)
 SUPPORTED_MODELS: tuple[str, ...] = tuple(_LIMITS)
 """Bundled JSBSim models that trim, fly and track references in this project's tests."""
 
+UNTRIMMED_MODELS: frozenset[str] = frozenset({
+    "B17", "C130", "F450", "J246", "L17", "L410", "Pterosaur", "SGS", "Short_S23", "Shuttle",
+    "Submarine_Scout", "X15", "ZLT-NT", "ah1s", "ball", "ballx", "blank", "c310", "dr1", "f104",
+    "f22", "fokker100", "fokker50", "minisgs", "mk82", "p51d", "paraglider", "pc7",
+    "pogo-jsbsim", "sgs126", "sgs233", "weather-balloon", "wrightFlyer1903", "x24b",
+})
+"""Bundled models (jsbsim 1.3.3) that fail to load or trim level at any speed 15-400 m/s, as
+measured by ``benchmarks/model_trims.py``; refused when a scenario is read, since finding out
+takes JSBSim up to 2 minutes for some (B17)."""
+
 
 def _trims(fdm: object, v_mps: float) -> float | None:
     """Angle of attack (rad) of a level trim at ``v_mps``, or None when trim fails."""

@@ -227,7 +227,7 @@ def test_scheduled_loss_takes_effect_at_the_same_step_as_on_the_grid(
         ("cell_size_m = 100", "flight.cell_size_m", "smallest cell in which c172x"),
         ('aircraft = "c999"', "flight.aircraft", "c172x"),
         ('aircraft = ["c172x", "c172x"]', "flight.aircraft", "list of 3 names"),
-        ("airspeed_mps = 60.0", "flight.airspeed_mps", "a speed in [25.8, 46.2] m/s"),
+        ("airspeed_mps = 60.0", "flight.airspeed_mps", "a speed in [25.84, 46.15] m/s"),
         ("bank_limit_deg = 70.0", "flight.bank_limit_deg", "at most 45.0 deg"),
         ("colour = 1", "flight.colour", "unknown key"),
         ("[[flight.failures]]\nvehicle = 7\nstep = 2", "flight.failures[0].vehicle", "0..2"),

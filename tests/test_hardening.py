@@ -19,7 +19,7 @@ import pytest
 from bridge.cli.main import main
 from bridge.config.limits import MEMORY_BUDGET_BYTES, RunSize, run_cost
 from flight.catalog import available_models
-from flight.envelope import SUPPORTED_MODELS, measure_trim_range
+from flight.envelope import SUPPORTED_MODELS, UNTRIMMED_MODELS, measure_trim_range
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -329,3 +329,10 @@ def test_an_aircraft_folder_that_cannot_fly_is_refused_in_one_line(
 def test_every_model_the_readme_lists_as_working_trims(model: str) -> None:
     trim = measure_trim_range(model)
     assert 0 < trim.v_low_mps < trim.v_high_mps and model in available_models()
+
+
+@pytest.mark.parametrize("model", ["ball", "X15"])
+def test_a_model_listed_as_untrimmed_does_not_trim(model: str) -> None:
+    assert model in UNTRIMMED_MODELS
+    with pytest.raises(RuntimeError, match="trims in level flight at no speed"):
+        measure_trim_range(model)

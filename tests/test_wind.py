@@ -155,9 +155,9 @@ def test_flown_search_in_strong_wind_flies_every_visit_and_loses_nothing(
     ("flight", "expected"),
     [
         ({"wind": {"speed_mps": 12.0}},
-         "flight.wind.speed_mps = 12.0: expected at most 11.9 m/s for c172x"),
+         "flight.wind.speed_mps = 12.0: expected at most 11.89 m/s for c172x"),
         ({"airspeed_mps": 28.0, "wind": {"speed_mps": 6.0}},
-         "flight.airspeed_mps = 28.0: expected a speed in [31.8, 41.9] m/s for c172x, in 6 m/s "
+         "flight.airspeed_mps = 28.0: expected a speed in [31.84, 41.90] m/s for c172x, in 6 m/s "
          "wind"),
         ({"cell_size_m": 300.0, "wind": {"speed_mps": 8.0}},
          "flight.cell_size_m = 300.0: expected at least 328 m"),

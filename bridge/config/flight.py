@@ -32,7 +32,7 @@ from pydantic import (
 from bridge.config.errors import FieldProblem, check_vehicle_events
 from bridge.config.limits import MAX_FLOWN_TEAM, MAX_STEPS
 from flight.catalog import available_models
-from flight.envelope import SUPPORTED_MODELS
+from flight.envelope import SUPPORTED_MODELS, UNTRIMMED_MODELS
 
 Turbulence = Literal["none", "light", "moderate", "severe"]
 TURBULENCE: tuple[Turbulence, ...] = get_args(Turbulence)
@@ -186,9 +186,16 @@ class FlightSpec(_Section):
                 "a folder of JSBSim models <name>/<name>.xml; this folder has no models",
             )
         for i, name in enumerate(names):
+            where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
             if name not in known:
-                where = "aircraft" if isinstance(self.aircraft, str) else f"aircraft[{i}]"
                 raise _problem(where, name, "one of the models: " + _model_list(known, name))
+            if self.aircraft_dir is None and name in UNTRIMMED_MODELS:
+                raise _problem(
+                    where, name,
+                    f"a model that loads and trims in level flight ({name} does not in jsbsim "
+                    f"1.3.3, measured by benchmarks/model_trims.py); these fly: "
+                    + ", ".join(SUPPORTED_MODELS),
+                )
         return self
 
     # ----- team checks and derived ---------------------------------------------------------
