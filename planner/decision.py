@@ -112,6 +112,11 @@ class DecisionContext:
     Extras: ``x, y, o`` (n,) the state decided from (``t+q``); ``cand_flat`` (n, 3) padded-frame
     indices; ``occupancy`` (frame.size,) live vehicles per cell at ``t+q``; ``z_map``
     (lx, ly) the map ``z_k`` was read from; ``area``.
+    Built from each vehicle's own knowledge under limited communication (``planner.knowledge``):
+    ``nu1`` and ``competitors`` are expected numbers (float64), ``z_k`` read from the vehicle's
+    own map (``z_map`` and ``occupancy`` are then the true ones, for outputs only),
+    ``others_share`` (n, 3) the others' expected uniform choice of ``k``, ``linked`` (n,) the
+    ground-station links; both None under perfect communication.
     """
 
     cand_x: NDArray[np.int64]
@@ -119,8 +124,8 @@ class DecisionContext:
     cand_o: NDArray[np.int64]
     allowed: NDArray[np.bool_]
     z_k: NDArray[np.float64]
-    nu1: NDArray[np.int64]
-    competitors: NDArray[np.int64]
+    nu1: NDArray[np.int64] | NDArray[np.float64]
+    competitors: NDArray[np.int64] | NDArray[np.float64]
     alive: NDArray[np.bool_]
     x: NDArray[np.int64]
     y: NDArray[np.int64]
@@ -129,6 +134,8 @@ class DecisionContext:
     occupancy: NDArray[np.int64]
     z_map: NDArray[np.float64]
     area: Area
+    others_share: NDArray[np.float64] | None = None
+    linked: NDArray[np.bool_] | None = None
 
     @property
     def n(self) -> int:

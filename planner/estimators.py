@@ -29,7 +29,8 @@ class Observation:
     ``nu2_true`` (n, 3) int64: 1 + other live vehicles in candidate ``k`` when it was entered
     (what ``nu2`` would have been had the vehicle gone to ``k``); ``reward`` (n,) float64:
     Eq. 7 with the true ``nu2`` for the chosen cell (0 for lost vehicles and margin cells);
-    ``x, y`` (n,) int64 cells then; ``alive`` (n,) bool.
+    ``x, y`` (n,) int64 cells then; ``alive`` (n,) bool; ``links`` (n, n) bool
+    ``[sender, receiver]`` messages that got through at ``t+q+1`` (None: perfect communication).
     """
 
     ctx: DecisionContext
@@ -39,6 +40,7 @@ class Observation:
     x: NDArray[np.int64]
     y: NDArray[np.int64]
     alive: NDArray[np.bool_]
+    links: NDArray[np.bool_] | None = None
 
 
 @runtime_checkable
@@ -77,6 +79,8 @@ class UniformCompetitorEstimator:
 
     def predict(self, ctx: DecisionContext) -> NDArray[np.float64]:
         """Return the expected occupancy of each candidate cell, (n, 3), >= 1."""
+        if ctx.others_share is not None:  # each vehicle's own picture of the others
+            return np.asarray(1.0 + ctx.others_share)
         allowed = ctx.allowed
         n_allowed = allowed.sum(axis=1, keepdims=True)
         share = np.where(allowed, 1.0 / np.maximum(n_allowed, 1), 0.0)

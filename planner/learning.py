@@ -24,6 +24,12 @@ Sec. 5.2, and ``learn(obs, rng)`` trains on the true ``nu_k(t+2)`` observed at `
   drawn from the ``rng`` passed to ``learn``; with ``pi = 0`` nothing is drawn, so OCL with
   ``pi = 0`` is DL exactly, draw for draw.
 
+**Limited communication** (``planner.communication``): OCL copies only from a neighbour whose
+message got through that step (the paper's neighbouring-cells rule, further limited by the
+radio); CL trains on the samples of vehicles linked to the ground station when they decided,
+and a vehicle without a link predicts ``nu = 1`` (no network to ask: it decides as if alone,
+Eq. 8 with ``nu2 = 1``); DL needs no link.
+
 **Why CL predicts worse** (measured at the paper's setting, 15 UAVs, 6 seeds, n_train 100):
 its error sits on vehicles that share their ``t + 1`` cell and heading with another. Such
 vehicles have identical states ``s_i(t)``, so one shared network gives them identical
@@ -129,13 +135,18 @@ class LearnedEstimator:
                 out = self.nets.predict(feats[None])[0]
             else:
                 out = self.nets.predict(feats[:, None])[:, 0]
-        return np.asarray(out.numpy(), dtype=np.float64)
+        pred = np.asarray(out.numpy(), dtype=np.float64)
+        if self.shared and ctx.linked is not None:  # no link to the central network: alone
+            pred = np.where(ctx.linked[:, None], pred, 1.0)
+        return pred
 
     def learn(self, obs: Observation, rng: np.random.Generator) -> None:
         """Store the live vehicles' samples, run the LM update, then (OCL) average and copy."""
         if not self.learning:
             return
         live = np.asarray(obs.alive, dtype=bool) & np.asarray(obs.ctx.alive, dtype=bool)
+        if self.shared and obs.ctx.linked is not None:  # CL: only samples that were uploaded
+            live &= obs.ctx.linked
         if not live.any():
             return
         rows = np.flatnonzero(live)
@@ -153,7 +164,7 @@ class LearnedEstimator:
             a = self.settings.alpha
             reward = np.asarray(obs.reward, dtype=np.float64)
             self.rho_bar[rows] = (1.0 - a) * self.rho_bar[rows] + a * reward[rows]
-            self._copy(np.asarray(obs.x), np.asarray(obs.y), live, rng)
+            self._copy(np.asarray(obs.x), np.asarray(obs.y), live, rng, obs.links)
 
     def _train(self, active_sets: NDArray[np.bool_]) -> None:
         """One LM update (``lm.iterations`` iterations) of the sets marked active.
@@ -190,8 +201,13 @@ class LearnedEstimator:
         y: NDArray[np.int64],
         live: NDArray[np.bool_],
         rng: np.random.Generator,
+        links: NDArray[np.bool_] | None = None,
     ) -> None:
-        """OCL copy rule: lower ``rho_bar`` copies its best neighbour's with probability ``pi``."""
+        """OCL copy rule: lower ``rho_bar`` copies its best neighbour's with probability ``pi``.
+
+        ``links`` ``[sender, receiver]``: under limited communication a neighbour can be
+        copied only if its message got through this step (None: always).
+        """
         pi = self.settings.pi
         if pi <= 0.0:
             return
@@ -201,6 +217,8 @@ class LearnedEstimator:
         )
         rho = self.rho_bar[ids]
         better = (dist <= 1) & (rho[None, :] > rho[:, None])
+        if links is not None:
+            better &= links[np.ix_(ids, ids)].T
         has = better.any(axis=1)
         if not has.any():
             return

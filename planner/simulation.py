@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.communication import CommStats, Communication, perfect_stats
 from planner.decision import DecisionContext, build_context, frame_of
 from planner.estimators import Observation, OccupancyEstimator
+from planner.exchange import Exchange
 from planner.headings import N_HEADINGS
 from planner.strategies import Strategy
 from planner.team import TeamState, queued_state
@@ -99,7 +101,13 @@ def decide(
 
     ``eta`` is needed only for ``q > 1`` (see :func:`planner.decision.build_context`).
     """
-    ctx = build_context(state, z, area, eta)
+    return choose(build_context(state, z, area, eta), state, strategy, rng)
+
+
+def choose(
+    ctx: DecisionContext, state: TeamState, strategy: Strategy, rng: np.random.Generator
+) -> tuple[NDArray[np.int64], DecisionContext]:
+    """Let ``strategy`` decide from ``ctx``, checking its moves; return moves and context."""
     moves = np.asarray(strategy.decide(ctx, state, rng), dtype=np.int64)
     name = type(strategy).__name__
     if moves.shape != (ctx.n,):
@@ -220,7 +228,8 @@ class StepRecord:
 
     ``info`` is None for step 0; ``counts`` (lx, ly) are the scans made at ``step``.
     ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior`` the a priori map's total
-    (before the start scan).
+    (before the start scan): the team's true certainty, from all scans. ``comms``: the step's
+    communication measures (each vehicle's believed certainty, messages, ...).
     """
 
     step: int
@@ -233,6 +242,7 @@ class StepRecord:
     n_alive: int
     counts: NDArray[np.int64]
     lost: tuple[int, ...] = field(default=())
+    comms: CommStats | None = None
 
 
 def run_search(
@@ -245,6 +255,7 @@ def run_search(
     *,
     estimator: OccupancyEstimator | None = None,
     losses: Iterable[Loss] = (),
+    communication: Communication | None = None,
 ) -> Iterator[StepRecord]:
     """Drive ``steps`` team steps from the a priori map, yielding a record per step (0 first).
 
@@ -253,7 +264,14 @@ def run_search(
     the observation of the decision of step ``t`` is passed to ``estimator.learn`` once its
     cells have been entered (after step ``t + q``, i.e. at ``t + 2`` for ``q = 1``).
     With ``params.reset_after_visits`` set, the training-phase reset rule applies after each scan.
+    Without ``communication``, or with perfect communication, this is the paper's shared map
+    (Sec. 4.3) and nothing else; otherwise :func:`run_local_search` decides from each vehicle's
+    own knowledge.
     """
+    if communication is not None and not communication.settings.perfect:
+        yield from run_local_search(state, z_prior, strategy, params, rng, steps,
+                                    estimator=estimator, losses=losses, comm=communication)
+        return
     loss_at: dict[int, list[int]] = {}
     for loss in losses:
         loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
@@ -266,7 +284,8 @@ def run_search(
     visits = counts.copy()
     if params.reset_after_visits is not None:
         z, visits = reset_visited(z, visits, params.reset_after_visits)
-    yield _record(0, state, z, None, counts, z0_total, params, tuple(loss_at.get(0, ())))
+    yield _perfect(_record(0, state, z, None, counts, z0_total, params,
+                           tuple(loss_at.get(0, ()))), params.area)
     pending = PendingDecisions(state.plan_ahead)
     for t in range(steps):
         lost_now = tuple(loss_at.get(t + 1, ()))
@@ -280,7 +299,83 @@ def run_search(
         if params.reset_after_visits is not None:
             visits = visits + info.counts
             z, visits = reset_visited(z, visits, params.reset_after_visits)
-        yield _record(t + 1, state, z, info, info.counts, z0_total, params, lost_now)
+        yield _perfect(_record(t + 1, state, z, info, info.counts, z0_total, params, lost_now),
+                       params.area)
+
+
+def run_local_search(
+    state: TeamState,
+    z_prior: NDArray[np.float64],
+    strategy: Strategy,
+    params: SearchParams,
+    rng: np.random.Generator,
+    steps: int,
+    *,
+    estimator: OccupancyEstimator | None,
+    losses: Iterable[Loss],
+    comm: Communication,
+) -> Iterator[StepRecord]:
+    """:func:`run_search` under limited communication: each vehicle decides from its own knowledge.
+
+    The world is the same (true map from all scans, true occupancies for learning, the
+    reset rule on true visits, broadcast to every map); the decisions read each vehicle's
+    own map and aged picture (``planner.knowledge``), and the messages are drawn from
+    ``comm.rng`` after every step's scans (``planner.exchange``). Plan-ahead ``q > 1`` is not
+    supported here.
+    """
+    if state.plan_ahead != 1:
+        raise ValueError("limited communication supports plan_ahead (q) = 1 only")
+    loss_at: dict[int, list[int]] = {}
+    for loss in losses:
+        loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
+    z0_total = total_uncertainty(z_prior)
+    if z0_total <= 0.0:
+        raise ValueError("the a priori map has no uncertainty to search")
+    if 0 in loss_at:
+        state = lose(state, loss_at[0])
+    area, eta, after = params.area, params.eta, params.reset_after_visits
+    net = Exchange(comm, area, z_prior, eta, state, steps + 1, z0_total)
+    z, counts = start_search(state, z_prior, params)
+    visits = counts.copy()
+    stats = net.step(0, state)
+    if after is not None:
+        z, visits = _reset(z, visits, after, net, 0)
+    rec = _record(0, state, z, None, counts, z0_total, params, tuple(loss_at.get(0, ())))
+    yield replace(rec, comms=stats)
+    pending = PendingDecisions(state.plan_ahead)
+    for t in range(steps):
+        lost_now = tuple(loss_at.get(t + 1, ()))
+        if lost_now:
+            state = lose(state, lost_now)
+        moves, ctx = choose(net.context(build_context(state, z, area), t), state, strategy, rng)
+        state = advance(state, moves)
+        z, counts, rewards = scan_team(z, state, area, eta)
+        stats = net.step(t + 1, state)
+        due = pending.push(ctx, moves)
+        if due is not None and estimator is not None:
+            obs = replace(observation(*due, state, rewards), links=net.links)
+            estimator.learn(obs, rng)
+        if after is not None:
+            visits = visits + counts
+            z, visits = _reset(z, visits, after, net, t + 1)
+        info = StepInfo(ctx, moves, state.x, state.y, state.o, counts, rewards)
+        rec = _record(t + 1, state, z, info, counts, z0_total, params, lost_now)
+        yield replace(rec, comms=stats)
+
+
+def _reset(
+    z: NDArray[np.float64], visits: NDArray[np.int64], after: int, net: Exchange, step: int
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The reset rule (:func:`reset_visited`) on the true map and every vehicle's map."""
+    net.reset(visits >= after, step)
+    return reset_visited(z, visits, after)
+
+
+def _perfect(rec: StepRecord, area: Area) -> StepRecord:
+    """``rec`` with the measures of perfect communication (every map is the shared one)."""
+    scanned = rec.state.alive & area.inside(rec.state.x, rec.state.y)
+    return replace(rec, comms=perfect_stats(rec.certainty, rec.state.alive, scanned,
+                                            rec.state.plan_ahead))
 
 
 class PendingDecisions:
