@@ -7,7 +7,9 @@ estimator, the scheduled losses, the targets' tracker and the Sec. 8 protocol.
 Random streams (reproducible from ``scenario.seed`` alone): one generator makes every planner
 draw, in this order: a learned estimator's initial weights, then the training phase (if any),
 then every decision's tie breaks and random moves; a second stream, spawned from the same seed,
-draws the targets' sensor readings, so adding targets leaves the vehicles' paths unchanged.
+draws the targets' sensor readings, so adding targets leaves the vehicles' paths unchanged; a
+third, spawned with it, draws the messages lost under limited ``[communication]`` (perfect
+communication draws nothing from it, and takes the shared-map path of ``run_search``).
 
 ``[learning]`` means the Sec. 8 protocol in every runner: a training phase of ``n_train`` steps
 on the grid (learning on, the reset rule; skipped when the strategy has nothing to learn), then
@@ -24,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario
+from planner.communication import Communication
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
 from planner.lookahead import LookaheadStrategy
@@ -47,7 +50,8 @@ class SearchParts:
     ``team``: the team at ``t = 0`` with its first queue; ``z_prior``: (lx, ly) a priori map
     before the start scan; ``steps``: the search's length (``learning.n_eval`` with a protocol);
     ``protocol``: the Sec. 8 phases, None without ``[learning]``; ``rng`` the planner's
-    generator and ``sense_rng`` the targets' sensor stream.
+    generator and ``sense_rng`` the targets' sensor stream; ``communication`` the
+    ``[communication]`` settings with their own stream (None without the section).
     """
 
     team: TeamState
@@ -61,6 +65,7 @@ class SearchParts:
     steps: int
     rng: np.random.Generator
     sense_rng: np.random.Generator
+    communication: Communication | None = None
     trained: list[TrainStep] | None = None
 
     def train(self) -> list[TrainStep]:
@@ -71,7 +76,7 @@ class SearchParts:
         if self.trained is None:
             self.trained = [] if self.protocol is None else train(
                 self.team.copy(), self.z_prior, self.strategy, self.params, self.rng,
-                self.protocol, self.estimator)
+                self.protocol, self.estimator, self.communication)
         return self.trained
 
     @property
@@ -84,7 +89,11 @@ def build_search(scenario: Scenario) -> SearchParts:
     """Build the search of ``scenario``: team, map, strategy, estimator, losses, targets, phases."""
     seeds = np.random.SeedSequence(scenario.seed)
     rng = np.random.default_rng(seeds)
-    sense_rng = np.random.default_rng(seeds.spawn(1)[0])
+    sense_seed, comm_seed = seeds.spawn(2)  # the first child is the one spawn(1) would give
+    sense_rng = np.random.default_rng(sense_seed)
+    settings = scenario.communication_settings
+    communication = None if settings is None else Communication(
+        settings, np.random.default_rng(comm_seed))
     estimator = build_estimator(scenario, rng)
     protocol = build_protocol(scenario, estimator)
     return SearchParts(
@@ -99,6 +108,7 @@ def build_search(scenario: Scenario) -> SearchParts:
         steps=scenario.steps if protocol is None else protocol.n_eval,
         rng=rng,
         sense_rng=sense_rng,
+        communication=communication,
     )
 
 

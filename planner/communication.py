@@ -74,7 +74,8 @@ class CommunicationSettings:
     def perfect(self) -> bool:
         """Whether every vehicle knows everything at once: the paper's assumption (Sec. 4.3)."""
         station_ok = self.station is None or self.station.range_cells is None
-        return self.range_cells is None and self.loss == 0.0 and self.delay_steps == 0 and station_ok
+        unlimited = self.range_cells is None and station_ok
+        return unlimited and self.loss == 0.0 and self.delay_steps == 0
 
     @property
     def silence_means_lost(self) -> bool:
@@ -89,7 +90,7 @@ class CommunicationSettings:
 def in_range(
     x: NDArray[np.int64], y: NDArray[np.int64], alive: NDArray[np.bool_], range_cells: float | None
 ) -> NDArray[np.bool_]:
-    """(n, n) bool ``[sender, receiver]``: both live, distinct, within ``range_cells`` (Chebyshev)."""
+    """Return (n, n) ``[sender, receiver]``: both live, distinct, within range (Chebyshev)."""
     both = alive[:, None] & alive[None, :]
     np.fill_diagonal(both, False)
     if range_cells is None:
@@ -99,7 +100,7 @@ def in_range(
 
 
 def survive(sent: NDArray[np.bool_], loss: float, rng: np.random.Generator) -> NDArray[np.bool_]:
-    """Which of the ``sent`` messages (any bool shape) get through; one draw each if ``loss > 0``."""
+    """Return which ``sent`` messages (any shape) get through; one draw each if ``loss > 0``."""
     if loss <= 0.0:
         return sent.copy()
     out = np.zeros_like(sent)

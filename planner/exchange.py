@@ -84,7 +84,7 @@ class Exchange:
         )
 
     def context(self, ctx: DecisionContext, step: int) -> DecisionContext:
-        """The decision context of ``step`` re-read from every vehicle's own knowledge."""
+        """Re-read the decision context of ``step`` from every vehicle's own knowledge."""
         return self.knowledge.local_context(ctx, step, self.comm.settings, self.linked)
 
     def reset(self, cells: NDArray[np.bool_], step: int) -> None:

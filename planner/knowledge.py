@@ -1,4 +1,4 @@
-"""Each vehicle's own knowledge (the paper's ``z^i`` and ``v^i``, Sec. 4.3): scan records and team picture.
+"""Each vehicle's own knowledge (the paper's ``z^i``, ``v^i``, Sec. 4.3): scan records and picture.
 
 *Scan records* ``(cell, step, vehicle)`` are facts, so merging is a set union: exact,
 idempotent and order-free. Every message carries its sender's whole knowledge of the vehicles
@@ -194,7 +194,7 @@ class TeamKnowledge:
         settings: CommunicationSettings,
         linked: NDArray[np.bool_] | None,
     ) -> DecisionContext:
-        """The team context ``ctx`` (own states) re-read from each vehicle's knowledge at ``step``.
+        """Re-read the team context ``ctx`` (own states) from each vehicle's knowledge at ``step``.
 
         ``z_k`` from the vehicle's own map; ``nu1``, ``competitors`` and ``others_share`` from
         its aged picture of the others (module docstring); ``linked`` the ground-station links.
@@ -219,7 +219,7 @@ class TeamKnowledge:
     def _picture_counts(
         self, ctx: DecisionContext, step: int, settings: CommunicationSettings
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Expected others in, able to reach, and (uniformly) choosing each candidate, (n, 3) each."""
+        """Count expected others in, able to reach, uniformly choosing each candidate, (n, 3)."""
         n, fr = self.n, frame_of(self.area)
         age = step - self.pic_step
         known = (self.pic_step >= 0) & ~np.eye(n, dtype=bool) & ctx.alive[:, None]
@@ -255,7 +255,8 @@ class TeamKnowledge:
 
 def _aged_states(
     kn: TeamKnowledge, si: NDArray[np.int64], sj: NDArray[np.int64], step: int
-) -> tuple[NDArray[np.int64], ...]:
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64],
+           NDArray[np.float64]]:
     """Distribution of each picture's vehicle at ``step + q``: rows ``(entry, x, y, o, p)``.
 
     The picture ``kn``'s ``[si, sj]`` gives the state at its step ``s`` and the queue to
@@ -288,7 +289,7 @@ def _aged_states(
         flat = fr.flat(x, y)
         keys = ((u * fr.size + flat) * 8 + o) * (top + 1) + rem
         uniq, inv = np.unique(keys, return_inverse=True)
-        p = np.bincount(inv.reshape(-1), weights=p, minlength=uniq.size)
+        p = np.asarray(np.bincount(inv.reshape(-1), weights=p, minlength=uniq.size), np.float64)
         rem, rest = uniq % (top + 1), uniq // (top + 1)
         o, rest = rest % 8, rest // 8
         flat, u = rest % fr.size, rest // fr.size
@@ -300,7 +301,8 @@ def _table(keys: NDArray[np.int64], values: NDArray[np.float64]) -> tuple[NDArra
                                                                         NDArray[np.float64]]:
     """Sorted distinct ``keys`` with their summed ``values`` (a sparse lookup table)."""
     uniq, inv = np.unique(keys, return_inverse=True)
-    return uniq, np.bincount(inv.reshape(-1), weights=values, minlength=uniq.size)
+    return uniq, np.asarray(np.bincount(inv.reshape(-1), weights=values, minlength=uniq.size),
+                            dtype=np.float64)
 
 
 def disagreement(maps: NDArray[np.float64], alive: NDArray[np.bool_]) -> float:

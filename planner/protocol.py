@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.communication import CommStats, Communication
 from planner.decision import DecisionContext
 from planner.estimators import AloneEstimator, Observation, OccupancyEstimator
 from planner.simulation import Loss, SearchParams, StepRecord, run_search
@@ -99,7 +100,8 @@ class EvalStep:
     cell scanned at an earlier step, plus all but one of several scans of one fresh cell.
     ``abs_error_sum`` / ``n_predictions``: prediction errors of the observations delivered
     at this step; ``packed_error_sum`` / ``n_packed`` the part of them made by vehicles in
-    packs (:func:`packed`). ``x, y, o, alive`` (n,) the team at this step.
+    packs (:func:`packed`). ``x, y, o, alive`` (n,) the team at this step; ``comms`` its
+    communication measures.
     """
 
     step: int
@@ -115,6 +117,7 @@ class EvalStep:
     y: NDArray[np.int64]
     o: NDArray[np.int64]
     alive: NDArray[np.bool_]
+    comms: CommStats | None = None
 
 
 @dataclass(frozen=True)
@@ -183,6 +186,7 @@ def train(
     rng: np.random.Generator,
     settings: ProtocolSettings,
     estimator: OccupancyEstimator | None,
+    communication: Communication | None = None,
 ) -> list[TrainStep]:
     """Run the training phase (learning on, the reset rule), then freeze the estimator.
 
@@ -196,7 +200,7 @@ def train(
         train_params = replace(params, reset_after_visits=settings.reset_after_visits)
         for rec in run_search(
             state.copy(), z_prior, strategy, train_params, rng, settings.n_train,
-            estimator=estimator,
+            estimator=estimator, communication=communication,
         ):
             steps.append(TrainStep(rec.step, rec.certainty, int(getattr(estimator, "copies", 0))))
     if learnable:
@@ -214,15 +218,18 @@ def run_protocol(
     estimator: OccupancyEstimator | None = None,
     losses: tuple[Loss, ...] = (),
     observe: Callable[[StepRecord], None] | None = None,
+    communication: Communication | None = None,
 ) -> ProtocolResult:
     """Run the training then the evaluation phase; ``estimator`` is the strategy's, if any.
 
     An estimator with a ``learning`` attribute (``planner.learning.LearnedEstimator``) is
     trained in the first phase and frozen for the second; scheduled ``losses`` apply to the
     evaluation phase, and ``observe`` (e.g. a targets' tracker) sees each evaluation record.
+    ``communication`` applies to both phases (``planner.communication``).
     """
     result = ProtocolResult()
-    result.train.extend(train(state, z_prior, strategy, params, rng, settings, estimator))
+    result.train.extend(
+        train(state, z_prior, strategy, params, rng, settings, estimator, communication))
     meter = ErrorMeter(estimator if estimator is not None else AloneEstimator())
     eval_params = replace(params, reset_after_visits=None)
     seen = np.zeros((params.area.lx, params.area.ly), dtype=bool)
@@ -236,6 +243,7 @@ def run_protocol(
         settings.n_eval,
         estimator=meter,
         losses=losses,
+        communication=communication,
     ):
         if observe is not None:
             observe(rec)
@@ -261,6 +269,7 @@ def run_protocol(
                 y=st.y.copy(),
                 o=st.o.copy(),
                 alive=st.alive.copy(),
+                comms=rec.comms,
             )
         )
     return result

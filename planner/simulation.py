@@ -366,7 +366,7 @@ def run_local_search(
 def _reset(
     z: NDArray[np.float64], visits: NDArray[np.int64], after: int, net: Exchange, step: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """The reset rule (:func:`reset_visited`) on the true map and every vehicle's map."""
+    """Apply the reset rule (:func:`reset_visited`) to the true map and every vehicle's map."""
     net.reset(visits >= after, step)
     return reset_visited(z, visits, after)
 

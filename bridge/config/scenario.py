@@ -47,6 +47,7 @@ from bridge.config.errors import (
     show,
 )
 from bridge.config.flight import FlightSpec
+from planner.communication import CommunicationSettings, GroundStation
 from planner.estimators import LearningMode
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES, MoveName
 from planner.layouts import south_edge_layout
@@ -322,6 +323,50 @@ class LearningSpec(_Model):
     lm: LMSpec = Field(default_factory=LMSpec)
 
 
+class StationSpec(_Model):
+    """``[communication.station]``: the ground station centralised learning (CL) needs."""
+
+    x: StrictFloat | StrictInt = Field(description="a cell column (may lie in the margin)")
+    y: StrictFloat | StrictInt = Field(description="a cell row (may lie in the margin)")
+    range_cells: StrictFloat | StrictInt | None = Field(
+        default=None, ge=0, description="a range >= 0 in cells (Chebyshev), or absent: unlimited"
+    )
+
+
+class CommunicationSpec(_Model):
+    """``[communication]``: radio range, loss, delay, relaying, ground station (default perfect).
+
+    See ``planner.communication`` for the model and ``planner.knowledge`` for what each
+    vehicle then knows. Grid runs only (flown runs refuse a limited one).
+    """
+
+    range_cells: StrictFloat | StrictInt | None = Field(
+        default=None, ge=0, description="a range >= 0 in cells (Chebyshev), or absent: unlimited"
+    )
+    loss: StrictFloat | StrictInt = Field(
+        default=0.0, ge=0, le=1, description="a probability in [0, 1] that a message is lost"
+    )
+    delay_steps: StrictInt = Field(default=0, ge=0, description="an integer >= 0 (steps)")
+    relay: bool = Field(
+        default=True, description="true (pass on everything known) or false (own news only)"
+    )
+    forget_after: StrictInt = Field(
+        default=5, ge=0, description="an integer >= 0 (steps a picture of another is kept)"
+    )
+    station: StationSpec | None = None
+
+    def settings(self) -> CommunicationSettings:
+        """Build the planner's communication settings."""
+        st = self.station
+        station = None if st is None else GroundStation(
+            float(st.x), float(st.y), None if st.range_cells is None else float(st.range_cells))
+        return CommunicationSettings(
+            range_cells=None if self.range_cells is None else float(self.range_cells),
+            loss=float(self.loss), delay_steps=self.delay_steps, relay=self.relay,
+            station=station, forget_after=self.forget_after,
+        )
+
+
 class LossSpec(_Model):
     """``[[losses]]``: vehicle ``vehicle`` (its id) is lost at step ``step``."""
 
@@ -390,6 +435,7 @@ class Scenario(_Model):
     targets: TargetsSpec | None = None
     flight: FlightSpec | None = None
     learning: LearningSpec | None = None
+    communication: CommunicationSpec | None = None
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -449,6 +495,7 @@ class Scenario(_Model):
             raise FieldProblem(
                 "strategy.estimator", "learned", "a [learning] section with it (mode, pi, ...)"
             )
+        self._check_communication(area)
         if self.targets is not None:
             for i, (tx, ty) in enumerate(self.targets.cells):
                 if not (0 <= tx < area.lx and 0 <= ty < area.ly):
@@ -458,6 +505,38 @@ class Scenario(_Model):
                         f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly}",
                     )
         return self
+
+    def _check_communication(self, area: Area) -> None:
+        """Refuse a ground station off the map, and limited communication where unsupported."""
+        comm = self.communication
+        if comm is None:
+            return
+        st = comm.station
+        m = area.margin
+        if st is not None and not (-m <= st.x < area.lx + m and -m <= st.y < area.ly + m):
+            raise FieldProblem(
+                "communication.station", {"x": st.x, "y": st.y},
+                f"a cell inside the area plus its margin ({-m} <= x < {area.lx + m}, "
+                f"{-m} <= y < {area.ly + m})",
+            )
+        if comm.settings().perfect:
+            return
+        if self.flight is not None:
+            raise FieldProblem(
+                "communication", "limited",
+                "perfect communication in flown runs (range_m from flown positions is not "
+                "built yet; remove [communication] or fly without [flight])",
+            )
+        if self.strategy.plan_ahead > 1:
+            raise FieldProblem(
+                "strategy.plan_ahead", self.strategy.plan_ahead,
+                "1 with limited [communication]",
+            )
+
+    @property
+    def communication_settings(self) -> CommunicationSettings | None:
+        """The planner's communication settings (None without a ``[communication]`` section)."""
+        return None if self.communication is None else self.communication.settings()
 
     # ----- derived objects -------------------------------------------------------------
 

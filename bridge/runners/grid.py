@@ -13,6 +13,7 @@ from typing import Any
 
 from bridge.build import build_search
 from bridge.config.scenario import Scenario
+from bridge.outputs.communication import CommLog
 from bridge.outputs.run_folder import RunFolder
 from bridge.outputs.targets import write_targets
 from bridge.outputs.training import write_training
@@ -66,10 +67,15 @@ def run_grid(
             folder.extra["protocol"] = write_training(
                 folder.path, parts.train(), parts.protocol, parts.copies)
         records = run_search(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
-                             parts.steps, estimator=parts.estimator, losses=parts.losses)
+                             parts.steps, estimator=parts.estimator, losses=parts.losses,
+                             communication=parts.communication)
+        comm_log = CommLog(folder.path, (grid.lx, grid.ly))
         try:
             for record in records:
                 state = record.state
+                if record.comms is not None:
+                    comm_log.add(record.step, record.certainty, record.comms,
+                                 *comm_log.scans(record.counts))
                 folder.record_step(
                     record.step,
                     total_uncertainty=record.total_uncertainty,
@@ -93,6 +99,9 @@ def run_grid(
                 if on_step is not None:
                     on_step(record.step)
         finally:
+            comm_log.close()
+            if scenario.communication is not None:
+                folder.extra["communication"] = comm_log.summary()
             if tracker is not None:
                 folder.extra["targets"] = write_targets(folder.path, tracker)
     summary = folder.summary("complete")

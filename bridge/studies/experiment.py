@@ -65,6 +65,7 @@ from bridge.config.scenario import (
     load_scenario,
     scenario_from_dict,
 )
+from bridge.outputs.communication import CommLog
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
@@ -275,7 +276,7 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
     observe = None if tracker is None else (
         lambda rec: tracker.observe(rec.counts, rec.step, sense_rng))
     result = run_protocol(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
-                          protocol, parts.estimator, parts.losses, observe)
+                          protocol, parts.estimator, parts.losses, observe, parts.communication)
     learning = scenario.learning
     learned = scenario.strategy.estimator_kind == "learned" and learning is not None
     summary = {
@@ -303,8 +304,16 @@ def run_protocol_scenario(scenario: Scenario) -> tuple[ProtocolResult, dict[str,
     return result, summary
 
 
-def write_run_tables(result: ProtocolResult, folder: Path) -> None:
-    """Write ``eval.csv``, ``paths.csv`` and ``train.csv`` of one run into ``folder``."""
+def write_run_tables(result: ProtocolResult, folder: Path, lx: int, ly: int) -> dict[str, Any]:
+    """Write ``eval.csv``, ``paths.csv``, ``train.csv``, ``communication.csv`` into ``folder``.
+
+    Returns the communication summary (``bridge.outputs.communication``).
+    """
+    with CommLog(folder, (lx, ly)) as log:
+        for r in result.eval:
+            if r.comms is not None:
+                log.add(r.step, r.certainty, r.comms, r.scans, r.repeat_scans)
+        comm = log.summary()
     with (folder / "eval.csv").open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(EVAL_COLUMNS)
@@ -333,6 +342,7 @@ def write_run_tables(result: ProtocolResult, folder: Path) -> None:
         w.writerow(("step", "certainty", "copies"))
         for t in result.train:
             w.writerow((t.step, f"{t.certainty:.6f}", t.copies))
+    return comm
 
 
 def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
@@ -352,7 +362,9 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    write_run_tables(result, tmp)
+    comm = write_run_tables(result, tmp, scenario.grid.lx, scenario.grid.ly)
+    if scenario.communication is not None:
+        fields["communication"] = comm
     summary = {
         "run_id": run.run_id,
         "base": run.base,
@@ -495,6 +507,8 @@ def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
     row = {k: summary.get(k) for k in RUN_COLUMNS_FIXED}
     for p in CERTAINTY_LEVELS:
         row[f"steps_to_{p}"] = summary.get("steps_to_certainty", {}).get(str(p))
+    for key, value in summary.get("communication", {}).items():
+        row[f"comm:{key}"] = value
     for key, value in summary.get("params", {}).items():
         row[f"param:{key}"] = json.dumps(value) if isinstance(value, dict | list) else value
     return row
