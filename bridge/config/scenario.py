@@ -328,9 +328,28 @@ class StationSpec(_Model):
 
     x: StrictFloat | StrictInt = Field(description="a cell column (may lie in the margin)")
     y: StrictFloat | StrictInt = Field(description="a cell row (may lie in the margin)")
-    range_cells: StrictFloat | StrictInt | None = Field(
-        default=None, ge=0, description="a range >= 0 in cells (Chebyshev), or absent: unlimited"
+    range_cells: StrictFloat | StrictInt | Literal["unlimited"] | None = Field(
+        default=None,
+        description='a range >= 0 in cells (Chebyshev), "unlimited", or absent: the radio range',
     )
+
+    @field_validator("range_cells")
+    @classmethod
+    def _non_negative(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative range."""
+        return _check_range(value)
+
+
+def _check_range(value: float | str | None) -> float | str | None:
+    """Refuse a negative range (``"unlimited"`` and None pass)."""
+    if isinstance(value, int | float) and value < 0:
+        raise FieldProblem("", value, 'a range >= 0 in cells, or "unlimited"')
+    return value
+
+
+def _cells(value: float | str | None) -> float | None:
+    """A range as the planner takes it: cells, or None for unlimited."""
+    return None if value is None or isinstance(value, str) else float(value)
 
 
 class CommunicationSpec(_Model):
@@ -340,8 +359,9 @@ class CommunicationSpec(_Model):
     vehicle then knows. Grid runs only (flown runs refuse a limited one).
     """
 
-    range_cells: StrictFloat | StrictInt | None = Field(
-        default=None, ge=0, description="a range >= 0 in cells (Chebyshev), or absent: unlimited"
+    range_cells: StrictFloat | StrictInt | Literal["unlimited"] | None = Field(
+        default=None,
+        description='a range >= 0 in cells (Chebyshev), "unlimited", or absent: unlimited',
     )
     loss: StrictFloat | StrictInt = Field(
         default=0.0, ge=0, le=1, description="a probability in [0, 1] that a message is lost"
@@ -355,13 +375,20 @@ class CommunicationSpec(_Model):
     )
     station: StationSpec | None = None
 
+    @field_validator("range_cells")
+    @classmethod
+    def _non_negative(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative range."""
+        return _check_range(value)
+
     def settings(self) -> CommunicationSettings:
         """Build the planner's communication settings."""
         st = self.station
+        radio = _cells(self.range_cells)
         station = None if st is None else GroundStation(
-            float(st.x), float(st.y), None if st.range_cells is None else float(st.range_cells))
+            float(st.x), float(st.y), radio if st.range_cells is None else _cells(st.range_cells))
         return CommunicationSettings(
-            range_cells=None if self.range_cells is None else float(self.range_cells),
+            range_cells=radio,
             loss=float(self.loss), delay_steps=self.delay_steps, relay=self.relay,
             station=station, forget_after=self.forget_after,
         )

@@ -585,8 +585,15 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         seeds=args.seeds,
     )
     if not args.no_report:
+        from bridge.studies.communication_report import (
+            is_communication_experiment,
+            write_communication_report,
+        )
         from bridge.studies.report import write_report
 
-        write_report(out)
+        if is_communication_experiment(out):
+            write_communication_report(out)
+        else:
+            write_report(out)
     sys.stdout.write(f"{out}\n")
     return 0
