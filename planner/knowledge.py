@@ -311,6 +311,6 @@ def disagreement(maps: NDArray[np.float64], alive: NDArray[np.bool_]) -> float:
     m = live.shape[0]
     if m < 2:
         return 0.0
-    weight = 2.0 * np.arange(m) - m + 1.0
-    total = float((weight[:, None] * live).sum())
+    k = np.arange(1, m, dtype=np.float64)  # a gap between sorted neighbours splits k | m - k
+    total = float(((k * (m - k))[:, None] * np.diff(live, axis=0)).sum())
     return total / (m * (m - 1) / 2 * maps.shape[1])

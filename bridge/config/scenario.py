@@ -348,7 +348,7 @@ def _check_range(value: float | str | None) -> float | str | None:
 
 
 def _cells(value: float | str | None) -> float | None:
-    """A range as the planner takes it: cells, or None for unlimited."""
+    """Convert a range to the planner's: cells, or None for unlimited."""
     return None if value is None or isinstance(value, str) else float(value)
 
 

@@ -82,7 +82,8 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     parts.train()
     n_steps = parts.steps if steps is None else steps
     rows = run_search(parts.team, parts.z_prior, parts.strategy, parts.params, parts.rng,
-                      n_steps, estimator=parts.estimator, losses=parts.losses)
+                      n_steps, estimator=parts.estimator, losses=parts.losses,
+                      communication=parts.communication)
     return np.array([r.certainty for r in rows])
 
 

@@ -1,4 +1,4 @@
-"""``report.md`` of a communication experiment (issue 14): degradation with range and loss, verdicts.
+"""``report.md`` of a communication experiment (issue 14): degradation with range and loss.
 
 Reads ``runs.csv`` of an experiment whose grid varies ``communication.range_cells`` and
 ``communication.loss`` (``scenarios/experiments/communication.toml``) and writes, into the same
@@ -56,7 +56,7 @@ def read_groups(out_dir: Path) -> dict[Key, list[dict[str, str]]]:
 
 
 def _values(rows: list[dict[str, str]], column: str) -> list[float | None]:
-    """A column of ``rows`` as floats (None where empty)."""
+    """Read a column of ``rows`` as floats (None where empty)."""
     return [float(r[column]) if r.get(column) not in (None, "") else None for r in rows]
 
 
@@ -108,7 +108,8 @@ def write_communication_report(out_dir: str | Path) -> Path:
         "",
     ]
     for level in LEVELS:
-        lines += [f"## Steps to {level} %", "", _matrix(groups, variants, ranges, losses, level), ""]
+        table_md = _matrix(groups, variants, ranges, losses, level)
+        lines += [f"## Steps to {level} %", "", table_md, ""]
     lines += ["## Disagreement and repeat scans", "", _side_table(groups, variants, ranges, losses),
               ""]
     if figure:
