@@ -1,4 +1,4 @@
-"""Limited communication: exact record merging, the perfect-communication twin, bad input, CL/OCL links."""
+"""Limited communication: exact merging, the perfect-communication twin, bad input, links."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 GRID_SHIPPED = [p for p in sorted(SCENARIOS.glob("*.toml")) if load_scenario(p).flight is None]
 STEPS = 40
 FORCED = CommunicationSettings(range_cells=1e9, forget_after=0)
-"""Perfect in effect (everyone in range, nothing lost, no delay) but through per-vehicle knowledge."""
+"""Perfect in effect (all in range, nothing lost, no delay) but through per-vehicle knowledge."""
 
 
 def _run(path: Path, comm: dict | None, forced: bool = False) -> list:
@@ -41,7 +41,7 @@ def _run(path: Path, comm: dict | None, forced: bool = False) -> list:
 
 @pytest.mark.parametrize("path", GRID_SHIPPED, ids=lambda p: p.stem)
 def test_perfect_communication_is_the_shared_map_bit_for_bit(path: Path) -> None:
-    """Twin: no section, the default section, and (q = 1) per-vehicle knowledge all agree exactly."""
+    """Twin: no section, the default one and (q = 1) per-vehicle knowledge agree exactly."""
     shared = _run(path, None)
     twins = [_run(path, {})]
     if load_scenario(path).strategy.plan_ahead == 1:

@@ -2,7 +2,7 @@
 
 A scenario file is TOML (or the JSON a run folder writes as ``scenario.resolved.json``) with
 top-level ``name``, ``description``, ``seed``, ``steps`` and the sections ``[area]``,
-``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]`` and ``[targets]``. Every key is
+``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]``, ``[targets]``, ``[learning]``, ``[communication]``. Every key is
 checked when the file is read; a bad file raises :class:`ScenarioError` whose message is one
 line naming the field path, the value given and what is accepted. Derived objects (the
 planner's ``Area``, the a priori map, start states, the strategy) are built from the

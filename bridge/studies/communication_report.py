@@ -103,8 +103,9 @@ def write_communication_report(out_dir: str | Path) -> Path:
         "Steps are evaluation steps to 90 / 98 % true certainty (from all scans), mean ± sd over",
         "seeds; `>` marks a mean over the runs that reached the level (the others never did in",
         "the evaluation phase). Range in cells (Chebyshev; the ground station has the same range).",
-        "`disagree` is the mean |z^i - z^j| over vehicle pairs and cells and steps; `repeat` the",
-        "share of scans that hit an already scanned cell.",
+        "`disagree` is the mean |z^i - z^j| over vehicle pairs, cells and steps; `repeat to 50 %`",
+        "the share of scans, up to 50 % certainty, that hit an already scanned cell; `kB / run`",
+        "the bytes of the delivered messages over the evaluation phase.",
         "",
     ]
     for level in LEVELS:
@@ -144,7 +145,7 @@ def _matrix(groups: dict[Key, list[dict[str, str]]], variants: list[str], ranges
 def _side_table(groups: dict[Key, list[dict[str, str]]], variants: list[str],
                 ranges: list[str], losses: list[str]) -> str:
     """Markdown table of disagreement, repeat share and bytes per step for each condition."""
-    rows = ["| strategy | range | loss | disagree | repeat | believed (final) | kB sent / run |",
+    rows = ["| strategy | range | loss | disagree | repeat to 50 % | believed (final) | kB / run |",
             "|---|---|---|---|---|---|---|"]
     for v in variants:
         for r in ranges:
@@ -153,7 +154,7 @@ def _side_table(groups: dict[Key, list[dict[str, str]]], variants: list[str],
                 if not g:
                     continue
                 dis = stat(_values(g, "comm:mean_disagreement")).mean
-                rep = stat(_values(g, "comm:repeat_share")).mean
+                rep = stat(_values(g, "overlap_50")).mean
                 bel = stat(_values(g, "comm:final_believed_mean")).mean
                 kb = stat(_values(g, "comm:bytes")).mean / 1e3
                 rows.append(f"| {v} | {r} | {lo} | {dis:.4f} | {rep:.3f} | {bel:.4f} | {kb:.0f} |")
