@@ -2,11 +2,12 @@
 
 A scenario file is TOML (or the JSON a run folder writes as ``scenario.resolved.json``) with
 top-level ``name``, ``description``, ``seed``, ``steps`` and the sections ``[area]``,
-``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]``, ``[targets]``, ``[learning]``, ``[communication]``. Every key is
-checked when the file is read; a bad file raises :class:`ScenarioError` whose message is one
-line naming the field path, the value given and what is accepted. Derived objects (the
-planner's ``Area``, the a priori map, start states, the strategy) are built from the
-validated model by its properties and ``build_*`` methods.
+``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]``, ``[targets]``, ``[flight]``,
+``[learning]`` and ``[communication]``. Every key is checked when the file is read; a bad
+file raises :class:`ScenarioError` whose message is one line naming the field path, the
+value given and what is accepted. Derived objects (the planner's ``Area``, the a priori map,
+start states, the strategy) are built from the validated model by its properties and
+``build_*`` methods.
 
 Conventions (SPEC.md): cells ``(x, y)``, ``x`` east in ``0..lx-1``, ``y`` north in
 ``0..ly-1``; headings ``0..7`` (or names ``N, NE, E, SE, S, SW, W, NW``) clockwise from north;
