@@ -190,3 +190,40 @@ def test_flown_scenario_refuses_limited_communication() -> None:
         scenario_from_dict(data, source="x", base_dir=SCENARIOS)
     data["communication"] = {}
     scenario_from_dict(data, source="x", base_dir=SCENARIOS)  # perfect: accepted
+
+
+def test_communication_experiment_writes_its_report(tmp_path: Path) -> None:
+    exp = tmp_path / "comm.toml"
+    base = (SCENARIOS / "paper-greedy.toml").as_posix()
+    small = '"team.count" = 4, "area.lx" = 8, "area.ly" = 8'
+    learned = 'strategy = { kind = "cooperative", estimator = "learned" }'
+    station = '"communication.station" = { x = 0, y = 0 }'
+    cl = 'learning = { mode = "cl", n_train = 4, n_eval = 30 }'
+    ocl = 'learning = { mode = "ocl", pi = 0.5, n_train = 4, n_eval = 30 }'
+    exp.write_text(f"""
+name = "comm-small"
+bases = ["{base}"]
+seeds = 2
+workers = 1
+[grid]
+"communication.range_cells" = ["unlimited", 1]
+"communication.loss" = [0.0, 0.5]
+[[variants]]
+name = "greedy"
+set = {{ {small}, strategy = {{ kind = "greedy" }}, learning = {{ n_train = 0, n_eval = 30 }} }}
+[[variants]]
+name = "cl"
+set = {{ {small}, {learned}, {station}, {cl} }}
+[[variants]]
+name = "ocl-0.5"
+set = {{ {small}, {learned}, {ocl} }}
+""", encoding="utf-8")
+    from bridge.studies.communication_report import write_communication_report
+    from bridge.studies.experiment import run_experiment
+
+    out = run_experiment(exp, out=tmp_path / "out", progress_bar=False)
+    report = write_communication_report(out).read_text(encoding="utf-8")
+    assert "## Steps to 90 %" in report and "OCL hold up better than CL" in report
+    assert "range 1" in report and (out / "degradation.png").is_file()
+    rows = (out / "runs.csv").read_text(encoding="utf-8").splitlines()
+    assert len(rows) == 1 + 3 * 2 * 2 * 2 and "comm:mean_disagreement" in rows[0]
