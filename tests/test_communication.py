@@ -27,8 +27,7 @@ FORCED = CommunicationSettings(range_cells=1e9, forget_after=0)
 
 def _run(path: Path, comm: dict | None, forced: bool = False) -> list:
     data = load_scenario(path, steps=STEPS).model_dump(mode="json")
-    if comm is not None:
-        data["communication"] = comm
+    data["communication"] = comm  # a shipped limited section is replaced too
     scenario = scenario_from_dict(data, source=path.stem, base_dir=path.parent)
     parts = build_search(scenario)
     parts.train()
