@@ -14,6 +14,7 @@ from typing import Any
 from bridge.build import area_report, build_search
 from bridge.config.scenario import Scenario
 from bridge.outputs.claim import Claim
+from bridge.outputs.communication import CommLog
 from bridge.outputs.run_folder import Output, RunFolder
 from bridge.outputs.signals import raise_if_stopping
 from bridge.outputs.targets import TARGET_FILES, write_targets
@@ -66,7 +67,14 @@ def run_grid(
     expected = [*(TARGET_FILES if tracker is not None else ()),
                 *(PLOT_FILES if plots else ()), *(("train.csv",) if parts.protocol else ())]
     folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
-    outputs: list[Output] = []
+    comm_log = CommLog(folder.path, (grid.lx, grid.ly))
+
+    def communication() -> None:
+        comm_log.close()
+        if scenario.communication is not None:
+            folder.extra["communication"] = comm_log.summary()
+
+    outputs: list[Output] = [("communication", communication)]
     if tracker is not None:
         outputs.append(("targets", lambda: folder.extra.update(
             targets=write_targets(folder.path, tracker))))
@@ -87,9 +95,12 @@ def run_grid(
                     folder.path, parts.train(), parts.protocol, parts.copies)
             records = run_search(parts.team, parts.z_prior, parts.strategy, parts.params,
                                  parts.rng, parts.steps, estimator=parts.estimator,
-                                 losses=parts.losses)
+                                 losses=parts.losses, communication=parts.communication)
             for record in records:
                 state = record.state
+                if record.comms is not None:
+                    comm_log.add(record.step, record.certainty, record.comms,
+                                 *comm_log.scans(record.counts))
                 folder.record_step(
                     record.step,
                     total_uncertainty=record.total_uncertainty,
