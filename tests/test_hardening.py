@@ -336,3 +336,22 @@ def test_a_model_listed_as_untrimmed_does_not_trim(model: str) -> None:
     assert model in UNTRIMMED_MODELS
     with pytest.raises(RuntimeError, match="trims in level flight at no speed"):
         measure_trim_range(model)
+
+
+@pytest.mark.parametrize("make", ["fifo", "folder", "huge", "deep"])
+def test_experiment_files_are_read_within_the_same_bounds(
+    tmp_path: Path, make: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An experiment file is read as a scenario is: no hang, no blow-up, one line, exit 2."""
+    path = tmp_path / "exp.toml"
+    if make == "fifo":
+        os.mkfifo(path)
+    elif make == "folder":
+        path.mkdir()
+    elif make == "huge":
+        path.write_text("# " + "x" * (5 << 20) + "\n", encoding="utf-8")
+    else:
+        path.write_text("a = " + "[" * 2000 + "]" * 2000 + "\n", encoding="utf-8")
+    assert main(["experiment", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {path}: "), err

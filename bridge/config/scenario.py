@@ -16,9 +16,6 @@ moves ``l``, ``f``, ``r``.
 
 from __future__ import annotations
 
-import json
-import stat
-import tomllib
 import warnings
 from collections.abc import Callable, Mapping
 from functools import cached_property
@@ -49,6 +46,7 @@ from bridge.config.errors import (
     check_vehicle_events,
     show,
 )
+from bridge.config.files import check_regular, one_line, read_document, shorten
 from bridge.config.flight import FlightSpec, Number
 from bridge.config.limits import (
     MAX_DAMPING,
@@ -58,7 +56,6 @@ from bridge.config.limits import (
     MAX_LM_ITERATIONS,
     MAX_MARGIN,
     MAX_MASK_BYTES,
-    MAX_SCENARIO_BYTES,
     MAX_SEED,
     MAX_SIDE,
     MAX_STEPS,
@@ -303,7 +300,7 @@ class AreaSpec(_Model):
         path = (base / value).resolve()
         if not path.exists():
             raise FieldProblem("", value, f"an existing file (looked for {path})")
-        _check_regular(path, MAX_MASK_BYTES, lambda accepted: FieldProblem("", value, accepted))
+        check_regular(path, MAX_MASK_BYTES, lambda accepted: FieldProblem("", value, accepted))
         if path.suffix.lower() not in (".csv", ".npy"):
             raise FieldProblem("", value, "a file ending in .csv or .npy")
         return str(path)
@@ -1090,29 +1087,6 @@ def _viable_advice(area: Area, x: np.int64, y: np.int64) -> str:
             f"a margin of {area.margin}; start further inside or widen area.margin")
 
 
-def _check_regular(path: Path, limit: int, problem: Callable[[str], Exception]) -> None:
-    """Refuse what is not a regular file of at most ``limit`` bytes (a FIFO, /dev/zero, a dir)."""
-    try:
-        info = path.stat()
-    except OSError as err:
-        raise problem(f"a readable file ({err.strerror})") from None
-    if not stat.S_ISREG(info.st_mode):
-        kind = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-        raise problem(f"a regular file ({path} is {kind})")
-    if info.st_size > limit:
-        size = show_bytes(info.st_size)
-        raise problem(f"a file of at most {show_bytes(limit)} ({path} has {size})")
-
-
-def _read_bounded(path: Path, limit: int) -> bytes:
-    """Read a regular file of at most ``limit`` bytes (checked again while reading)."""
-    with path.open("rb") as f:
-        data = f.read(limit + 1)
-    if len(data) > limit:
-        raise ValueError(f"{path} grew beyond {show_bytes(limit)} while read")
-    return data
-
-
 def _too_deep(data: Any, limit: int = MAX_DEPTH) -> str | None:
     """Find the key path of the first value nested deeper than ``limit`` levels (iteratively)."""
     stack: list[tuple[Any, str, int]] = [(data, "", 0)]
@@ -1134,7 +1108,7 @@ def read_mask(path: Path) -> NDArray[np.int64]:
     def problem(accepted: str) -> FieldProblem:
         return FieldProblem("prior_mask", str(path), accepted)
 
-    _check_regular(path, MAX_MASK_BYTES, problem)
+    check_regular(path, MAX_MASK_BYTES, problem)
     try:
         if path.suffix.lower() == ".npy":
             table = _read_npy(path)
@@ -1143,7 +1117,7 @@ def read_mask(path: Path) -> NDArray[np.int64]:
                 warnings.simplefilter("ignore")
                 table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
     except (OSError, ValueError, EOFError) as err:
-        raise problem(f"a readable table of 0/1 ({_one_line(err)})") from None
+        raise problem(f"a readable table of 0/1 ({one_line(err)})") from None
     if table.ndim != 2:
         raise FieldProblem(
             "prior_mask", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)"
@@ -1168,12 +1142,6 @@ def _read_npy(path: Path) -> NDArray[Any]:
     return np.asarray(np.load(path, allow_pickle=False))
 
 
-def _one_line(err: BaseException) -> str:
-    """Put an error's text on one line, shortened."""
-    text = " ".join(str(err).split())
-    return text if len(text) <= 120 else text[:117] + "..."
-
-
 # ----- reading files and turning pydantic errors into one line ---------------------------
 
 
@@ -1184,35 +1152,8 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     file's stem. Raises :class:`ScenarioError` with a one-line message on any problem.
     """
     path = Path(path)
-    if not path.exists():
-        raise ScenarioError(f"{path}: no such scenario file")
-    _check_regular(path, MAX_SCENARIO_BYTES, lambda accepted: ScenarioError(
-        f"{path}: expected {accepted} holding a TOML or JSON scenario"))
-    try:
-        text = _read_bounded(path, MAX_SCENARIO_BYTES).decode("utf-8")
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise ScenarioError(
-            f"{path}: not a text file (byte {err.start} is not UTF-8); expected a TOML or JSON "
-            "scenario"
-        ) from None
-    except ValueError as err:
-        raise ScenarioError(f"{path}: {err}") from None
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
-        raise ScenarioError(
-            f"{path}: not valid {path.suffix.lstrip('.').upper()}: {_one_line(err)}"
-        ) from None
-    except RecursionError:
-        raise ScenarioError(
-            f"{path}: {_deep_line(text)}: nested too deep to read; expected at most {MAX_DEPTH} "
-            "levels of tables and lists"
-        ) from None
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: expected a table of keys at the top level")
-
+    data = read_document(path, noun="scenario", holding="a TOML or JSON scenario",
+                         error=ScenarioError)
     data.pop("resolved", None)  # derived values a run folder adds; recomputed on load
     data.setdefault("name", path.stem)
     if seed is not None:
@@ -1220,35 +1161,6 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     if steps is not None:
         data = _with_steps(data, steps)
     return scenario_from_dict(data, source=str(path), base_dir=path.parent)
-
-
-def _deep_line(text: str) -> str:
-    """Name where brackets nest deepest in a file's text: the key opening that line, its number.
-
-    A rough scan (quotes on one line are skipped) for the message of a file too deep to parse.
-    """
-    depth, deepest, line_no, key = 0, -1, 1, "(top level)"
-    where = key
-    for number, line in enumerate(text.splitlines(), start=1):
-        quote = ""
-        for ch in line:
-            if quote:
-                quote = "" if ch == quote else quote
-            elif ch in "\"'":
-                quote = ch
-            elif ch in "[{":
-                depth += 1
-            elif ch in "]}":
-                depth -= 1
-            if depth > deepest:
-                deepest, line_no = depth, number
-                where = line.split("=", 1)[0].strip(" [{\t") if "=" in line else key
-    return f"{_shorten(where) or '(top level)'} (line {line_no})"
-
-
-def _shorten(where: str) -> str:
-    """Cut a key path to its first 60 characters."""
-    return where if len(where) <= 60 else where[:57] + "..."
 
 
 def _with_steps(data: dict[str, Any], steps: int) -> dict[str, Any]:
@@ -1286,7 +1198,7 @@ def scenario_from_dict(
     """Validate a parsed scenario; ``base_dir`` resolves relative file paths (the mask)."""
     if (deep := _too_deep(dict(data))) is not None:
         raise ScenarioError(
-            f"{source}: {_shorten(deep)}: nested more than {MAX_DEPTH} levels deep; expected at "
+            f"{source}: {shorten(deep)}: nested more than {MAX_DEPTH} levels deep; expected at "
             f"most {MAX_DEPTH} levels of tables and lists (the schema's deepest is 4)"
         )
     try:

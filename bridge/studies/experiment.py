@@ -57,7 +57,6 @@ import os
 import shutil
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -66,6 +65,7 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
+from bridge.config.files import read_document
 from bridge.config.scenario import (
     Scenario,
     ScenarioError,
@@ -183,19 +183,8 @@ class RunSpec:
 def load_experiment(path: str | Path) -> ExperimentSpec:
     """Read and validate an experiment file; raises ExperimentError with a one-line message."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ExperimentError(f"{path}: no such experiment file") from None
-    except OSError as err:
-        raise ExperimentError(f"{path}: cannot read the experiment file ({err.strerror})") from None
-    except UnicodeDecodeError as err:
-        raise ExperimentError(
-            f"{path}: not a text file (byte {err.start} is not UTF-8); expected a TOML "
-            "experiment file"
-        ) from None
-    except tomllib.TOMLDecodeError as err:
-        raise ExperimentError(f"{path}: not valid TOML: {err}") from None
+    data = read_document(path, noun="experiment", holding="a TOML experiment file",
+                         error=ExperimentError)
     try:
         return ExperimentSpec.model_validate(data)
     except ValidationError as err:
