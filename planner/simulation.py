@@ -272,14 +272,7 @@ def run_search(
         yield from run_local_search(state, z_prior, strategy, params, rng, steps,
                                     estimator=estimator, losses=losses, comm=communication)
         return
-    loss_at: dict[int, list[int]] = {}
-    for loss in losses:
-        loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
-    z0_total = total_uncertainty(z_prior)
-    if z0_total <= 0.0:
-        raise ValueError("the a priori map has no uncertainty to search")
-    if 0 in loss_at:
-        state = lose(state, loss_at[0])
+    loss_at, z0_total, state = _search_start(state, z_prior, losses)
     z, counts = start_search(state, z_prior, params)
     visits = counts.copy()
     if params.reset_after_visits is not None:
@@ -301,6 +294,21 @@ def run_search(
             z, visits = reset_visited(z, visits, params.reset_after_visits)
         yield _perfect(_record(t + 1, state, z, info, info.counts, z0_total, params, lost_now),
                        params.area)
+
+
+def _search_start(
+    state: TeamState, z_prior: NDArray[np.float64], losses: Iterable[Loss]
+) -> tuple[dict[int, list[int]], float, TeamState]:
+    """Losses by step, the prior's total ``Z_prior`` and the team less the vehicles lost at 0."""
+    loss_at: dict[int, list[int]] = {}
+    for loss in losses:
+        loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
+    z0_total = total_uncertainty(z_prior)
+    if z0_total <= 0.0:
+        raise ValueError("the a priori map has no uncertainty to search")
+    if 0 in loss_at:
+        state = lose(state, loss_at[0])
+    return loss_at, z0_total, state
 
 
 def run_local_search(
@@ -325,14 +333,7 @@ def run_local_search(
     """
     if state.plan_ahead != 1:
         raise ValueError("limited communication supports plan_ahead (q) = 1 only")
-    loss_at: dict[int, list[int]] = {}
-    for loss in losses:
-        loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
-    z0_total = total_uncertainty(z_prior)
-    if z0_total <= 0.0:
-        raise ValueError("the a priori map has no uncertainty to search")
-    if 0 in loss_at:
-        state = lose(state, loss_at[0])
+    loss_at, z0_total, state = _search_start(state, z_prior, losses)
     area, eta, after = params.area, params.eta, params.reset_after_visits
     net = Exchange(comm, area, z_prior, eta, state, steps + 1, z0_total)
     z, counts = start_search(state, z_prior, params)
