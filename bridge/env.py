@@ -29,7 +29,18 @@ by the scan at ``t+1``, Eq. 7 with the true occupancy, ``z(c, t) (1 - eta**m) / 
 
 Episode end: every agent is terminated when the certainty reaches ``target`` (an override,
 default 0.98, the highest level runs report; None: never) and truncated after the scenario's
-``steps``. With a ``[flight]`` section the scenario is refused (flown stepping is not built).
+``steps``.
+
+Flown (a ``[flight]`` section): ``step`` flies the step with JSBSim through
+:class:`bridge.loop.closed_loop.FlownWorld`, the loop ``uavsearch run`` flies, with the agents'
+moves as the decision. The map is updated from the flown scans only, and rewards are each
+agent's share of what its flown scans removed (:func:`bridge.loop.sensing.scan_shares`; with a
+footprint every cell it saw counts). The next observation starts from the flown cells and
+headings (an aircraft off plan re-planned from where it is). An aircraft lost in flight (crash,
+stall, NaN, left the area) is terminated and leaves ``agents``. ``env.world.log`` holds the
+flight so far (:meth:`~bridge.loop.flight_log.FlightLog.record`). The fleet is released by
+``close()``, by the next ``reset()``, and when flying a step raises; an action refused as
+invalid changes nothing and leaves the env usable.
 
 Seeding: ``reset(seed=s)`` runs the scenario with seed ``s``; ``reset()`` uses the scenario's
 seed. The env itself draws nothing; ``env.np_random`` is the run's planner generator (as
@@ -52,6 +63,8 @@ from pettingzoo import ParallelEnv
 
 from bridge.build import SearchParts, StrategySetup, build_search
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.loop.closed_loop import FlownWorld
+from bridge.loop.preflight import FlightProfile, preflight
 from planner.certainty import reaches
 from planner.decision import DecisionContext, build_context
 from planner.headings import MOVE_NAMES
@@ -134,9 +147,6 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         window: int = DEFAULT_WINDOW,
         target: float | None = DEFAULT_TARGET,
     ) -> None:
-        if scenario.flight is not None:
-            raise ScenarioError(f"{scenario.name}: flight: the environment steps the grid only; "
-                                "remove [flight] (flown stepping is not built yet)")
         if scenario.strategy.plan_ahead != 1:
             raise ScenarioError(f"{scenario.name}: strategy.plan_ahead = "
                                 f"{scenario.strategy.plan_ahead}: expected 1 (the env's timing "
@@ -148,6 +158,9 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         self.scenario = scenario
         self.window = window
         self.target = target
+        self.profile: FlightProfile | None = (
+            None if scenario.flight is None else preflight(scenario, source=scenario.name))
+        self.world: FlownWorld | None = None
         n = scenario.team.n_vehicles
         self.possible_agents = [agent_name(k) for k in range(n)]
         self.agents: list[str] = []
@@ -184,20 +197,12 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
     ) -> tuple[dict[str, Obs], dict[str, dict[str, Any]]]:
         """Start the search (scenario seed, or ``seed``): start scan at ``t = 0``."""
         scenario = self.scenario if seed is None else self.scenario.with_overrides(seed=seed)
-        parts = build_search(scenario)
-        parts.train()
-        self.parts = parts
-        self.np_random = parts.rng
-        self._loss_at: dict[int, list[int]] = {}
-        for loss in parts.losses:
-            self._loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
-        self._z0 = total_uncertainty(parts.z_prior)
-        self.team = lose(parts.team, self._loss_at.get(0, ()))
-        self.z, _ = start_search(self.team, parts.z_prior, parts.params)
+        self.close()
         self.t = 0
         self.metrics = []
-        self._record()
-        self.team = lose(self.team, self._loss_at.get(1, ()))
+        self.parts = (self._start_grid(scenario) if self.profile is None
+                      else self._start_flown(scenario, self.profile))
+        self.np_random = self.parts.rng
         self._decide_context()
         self.agents = [agent_name(int(k)) for k in self.team.ids[self.team.alive]]
         obs = self._observations()
@@ -211,17 +216,14 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
             raise RuntimeError("call reset() before step()")
         acting = list(self.agents)
         moves = self._moves(actions)
-        self.team = advance(self.team, moves)
-        self.z, _, rewards = scan_team(self.z, self.team, self.parts.params.area,
-                                       self.parts.params.eta)
+        rewards, n_alive = (self._move(self.parts, moves) if self.world is None
+                            else self._fly(self.world, moves))
         self.t += 1
-        certainty = self._record()
-        lost = set(self._loss_at.get(self.t + 1, ()))
-        self.team = lose(self.team, lost)
+        certainty = self._record(n_alive)
         done = self.target is not None and reaches(certainty, 100.0 * self.target)
         out_of_steps = self.t >= self.parts.steps
         index = {agent_name(int(k)): i for i, k in enumerate(self.team.ids)}
-        terms = {a: done or int(self.team.ids[index[a]]) in lost for a in acting}
+        terms = {a: done or not self.team.alive[index[a]] for a in acting}
         truncs = {a: out_of_steps and not terms[a] for a in acting}
         self.agents = [a for a in acting if not (terms[a] or truncs[a])]
         self._decide_context()
@@ -236,9 +238,61 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         return np.concatenate([self.z.ravel(), team.ravel()])
 
     def close(self) -> None:
-        """Nothing to release."""
+        """Release the flown search's aircraft and worker processes (grid: nothing to release)."""
+        if self.world is not None:
+            self.world.close()
 
     # ----- internals -----------------------------------------------------------------------
+
+    def _start_grid(self, scenario: Scenario) -> SearchParts:
+        """Start the search on the grid: start scan at ``t = 0``, losses at 0 and 1 applied."""
+        parts = build_search(scenario)
+        parts.train()
+        self._loss_at: dict[int, list[int]] = {}
+        for loss in parts.losses:
+            self._loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
+        self._z0 = total_uncertainty(parts.z_prior)
+        self.team = lose(parts.team, self._loss_at.get(0, ()))
+        self.z, _ = start_search(self.team, parts.z_prior, parts.params)
+        self._record(self.team.n_alive)
+        self.team = lose(self.team, self._loss_at.get(1, ()))
+        return parts
+
+    def _start_flown(self, scenario: Scenario, profile: FlightProfile) -> SearchParts:
+        """Start the flown search: aircraft trimmed over their start cells, start scan."""
+        world = FlownWorld(scenario, profile=profile)
+        self.world = world
+        try:
+            start = world.start()
+        except BaseException:
+            world.close()
+            raise
+        self._z0 = world.z0_total
+        self.z = world.z
+        self._record(int(start.alive.sum()))
+        self.team = world.state
+        return world.parts
+
+    def _fly(
+        self, world: FlownWorld, moves: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], int]:
+        """Fly the step ``t -> t+1`` (closing the fleet if it fails); rewards, live count."""
+        try:
+            flown = world.step(moves)
+        except BaseException:
+            world.close()
+            raise
+        self.z, self.team = world.z, world.state
+        return flown.rewards, int(flown.alive.sum())
+
+    def _move(
+        self, parts: SearchParts, moves: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], int]:
+        """Move the team to its ``t+1`` cells on the grid and scan; rewards, live count."""
+        team = advance(self.team, moves)
+        self.z, _, rewards = scan_team(self.z, team, parts.params.area, parts.params.eta)
+        self.team = lose(team, self._loss_at.get(self.t + 2, ()))
+        return rewards, team.n_alive
 
     def _decide_context(self) -> None:
         """Build the q = 1 decision context of step ``t`` (vehicles' ``t+1`` states, ``z(t)``)."""
@@ -285,13 +339,13 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
             out[a] = by_name[a] if a in by_name else _zeros(space)
         return out
 
-    def _record(self) -> float:
+    def _record(self, n_alive: int) -> float:
         """Append step ``t``'s metrics row (as in ``metrics.csv``); return the certainty."""
         total = total_uncertainty(self.z)
         certainty = 1.0 - total / self._z0
         full = int(np.count_nonzero(fully_searched(self.z, self.scenario.sensor.C)))
         self.metrics.append({"step": self.t, "total_uncertainty": total, "certainty": certainty,
-                             "fully_searched_cells": full, "live_vehicles": self.team.n_alive})
+                             "fully_searched_cells": full, "live_vehicles": n_alive})
         return certainty
 
     def _info(self) -> dict[str, Any]:

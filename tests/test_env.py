@@ -127,11 +127,7 @@ def test_reaching_the_target_terminates_everyone(tmp_path: Path) -> None:
     assert env.metrics[-2]["certainty"] < 0.5
 
 
-def test_flight_and_bad_overrides_are_refused(tmp_path: Path, tiny_flight_toml) -> None:
-    flown = tmp_path / "flown.toml"
-    flown.write_text(tiny_flight_toml("f", 3))
-    with pytest.raises(ScenarioError, match="flight"):
-        parallel_env(flown)
+def test_bad_overrides_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="unknown override"):
         parallel_env(tiny(tmp_path), windw=3)
     data = {"name": "q2", "steps": 5, "area": {"lx": 5, "ly": 5}, "sensor": {"eta": 0.5, "C": 0.02},

@@ -35,7 +35,6 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,18 +45,17 @@ from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
 from bridge.loop.flight_log import FlightLog, FlownStep, StepEvent
 from bridge.loop.preflight import FlightProfile
-from bridge.loop.sensing import SensedStep, scan_counts, sense_step
+from bridge.loop.sensing import SensedStep, scan_counts, scan_looks, scan_shares, sense_step
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
 from bridge.loop.waypoints import step_orders
 from bridge.outputs.flight_records import FlightRecord, LossRecord
 from flight.fleet import Fleet
-from planner.decision import DecisionContext
 from planner.simulation import advance, decide, lose, replace_states, run_search
 from planner.team import TeamState
 from planner.uncertainty import scan, total_uncertainty
 
-__all__ = ["KEEP_IN_M", "StepEvent", "fly_search", "grid_only_certainty"]
+__all__ = ["KEEP_IN_M", "FlownWorld", "StepEvent", "fly_search", "grid_only_certainty"]
 
 ProgressFn = Callable[[StepEvent], None]
 """Called after every flown step (and once for step 0, the start)."""
@@ -78,24 +76,15 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     return np.array([r.certainty for r in rows])
 
 
-@dataclass(frozen=True)
-class PlannedStep:
-    """The plan verb's result: the decision made at ``t`` and the team scheduled at ``t+1``."""
-
-    ctx: DecisionContext
-    moves: NDArray[np.int64]
-    scheduled: TeamState
-
-
-def plan(state: TeamState, z: NDArray[np.float64], parts: SearchParts) -> PlannedStep:
-    """Decide the move ``t+q -> t+q+1`` of every live vehicle, then schedule the team at ``t+1``."""
+def plan(state: TeamState, z: NDArray[np.float64], parts: SearchParts) -> NDArray[np.int64]:
+    """Decide with the scenario's strategy the move ``t+q -> t+q+1`` of every live vehicle."""
     params = parts.params
-    moves, ctx = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
-    return PlannedStep(ctx, moves, advance(state, moves))
+    moves, _ = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
+    return moves
 
 
 def update(
-    t1: int, z: NDArray[np.float64], planned: PlannedStep, sensed: SensedStep,
+    t1: int, z: NDArray[np.float64], scheduled: TeamState, sensed: SensedStep,
     setup: FlightSetup, parts: SearchParts, z0_total: float,
 ) -> tuple[NDArray[np.float64], TeamState, FlownStep]:
     """Update the map from the flown scans only and the team from the flown states.
@@ -104,8 +93,9 @@ def update(
     are, their queue the allowed move nearest to straight on) and the record of the step.
     """
     frame, area, eta = setup.frame, parts.params.area, parts.params.eta
-    scheduled, alive = planned.scheduled, sensed.alive
-    counts = scan_counts(frame, sensed.east, sensed.north, alive, setup.footprint_radius_m)
+    alive = sensed.alive
+    looked = scan_looks(frame, sensed.east, sensed.north, alive, setup.footprint_radius_m)
+    counts = np.asarray(looked.sum(axis=0, dtype=np.int64))
     new_z = scan(z, counts, eta)
     visit, in_box, off_plan = plan_adherence(frame, scheduled, sensed, setup.tolerance_m)
     state = dataclasses.replace(scheduled, alive=alive)
@@ -117,8 +107,95 @@ def update(
         x=sensed.x, y=sensed.y, o=sensed.o, alive=alive, counts=counts,
         scheduled=scheduled, visit=visit, in_box=in_box,
         off_plan=off_plan, ordered=scheduled.alive.copy(), flown=sensed.flown,
+        rewards=scan_shares(z, looked, eta),
     )
     return new_z, state, record
+
+
+class FlownWorld:
+    """A flown search held between steps, so that its caller chooses the moves of each step.
+
+    :func:`fly_search` drives it with the scenario's strategy, :mod:`bridge.env` with its
+    agents' actions; both fly, sense and update through the same :meth:`step`.
+    :meth:`start` makes the start scan and the fleet (worker processes with ``workers > 1``),
+    which :meth:`close` releases: call it however the search ends. Between steps ``state`` is
+    the team at ``t`` (flown cells and headings, the scheduled losses reaching ``t+1`` already
+    applied) and ``z`` the map ``z(t)``: what the decision of step ``t`` starts from.
+    Arguments as :func:`fly_search`'s.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        steps: int | None = None,
+        workers: int | None = None,
+        log: FlightLog | None = None,
+        profile: FlightProfile | None = None,
+        parts: SearchParts | None = None,
+    ) -> None:
+        self.wall_start = time.perf_counter()
+        self.scenario = scenario
+        self.log = FlightLog() if log is None else log
+        self.setup = flight_setup(scenario, profile, workers=workers)
+        self.parts = build_search(scenario) if parts is None else parts
+        self.parts.train()
+        self.n_steps = self.parts.steps if steps is None else steps
+        self.state = self.parts.team
+        self.z = self.parts.z_prior
+        self.z0_total = total_uncertainty(self.parts.z_prior)
+        self.up = self.setup.frame.layer_altitude(np.arange(self.state.n))
+        self.t = 0
+        self.fleet: Fleet | None = None
+
+    def start(self) -> StepEvent:
+        """Start at ``t = 0``: every aircraft trimmed over its start cell's centre scans it."""
+        setup, state, log = self.setup, self.state, self.log
+        e0, n0 = setup.frame.cell_centre(state.x, state.y)
+        counts0 = scan_counts(setup.frame, e0, n0, state.alive, setup.footprint_radius_m)
+        self.z = scan(self.parts.z_prior, counts0, self.parts.params.eta)
+        log.begin(setup, self.scenario, state.ids.copy(), self.n_steps, self.z, self.z0_total,
+                  state, self.wall_start)
+        self.fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
+        log.flying_start = time.perf_counter()
+        self._lose_scheduled(1)
+        return StepEvent(0, self.z, log.certainty[0], state.x, state.y, state.o, state.alive,
+                         counts0)
+
+    def step(self, moves: NDArray[np.int64]) -> FlownStep:
+        """Queue ``moves`` (n,), fly ``t -> t+1`` and update from the flown scans; the record.
+
+        ``moves`` are the decision of step ``t``, for ``t+q -> t+q+1`` (checked by the caller).
+        """
+        if self.fleet is None:
+            raise RuntimeError("FlownWorld.step: no fleet flying (not started, or closed)")
+        setup, t, dt = self.setup, self.t, self.setup.dt_step_s
+        scheduled = advance(self.state, moves)
+        orders = step_orders(setup.frame, scheduled, t, dt, setup.tolerance_m, self.up,
+                             setup.faults)
+        results = self.fleet.step(orders)
+        sensed = sense_step(setup.frame, results, scheduled, self.state.ids, t, dt)
+        self.z, self.state, record = update(t + 1, self.z, scheduled, sensed, setup,
+                                            self.parts, self.z0_total)
+        self.log.add(record)
+        self.t = t + 1
+        self._lose_scheduled(t + 2)
+        return record
+
+    def close(self) -> None:
+        """Shut the aircraft (and worker processes) down and take their solver figures."""
+        if self.fleet is None:
+            return
+        self.log.flying_end = time.perf_counter()
+        self.fleet.close()
+        self.log.solver_stats = self.fleet.solver_stats()
+        self.fleet = None
+
+    def _lose_scheduled(self, step: int) -> None:
+        """Apply the ``[[losses]]`` of ``step`` before its step is decided, if it is flown."""
+        if step <= self.n_steps:
+            self.state = scheduled_losses(self.state, self.setup.losses, step, self.setup.frame,
+                                          self.up, self.log.lost, self.setup.dt_step_s)
 
 
 def fly_search(
@@ -143,46 +220,21 @@ def fly_search(
     ``KeyboardInterrupt`` or a failing aircraft stack; the aircraft (and worker processes) are
     shut down before the exception leaves.
     """
-    log = FlightLog() if log is None else log
-    wall_start = time.perf_counter()
-    setup = flight_setup(scenario, profile, workers=workers)
-    frame, dt = setup.frame, setup.dt_step_s
-    parts = build_search(scenario) if parts is None else parts
-    parts.train()
-    n_steps = parts.steps if steps is None else steps
-    eta = parts.params.eta
-    state = parts.team
-    # t = 0: every aircraft starts trimmed over its start cell's centre and scans it.
-    e0, n0 = frame.cell_centre(state.x, state.y)
-    counts0 = scan_counts(frame, e0, n0, state.alive, setup.footprint_radius_m)
-    z = scan(parts.z_prior, counts0, eta)
-    z0_total = total_uncertainty(parts.z_prior)
-    log.begin(setup, scenario, state.ids.copy(), n_steps, z, z0_total, state, wall_start)
-    up = frame.layer_altitude(np.arange(state.n))
-    fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
-    log.flying_start = time.perf_counter()
+    world = FlownWorld(scenario, steps=steps, workers=workers, log=log, profile=profile,
+                       parts=parts)
     try:
+        start = world.start()
         if progress is not None:
-            progress(StepEvent(0, z, log.certainty[0], state.x, state.y, state.o, state.alive,
-                               counts0))
-        for t in range(n_steps):
-            state = scheduled_losses(state, setup.losses, t + 1, frame, up, log.lost, dt)
-            planned = plan(state, z, parts)
-            orders = step_orders(frame, planned.scheduled, t, dt, setup.tolerance_m, up,
-                                 setup.faults)
-            results = fleet.step(orders)
-            sensed = sense_step(frame, results, planned.scheduled, state.ids, t, dt)
-            z, state, record = update(t + 1, z, planned, sensed, setup, parts, z0_total)
-            log.add(record)
+            progress(start)
+        for _ in range(world.n_steps):
+            record = world.step(plan(world.state, world.z, world.parts))
             if progress is not None:
                 progress(record)
-            if not state.alive.any():
+            if not record.alive.any():
                 break
     finally:
-        log.flying_end = time.perf_counter()
-        fleet.close()
-        log.solver_stats = fleet.solver_stats()
-    return log.record()
+        world.close()
+    return world.log.record()
 
 
 def scheduled_losses(

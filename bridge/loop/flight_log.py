@@ -125,7 +125,8 @@ class FlownStep(StepEvent):
 
     ``scheduled``: the team at ``t+1`` as planned; ``visit`` / ``in_box`` / ``off_plan``: (n,)
     scheduled cell flown, inside its waypoint box, re-planned from the flown state;
-    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures.
+    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures;
+    ``rewards``: (n,) each vehicle's share of the uncertainty its flown scans removed (Eq. 7).
     """
 
     scheduled: TeamState
@@ -134,6 +135,7 @@ class FlownStep(StepEvent):
     off_plan: NDArray[np.bool_]
     ordered: NDArray[np.bool_]
     flown: StepFlown
+    rewards: NDArray[np.float64]
 
 
 class StepFlown:

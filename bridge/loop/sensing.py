@@ -44,6 +44,21 @@ def scan_counts(
     ``east``, ``north``: ``(n,)`` or ``(n, k)`` m (k samples per vehicle); ``alive``: ``(n,)``
     bool. Each vehicle contributes at most one look to a cell per call.
     """
+    looked = scan_looks(frame, east, north, alive, footprint_radius_m)
+    return np.asarray(looked.sum(axis=0, dtype=np.int64))
+
+
+def scan_looks(
+    frame: GridFrame,
+    east: ArrayLike,
+    north: ArrayLike,
+    alive: ArrayLike,
+    footprint_radius_m: float | None = None,
+) -> NDArray[np.bool_]:
+    """Which searched cells each vehicle looked at, ``(n, lx, ly)`` bool (see :func:`scan_counts`).
+
+    Kept per vehicle so that each one's share of the uncertainty removed can be told apart.
+    """
     e = np.asarray(east, dtype=np.float64)
     nn = np.asarray(north, dtype=np.float64)
     live = np.asarray(alive, dtype=bool)
@@ -84,7 +99,7 @@ def scan_counts(
     inside = area.inside(x, y)
     looked = np.zeros((n, area.lx, area.ly), dtype=bool)
     looked[v[inside], x[inside], y[inside]] = True
-    return np.asarray(looked.sum(axis=0, dtype=np.int64))
+    return looked
 
 
 @dataclass
@@ -189,3 +204,18 @@ def _loss_of(frame: GridFrame, r: StepResult, t_end: float) -> tuple[str | None,
     if f["t"].size == 0 or f["t"][-1] < t_end - 0.5:
         return "stopped early", float(f["t"][-1]) if f["t"].size else t_end
     return None, t_end
+
+
+def scan_shares(
+    z: NDArray[np.float64], looked: NDArray[np.bool_], eta: float
+) -> NDArray[np.float64]:
+    """Each vehicle's share of the uncertainty its looks removed, ``(n,)``.
+
+    Eq. 7 with the true occupancy, summed over the cells a vehicle looked at: a cell seen by
+    ``m`` vehicles loses ``z (1 - eta**m)``, split evenly among them, so the shares sum to
+    ``Z(t) - Z(t+1)``. ``z``: (lx, ly) the map before the scans; ``looked``: from
+    :func:`scan_looks`.
+    """
+    m = looked.sum(axis=0, dtype=np.int64)
+    removed = z * (1.0 - np.power(eta, m)) / np.maximum(m, 1)
+    return np.asarray((looked * removed[None]).sum(axis=(1, 2)), dtype=np.float64)
