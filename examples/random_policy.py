@@ -25,12 +25,16 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     obs, _ = env.reset()
     total = 0.0
-    while env.agents:
-        actions = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
-        obs, rewards, _, _, _ = env.step(actions)
-        total += sum(rewards.values())
-        if env.t % 50 == 0:
-            print(f"step {env.t}: certainty {env.metrics[-1]['certainty']:.4f}")
+    try:
+        while env.agents:
+            actions = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
+                       for a in env.agents}
+            obs, rewards, _, _, _ = env.step(actions)
+            total += sum(rewards.values())
+            if env.t % 50 == 0:
+                print(f"step {env.t}: certainty {env.metrics[-1]['certainty']:.4f}")
+    finally:
+        env.close()  # a flown scenario's aircraft (and worker processes)
     reached = {p: next((m["step"] for m in env.metrics if m["certainty"] >= p / 100), None)
                for p in (50, 75, 90, 98)}
     print(f"ended at step {env.t}, certainty {env.metrics[-1]['certainty']:.4f}, "

@@ -19,6 +19,9 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
    plan is re-planned from there (the planner keeps it viable or picks a viable recovery near
    the edge, and its queued moves become the allowed move nearest to straight on).
 
+:class:`FlownWorld` holds the search between steps and runs steps 2-5 for moves given to it;
+:func:`fly_search` gives it the strategy's (step 1), the PettingZoo env its agents' actions.
+
 Scheduled ``[[losses]]`` take effect as in the grid model (:class:`planner.simulation.Loss`):
 a vehicle lost at step ``s`` is removed before the step that reaches ``s``, so it neither flies
 nor scans from ``s`` on. With ``[learning]`` the protocol's training phase runs on the grid
