@@ -11,6 +11,10 @@ through a chain of vehicles whose messages got through this step): centralised l
 (CL) needs that link. Draws come from the generator given, one uniform number per message
 sent (row-major, sender then receiver) and then one per station uplink, and only when
 ``loss > 0``; perfect communication draws nothing.
+
+A caller that knows where the vehicles really are (the flown loop, ranges in metres from the
+flown positions) decides who is in range itself and passes it as a :class:`Reach`; the
+messages, losses, relaying and station links are then drawn exactly as above.
 """
 
 from __future__ import annotations
@@ -34,15 +38,21 @@ MOVE_BYTES = 1
 
 @dataclass(frozen=True)
 class GroundStation:
-    """Where centralised learning's network lives: cell ``(x, y)`` and range (None: unlimited)."""
+    """Where centralised learning's network lives: cell ``(x, y)`` and range (None: unlimited).
+
+    ``range_m``: the range in metres a caller deciding links from positions uses (flown runs);
+    ``range_cells`` is then its stand-in on the grid.
+    """
 
     x: float
     y: float
     range_cells: float | None = None
+    range_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.range_cells is not None and not self.range_cells >= 0:
             raise ValueError(f"station range must be >= 0 cells or None, got {self.range_cells}")
+        _check_metres(self.range_m, self.range_cells, "station range_m")
 
 
 @dataclass(frozen=True)
@@ -50,10 +60,13 @@ class CommunicationSettings:
     """Radio range (cells, None unlimited), loss probability, delay, relaying, ground station.
 
     ``forget_after``: a vehicle drops its picture of another once it is this many steps old.
-    The defaults are perfect communication (:attr:`perfect`).
+    ``range_m``: the radio range in metres a caller deciding links from positions uses (flown
+    runs, :class:`Reach`); ``range_cells`` is then its stand-in for grid phases. The defaults
+    are perfect communication (:attr:`perfect`).
     """
 
     range_cells: float | None = None
+    range_m: float | None = None
     loss: float = 0.0
     delay_steps: int = 0
     relay: bool = True
@@ -63,6 +76,7 @@ class CommunicationSettings:
     def __post_init__(self) -> None:
         if self.range_cells is not None and not self.range_cells >= 0:
             raise ValueError(f"range_cells must be >= 0 or None, got {self.range_cells}")
+        _check_metres(self.range_m, self.range_cells, "range_m")
         if not 0.0 <= self.loss <= 1.0:
             raise ValueError(f"loss must be a probability in [0, 1], got {self.loss}")
         if self.delay_steps < 0:
@@ -85,6 +99,28 @@ class CommunicationSettings:
         than ``delay_steps`` is dropped at once, as the shared map drops a lost vehicle.
         """
         return self.range_cells is None and self.loss == 0.0
+
+
+def _check_metres(range_m: float | None, range_cells: float | None, name: str) -> None:
+    """Refuse a range in metres that is not finite and >= 0, or has no grid stand-in."""
+    if range_m is None:
+        return
+    if not (np.isfinite(range_m) and range_m >= 0):
+        raise ValueError(f"{name} must be a finite range >= 0 m or None, got {range_m}")
+    if range_cells is None:
+        raise ValueError(f"{name} needs its grid stand-in range_cells, got None")
+
+
+@dataclass(frozen=True)
+class Reach:
+    """Who is within radio range this step, decided by the caller from real positions.
+
+    ``peers`` (n, n) ``[sender, receiver]``; ``station`` (n,) within the station's range
+    (None: no station). Liveness and the diagonal are applied by :meth:`Exchange.step`.
+    """
+
+    peers: NDArray[np.bool_]
+    station: NDArray[np.bool_] | None
 
 
 def in_range(
@@ -116,18 +152,20 @@ def station_links(
     settings: CommunicationSettings,
     delivered: NDArray[np.bool_],
     rng: np.random.Generator,
+    near: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     """(n,) bool: live vehicles linked to the ground station this step (all, without a station).
 
-    Direct: within the station's range (Chebyshev from its cell) and the uplink not lost.
-    With ``relay``, also every vehicle with a chain of this step's ``delivered`` messages
-    (``[sender, receiver]``) to a directly linked one.
+    Direct: within the station's range (Chebyshev from its cell, or ``near`` (n,) when the
+    caller decided it) and the uplink not lost. With ``relay``, also every vehicle with a
+    chain of this step's ``delivered`` messages (``[sender, receiver]``) to a directly linked one.
     """
     st = settings.station
     if st is None or st.range_cells is None:
         return alive.copy()
-    dist = np.maximum(np.abs(x - st.x), np.abs(y - st.y))
-    linked = survive(alive & (dist <= st.range_cells), settings.loss, rng)
+    if near is None:
+        near = np.maximum(np.abs(x - st.x), np.abs(y - st.y)) <= st.range_cells
+    linked = survive(alive & near, settings.loss, rng)
     if settings.relay:
         while True:  # a vehicle reaches the station if it delivered to one that does
             grown = linked | (delivered & linked[None, :]).any(axis=1)

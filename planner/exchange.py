@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from planner.communication import (
     CommStats,
     Communication,
+    Reach,
     in_range,
     station_links,
     survive,
@@ -51,14 +52,29 @@ class Exchange:
         self.linked = team.alive.copy()
         self.links = np.zeros((team.n, team.n), dtype=bool)
 
-    def step(self, step: int, state: TeamState) -> CommStats:
-        """Record ``step``'s scans, send, deliver what is due; the step's measures."""
+    def step(
+        self, step: int, state: TeamState, *,
+        cells: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+        reach: Reach | None = None,
+    ) -> CommStats:
+        """Record ``step``'s scans, send, deliver what is due; the step's measures.
+
+        ``cells``: the scanned cells when they are not the state's (see
+        :meth:`TeamKnowledge.scan`); ``reach``: who is in range, when the caller decides it
+        from real positions (else Chebyshev ``range_cells`` between the state's cells).
+        """
         s = self.comm.settings
         kn = self.knowledge
-        kn.scan(step, state)
-        sent = in_range(state.x, state.y, state.alive, s.range_cells)
+        kn.scan(step, state, cells)
+        if reach is None:
+            sent = in_range(state.x, state.y, state.alive, s.range_cells)
+            near = None
+        else:
+            sent = in_range(state.x, state.y, state.alive, None) & reach.peers
+            near = reach.station
         self.links = survive(sent, s.loss, self.comm.rng)
-        self.linked = station_links(state.x, state.y, state.alive, s, self.links, self.comm.rng)
+        self.linked = station_links(state.x, state.y, state.alive, s, self.links, self.comm.rng,
+                                    near)
         self._flight.append((step + s.delay_steps, self.links, kn.snapshot()))
         delivered = records = nbytes = 0
         while self._flight and self._flight[0][0] <= step:

@@ -90,11 +90,19 @@ class TeamKnowledge:
         """Number of vehicles."""
         return int(self.clock.shape[0])
 
-    def scan(self, step: int, state: TeamState) -> None:
-        """Record the live vehicles' own scans at ``step`` and their own state (known at once)."""
+    def scan(
+        self, step: int, state: TeamState,
+        cells: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+    ) -> None:
+        """Record the live vehicles' own scans at ``step`` and their own state (known at once).
+
+        ``cells`` (x, y), each (n,): the cells scanned, when they are not the state's (a flown
+        scan under an aircraft re-planned from a nearby viable state); one per vehicle.
+        """
         area, live = self.area, state.alive
-        inside = area.inside(state.x, state.y) & live
-        flat = np.where(inside, state.x * area.ly + state.y, -1)
+        sx, sy = (state.x, state.y) if cells is None else cells
+        inside = area.inside(sx, sy) & live
+        flat = np.where(inside, sx * area.ly + sy, -1)
         self.log[:, step] = flat
         self.cum[:, step + 1] = self.cum[:, step] + inside
         rows = np.flatnonzero(live)

@@ -17,6 +17,7 @@ moves ``l``, ``f``, ``r``.
 from __future__ import annotations
 
 import json
+import math
 import stat
 import tomllib
 import warnings
@@ -612,12 +613,43 @@ class StationSpec(_Model):
         default=None,
         description='a range >= 0 in cells (Chebyshev), "unlimited", or absent: the radio range',
     )
+    range_m: StrictFloat | StrictInt | Literal["unlimited"] | None = Field(
+        default=None,
+        description='a finite range >= 0 in metres from the station (flown runs), "unlimited", '
+        "or absent: the radio range",
+    )
 
     @field_validator("range_cells")
     @classmethod
     def _non_negative(cls, value: float | str | None) -> float | str | None:
         """Refuse a negative range."""
         return _check_range(value)
+
+    @field_validator("range_m")
+    @classmethod
+    def _finite_metres(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative or infinite range."""
+        return _check_metres(value)
+
+    @model_validator(mode="after")
+    def _one_unit(self) -> StationSpec:
+        """At most one of ``range_cells`` and ``range_m``."""
+        _one_range(self.range_cells, self.range_m)
+        return self
+
+
+def _check_metres(value: float | str | None) -> float | str | None:
+    """Refuse a range in metres that is negative, infinite or nan (``"unlimited"`` passes)."""
+    if isinstance(value, int | float) and not (math.isfinite(value) and value >= 0):
+        raise FieldProblem("", value, 'a finite range >= 0 in metres, or "unlimited"')
+    return value
+
+
+def _one_range(cells: float | str | None, metres: float | str | None) -> None:
+    """Refuse a range given both in cells and in metres (which would win is not obvious)."""
+    if cells is not None and metres is not None:
+        raise FieldProblem("range_m", metres, f"no range_m beside range_cells = {show(cells)}: "
+                           "one of them (range_m in flown runs, range_cells on the grid)")
 
 
 def _check_range(value: float | str | None) -> float | str | None:
@@ -632,16 +664,33 @@ def _cells(value: float | str | None) -> float | None:
     return None if value is None or isinstance(value, str) else float(value)
 
 
+def _ranges(
+    cells: float | str | None, metres: float | str | None, cell_size_m: float | None
+) -> tuple[float | None, float | None]:
+    """Planner ranges ``(range_cells, range_m)``: metres keep ``metres / cell`` as the cells."""
+    m = _cells(metres)
+    if m is None or cell_size_m is None:
+        return _cells(cells), None
+    return m / cell_size_m, m
+
+
 class CommunicationSpec(_Model):
     """``[communication]``: radio range, loss, delay, relaying, ground station (default perfect).
 
     See ``planner.communication`` for the model and ``planner.knowledge`` for what each
-    vehicle then knows. Grid runs only (flown runs refuse a limited one).
+    vehicle then knows. Grid runs take ``range_cells``; flown runs ``range_m``, decided from the
+    flown positions (``bridge.loop.radio``), with ``range_m / cell_size_m`` cells its stand-in
+    for the grid phases of a flown scenario (training, the grid-only comparison).
     """
 
     range_cells: StrictFloat | StrictInt | Literal["unlimited"] | None = Field(
         default=None,
         description='a range >= 0 in cells (Chebyshev), "unlimited", or absent: unlimited',
+    )
+    range_m: StrictFloat | StrictInt | Literal["unlimited"] | None = Field(
+        default=None,
+        description='a finite range >= 0 in metres between flown aircraft (flown runs), '
+        '"unlimited", or absent: unlimited',
     )
     loss: StrictFloat | StrictInt = Field(
         default=0.0, ge=0, le=1, description="a probability in [0, 1] that a message is lost"
@@ -661,14 +710,30 @@ class CommunicationSpec(_Model):
         """Refuse a negative range."""
         return _check_range(value)
 
-    def settings(self) -> CommunicationSettings:
-        """Build the planner's communication settings."""
+    @field_validator("range_m")
+    @classmethod
+    def _finite_metres(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative or infinite range."""
+        return _check_metres(value)
+
+    @model_validator(mode="after")
+    def _one_unit(self) -> CommunicationSpec:
+        """At most one of ``range_cells`` and ``range_m``."""
+        _one_range(self.range_cells, self.range_m)
+        return self
+
+    def settings(self, cell_size_m: float | None = None) -> CommunicationSettings:
+        """Build the planner's communication settings (``cell_size_m`` converts ``range_m``)."""
         st = self.station
-        radio = _cells(self.range_cells)
-        station = None if st is None else GroundStation(
-            float(st.x), float(st.y), radio if st.range_cells is None else _cells(st.range_cells))
+        radio, radio_m = _ranges(self.range_cells, self.range_m, cell_size_m)
+        station = None
+        if st is not None:
+            own = st.range_cells is not None or st.range_m is not None
+            cells, metres = _ranges(st.range_cells, st.range_m, cell_size_m) if own else (
+                radio, radio_m)
+            station = GroundStation(float(st.x), float(st.y), cells, metres)
         return CommunicationSettings(
-            range_cells=radio,
+            range_cells=radio, range_m=radio_m,
             loss=float(self.loss), delay_steps=self.delay_steps, relay=self.relay,
             station=station, forget_after=self.forget_after,
         )
@@ -905,13 +970,14 @@ class Scenario(_Model):
                 f"a cell inside the area plus its margin ({-m} <= x < {area.lx + m}, "
                 f"{-m} <= y < {area.ly + m})",
             )
-        if comm.settings().perfect:
+        self._check_range_units(comm)
+        if self.communication_settings is None or self.communication_settings.perfect:
             return
-        if self.flight is not None:
+        if self.flight is not None and self.flight.footprint_radius_m is not None:
             raise FieldProblem(
-                "communication", "limited",
-                "perfect communication in flown runs (range_m from flown positions is not "
-                "built yet; remove [communication] or fly without [flight])",
+                "flight.footprint_radius_m", self.flight.footprint_radius_m,
+                "no footprint with limited [communication] (a scan record holds the one cell "
+                "under the aircraft)",
             )
         if self.strategy.plan_ahead > 1:
             raise FieldProblem(
@@ -919,10 +985,29 @@ class Scenario(_Model):
                 "1 with limited [communication]",
             )
 
+    def _check_range_units(self, comm: CommunicationSpec) -> None:
+        """Ranges in metres in flown runs (from flown positions), in cells on the grid."""
+        st = comm.station
+        pairs = [("communication", comm.range_cells, comm.range_m)]
+        if st is not None:
+            pairs.append(("communication.station", st.range_cells, st.range_m))
+        for where, cells, metres in pairs:
+            if self.flight is None and isinstance(metres, int | float):
+                raise FieldProblem(f"{where}.range_m", metres,
+                                   "range_cells in a grid run (range_m needs [flight]: it is "
+                                   "measured between flown positions)")
+            if self.flight is not None and isinstance(cells, int | float):
+                raise FieldProblem(f"{where}.range_cells", cells,
+                                   "range_m in a flown run (metres between flown positions; "
+                                   'range_cells only as "unlimited")')
+
     @property
     def communication_settings(self) -> CommunicationSettings | None:
         """The planner's communication settings (None without a ``[communication]`` section)."""
-        return None if self.communication is None else self.communication.settings()
+        if self.communication is None:
+            return None
+        cell = None if self.flight is None else float(self.flight.cell_size_m)
+        return self.communication.settings(cell)
 
     # ----- derived objects -------------------------------------------------------------
 

@@ -46,6 +46,7 @@ from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
 from bridge.loop.flight_log import FlightLog, FlownStep, StepEvent
 from bridge.loop.preflight import FlightProfile
+from bridge.loop.radio import FlownRadio
 from bridge.loop.sensing import SensedStep, scan_counts, sense_step
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
@@ -87,10 +88,19 @@ class PlannedStep:
     scheduled: TeamState
 
 
-def plan(state: TeamState, z: NDArray[np.float64], parts: SearchParts) -> PlannedStep:
-    """Decide the move ``t+q -> t+q+1`` of every live vehicle, then schedule the team at ``t+1``."""
+def plan(
+    state: TeamState, z: NDArray[np.float64], parts: SearchParts,
+    radio: FlownRadio | None = None, t: int = 0,
+) -> PlannedStep:
+    """Decide the move ``t+q -> t+q+1`` of every live vehicle, then schedule the team at ``t+1``.
+
+    Under limited communication (``radio.net``) each vehicle decides from its own knowledge.
+    """
     params = parts.params
-    moves, ctx = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
+    if radio is not None and radio.net is not None:
+        moves, ctx = radio.decide(state, z, parts, t)
+    else:
+        moves, ctx = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
     return PlannedStep(ctx, moves, advance(state, moves))
 
 
@@ -159,20 +169,24 @@ def fly_search(
     z0_total = total_uncertainty(parts.z_prior)
     log.begin(setup, scenario, state.ids.copy(), n_steps, z, z0_total, state, wall_start)
     up = frame.layer_altitude(np.arange(state.n))
+    radio = FlownRadio(parts, frame, state, n_steps + 1, z0_total)
+    comms0 = radio.start(state, up, log.certainty[0])
     fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
     log.flying_start = time.perf_counter()
     try:
         if progress is not None:
             progress(StepEvent(0, z, log.certainty[0], state.x, state.y, state.o, state.alive,
-                               counts0))
+                               counts0, comms=comms0))
         for t in range(n_steps):
             state = scheduled_losses(state, setup.losses, t + 1, frame, up, log.lost, dt)
-            planned = plan(state, z, parts)
+            planned = plan(state, z, parts, radio, t)
             orders = step_orders(frame, planned.scheduled, t, dt, setup.tolerance_m, up,
                                  setup.faults)
             results = fleet.step(orders)
             sensed = sense_step(frame, results, planned.scheduled, state.ids, t, dt)
             z, state, record = update(t + 1, z, planned, sensed, setup, parts, z0_total)
+            record = dataclasses.replace(record, comms=radio.sensed(
+                t + 1, state, sensed, results, record.certainty))
             log.add(record)
             if progress is not None:
                 progress(record)

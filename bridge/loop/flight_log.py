@@ -14,7 +14,7 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -25,6 +25,7 @@ from bridge.frames import GridFrame
 from bridge.loop.setup import FlightSetup
 from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
 from flight.fleet import StepResult
+from planner.communication import CommStats
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty
 
@@ -106,7 +107,8 @@ class StepEvent:
 
     ``step``: ``t+1`` (0: the start); ``z``: (lx, ly) map after the step's scans; ``certainty``;
     ``x, y, o``: (n,) the flown cells and headings (the state the next decision starts from);
-    ``alive``: (n,); ``counts``: (lx, ly) the step's scans (targets are sensed from them).
+    ``alive``: (n,); ``counts``: (lx, ly) the step's scans (targets are sensed from them);
+    ``comms``: the step's communication measures (``communication.csv``).
     """
 
     step: int
@@ -117,6 +119,7 @@ class StepEvent:
     o: NDArray[np.int64]
     alive: NDArray[np.bool_]
     counts: NDArray[np.int64]
+    comms: CommStats | None = field(default=None, kw_only=True)
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,14 @@
 """A flown run and its run folder: the grid-only files plus the flight outputs.
 
 Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv`` and
-``paths.csv`` flushed per step, ``final_map.npy``, ``summary.json``, ``certainty.png``,
-``paths.png``; see :mod:`bridge.outputs.run_folder`), where ``paths.csv`` holds the *flown*
-cells and
-headings, a flown run writes ``planned_tracks.parquet`` and ``flown_tracks.parquet``
-(:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
-``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C, SIGTERM
-or an error writes all of these for the steps it finished (``flight.partial``,
-``flight.steps_flown``). The recording's id is the run's own (:func:`run_recording_id`).
+``paths.csv`` flushed per step, ``final_map.npy``, ``summary.json``, ``communication.csv``,
+``certainty.png``, ``paths.png``; see :mod:`bridge.outputs.run_folder`), where ``paths.csv``
+holds the *flown* cells and headings, a flown run writes ``planned_tracks.parquet`` and
+``flown_tracks.parquet`` (:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``run.rrd``
+(rerun recording), ``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run
+stopped by Ctrl-C, SIGTERM or an error writes all of these for the steps it finished
+(``flight.partial``, ``flight.steps_flown``). The recording's id is the run's own
+(:func:`run_recording_id`).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.claim import Claim
+from bridge.outputs.communication import CommLog
 from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
 from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
@@ -86,12 +87,18 @@ def run_flight(
     recording_id = run_recording_id(scenario, folder.started)
     bar = _progress_bar(parts.steps) if progress else None
     log = FlightLog()
+    comm_log = CommLog(folder.path, (area.lx, area.ly))
+
+    def communication() -> None:
+        comm_log.close()
+        if scenario.communication is not None:
+            folder.extra["communication"] = comm_log.summary()
 
     def outputs(
         record: FlightRecord | None, grid: NDArray[np.float64] | None, partial: bool,
     ) -> list[Output]:
         """List the end-of-run outputs of ``record`` (None: the flight never started)."""
-        done: list[Output] = []
+        done: list[Output] = [("communication", communication)]
         if tracker is not None:
             done.append(("targets", lambda: folder.extra.update(
                 targets=write_targets(folder.path, tracker))))
@@ -115,6 +122,8 @@ def run_flight(
                 pos=None if poc is None else probability_of_success(ev.z, poc),
             )
             folder.set_final_map(ev.z)
+            if ev.comms is not None:
+                comm_log.add(ev.step, ev.certainty, ev.comms, *comm_log.scans(ev.counts))
             if tracker is not None:  # targets are sensed from the flown scans
                 tracker.observe(ev.counts, ev.step, parts.sense_rng)
             if bar is not None and ev.step > 0:
