@@ -182,13 +182,14 @@ def test_bad_communication_is_refused_in_one_line(comm: dict, field: str) -> Non
     assert "\n" not in message and field in message
 
 
-def test_flown_scenario_refuses_limited_communication() -> None:
+def test_flown_scenario_takes_its_range_in_metres() -> None:
     data = load_scenario(SCENARIOS / "quickstart.toml").model_dump(mode="json")
     data["communication"] = {"range_cells": 3}
-    with pytest.raises(ScenarioError, match="communication"):
+    with pytest.raises(ScenarioError, match=r"communication\.range_cells"):
         scenario_from_dict(data, source="x", base_dir=SCENARIOS)
-    data["communication"] = {}
-    scenario_from_dict(data, source="x", base_dir=SCENARIOS)  # perfect: accepted
+    for accepted in ({}, {"range_m": 900}, {"range_cells": "unlimited", "loss": 0.2}):
+        data["communication"] = accepted
+        scenario_from_dict(data, source="x", base_dir=SCENARIOS)
 
 
 def test_communication_experiment_writes_its_report(tmp_path: Path) -> None:

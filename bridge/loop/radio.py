@@ -38,14 +38,19 @@ def radio_reach(
 ) -> Reach:
     """Who is in range of whom and of the station: ``positions`` (n, 3) ENU m (NaN: not flying).
 
-    Slant distances against ``settings.range_m`` and the station's ``range_m``; a range of
-    None is unlimited (every pair, the station decided by :func:`planner.communication.
-    station_links`).
+    Slant distances against ``settings.range_m`` and the station's ``range_m``; unlimited
+    ranges (None in cells and metres) link every pair, and the station through
+    :func:`planner.communication.station_links`. A range in cells only is refused: a flown
+    run measures its ranges in metres.
     """
+    st = settings.station
+    for cells, metres in ((settings.range_cells, settings.range_m),
+                          (None, None) if st is None else (st.range_cells, st.range_m)):
+        if cells is not None and metres is None:
+            raise ValueError(f"a flown run needs its ranges in metres, got {cells} cells")
     gap = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=2)
     radio = settings.range_m
     peers = np.isfinite(gap) if radio is None else gap <= radio
-    st = settings.station
     if st is None or st.range_m is None:
         return Reach(peers, None)
     se, sn = frame.cell_centre(st.x, st.y)
