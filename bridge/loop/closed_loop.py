@@ -19,6 +19,10 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
    plan is re-planned from there (the planner keeps it viable or picks a viable recovery near
    the edge, and its queued moves become the allowed move nearest to straight on).
 
+Under limited ``[communication]`` the plan step decides from each vehicle's own knowledge and
+the update feeds the flown scans to the messages (:mod:`bridge.loop.radio`, ranges in metres
+from the flown positions); perfect communication is the shared map above, unchanged.
+
 Scheduled ``[[losses]]`` take effect as in the grid model (:class:`planner.simulation.Loss`):
 a vehicle lost at step ``s`` is removed before the step that reaches ``s``, so it neither flies
 nor scans from ``s`` on. With ``[learning]`` the protocol's training phase runs on the grid
