@@ -21,6 +21,9 @@ Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
 
 :class:`FlownWorld` holds the search between steps and runs steps 2-5 for moves given to it;
 :func:`fly_search` gives it the strategy's (step 1), the PettingZoo env its agents' actions.
+Under limited ``[communication]`` the plan step decides from each vehicle's own knowledge and
+the update feeds the flown scans to the messages (:mod:`bridge.loop.radio`, ranges in metres
+from the flown positions); perfect communication is the shared map above, unchanged.
 
 Scheduled ``[[losses]]`` take effect as in the grid model (:class:`planner.simulation.Loss`):
 a vehicle lost at step ``s`` is removed before the step that reaches ``s``, so it neither flies
@@ -48,6 +51,7 @@ from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
 from bridge.loop.flight_log import FlightLog, FlownStep, StepEvent
 from bridge.loop.preflight import FlightProfile
+from bridge.loop.radio import FlownRadio
 from bridge.loop.sensing import SensedStep, scan_counts, scan_looks, scan_shares, sense_step
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
@@ -79,10 +83,19 @@ def grid_only_certainty(scenario: Scenario, steps: int | None = None) -> NDArray
     return np.array([r.certainty for r in rows])
 
 
-def plan(state: TeamState, z: NDArray[np.float64], parts: SearchParts) -> NDArray[np.int64]:
-    """Decide with the scenario's strategy the move ``t+q -> t+q+1`` of every live vehicle."""
+def plan(
+    state: TeamState, z: NDArray[np.float64], parts: SearchParts,
+    radio: FlownRadio | None = None, t: int = 0,
+) -> NDArray[np.int64]:
+    """Decide with the scenario's strategy the move ``t+q -> t+q+1`` of every live vehicle.
+
+    Under limited communication (``radio.net``) each vehicle decides from its own knowledge.
+    """
     params = parts.params
-    moves, _ = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
+    if radio is not None and radio.net is not None:
+        moves, _ = radio.decide(state, z, parts, t)
+    else:
+        moves, _ = decide(state, z, parts.strategy, params.area, parts.rng, params.eta)
     return moves
 
 
@@ -150,6 +163,7 @@ class FlownWorld:
         self.up = self.setup.frame.layer_altitude(np.arange(self.state.n))
         self.t = 0
         self.fleet: Fleet | None = None
+        self.radio: FlownRadio | None = None
 
     def start(self) -> StepEvent:
         """Start at ``t = 0``: every aircraft trimmed over its start cell's centre scans it."""
@@ -159,18 +173,20 @@ class FlownWorld:
         self.z = scan(self.parts.z_prior, counts0, self.parts.params.eta)
         log.begin(setup, self.scenario, state.ids.copy(), self.n_steps, self.z, self.z0_total,
                   state, self.wall_start)
+        self.radio = FlownRadio(self.parts, setup.frame, state, self.n_steps + 1, self.z0_total)
+        comms0 = self.radio.start(state, self.up, log.certainty[0])
         self.fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
         log.flying_start = time.perf_counter()
         self._lose_scheduled(1)
         return StepEvent(0, self.z, log.certainty[0], state.x, state.y, state.o, state.alive,
-                         counts0)
+                         counts0, comms=comms0)
 
     def step(self, moves: NDArray[np.int64]) -> FlownStep:
         """Queue ``moves`` (n,), fly ``t -> t+1`` and update from the flown scans; the record.
 
         ``moves`` are the decision of step ``t``, for ``t+q -> t+q+1`` (checked by the caller).
         """
-        if self.fleet is None:
+        if self.fleet is None or self.radio is None:
             raise RuntimeError("FlownWorld.step: no fleet flying (not started, or closed)")
         setup, t, dt = self.setup, self.t, self.setup.dt_step_s
         scheduled = advance(self.state, moves)
@@ -180,6 +196,8 @@ class FlownWorld:
         sensed = sense_step(setup.frame, results, scheduled, self.state.ids, t, dt)
         self.z, self.state, record = update(t + 1, self.z, scheduled, sensed, setup,
                                             self.parts, self.z0_total)
+        record = dataclasses.replace(record, comms=self.radio.sensed(
+            t + 1, self.state, sensed, results, record.certainty))
         self.log.add(record)
         self.t = t + 1
         self._lose_scheduled(t + 2)
@@ -230,7 +248,7 @@ def fly_search(
         if progress is not None:
             progress(start)
         for _ in range(world.n_steps):
-            record = world.step(plan(world.state, world.z, world.parts))
+            record = world.step(plan(world.state, world.z, world.parts, world.radio, world.t))
             if progress is not None:
                 progress(record)
             if not record.alive.any():
