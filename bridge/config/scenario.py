@@ -49,7 +49,7 @@ from bridge.config.errors import (
     check_vehicle_events,
     show,
 )
-from bridge.config.flight import FlightSpec, Number
+from bridge.config.flight import MAX_ALTITUDE_M, FlightSpec, Number
 from bridge.config.limits import (
     MAX_DAMPING,
     MAX_DEPTH,
@@ -73,6 +73,14 @@ from bridge.config.limits import (
     show_bytes,
 )
 from bridge.config.places import PlacedGrid, placed_grid, rasterise_poc
+from bridge.config.sweep import (
+    MAX_FOV_DEG,
+    MAX_SWEEP_WIDTH_M,
+    EtaSource,
+    camera_layers,
+    camera_width,
+    eta_of_sweep,
+)
 from planner.communication import CommunicationSettings, GroundStation
 from planner.estimators import LearningMode
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES, MoveName
@@ -378,9 +386,23 @@ class AreaSpec(_Model):
 
 
 class SensorSpec(_Model):
-    """``[sensor]``: the uncertainty reduction per scan and the full-search threshold."""
+    """``[sensor]``: the miss probability per scan (or what gives it in metres) and the threshold.
+
+    Exactly one of ``eta``, ``sweep_width_m`` and ``fov_deg``; the last two give ``eta``
+    (:mod:`bridge.config.sweep`), filled in by :meth:`Scenario._eta_from_metres`.
+    """
 
     eta: StrictFloat = Field(gt=0, le=1, description="a number in (0, 1] (z <- eta**m z, Eq. 2)")
+    sweep_width_m: Number | None = Field(
+        default=None, gt=0, le=MAX_SWEEP_WIDTH_M,
+        description=f"a sweep width W in m in (0, {MAX_SWEEP_WIDTH_M:.0f}] (eta = exp(-W / s) "
+        "over a cell of side s)",
+    )
+    fov_deg: Number | None = Field(
+        default=None, gt=0, le=MAX_FOV_DEG,
+        description=f"a downward camera's full field of view in degrees in (0, {MAX_FOV_DEG:g}] "
+        "(W = 2 h tan(fov / 2) at each layer's height h; needs [flight])",
+    )
     C: StrictFloat = Field(
         ge=MIN_THRESHOLD, lt=1,
         description=f"a number in [{MIN_THRESHOLD:g}, 1) (fully searched when z <= C)",
@@ -777,6 +799,57 @@ class Scenario(_Model):
             placed_origin = {"cell_size_m": size}
         return dict(data, flight=dict(flight, **placed_origin))
 
+    @model_validator(mode="before")
+    @classmethod
+    def _eta_from_metres(cls, data: Any) -> Any:
+        """Derive ``sensor.eta`` from ``sweep_width_m`` or ``fov_deg`` (exactly one of three)."""
+        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict):
+            return data
+        sensor = data["sensor"]
+        given = [k for k in get_args(EtaSource) if sensor.get(k) is not None]
+        if sensor.get("eta") is not None:
+            given.insert(0, "eta")
+        if len(given) != 1:
+            path, value = (f"sensor.{given[-1]}", sensor[given[-1]]) if given else (
+                "sensor", sensor)
+            raise FieldProblem(path, value, "exactly one of sensor.eta, sensor.sweep_width_m "
+                               "(m) and sensor.fov_deg (deg)")
+        key = given[0]
+        if key == "eta":
+            return data
+        value = sensor[key]
+        top = MAX_FOV_DEG if key == "fov_deg" else MAX_SWEEP_WIDTH_M
+        if not _is_number(value) or not 0 < value <= top:
+            raise FieldProblem(f"sensor.{key}", value,
+                               str(SensorSpec.model_fields[key].description))
+        area, flight = data.get("area"), data.get("flight")
+        if key == "fov_deg" and not isinstance(flight, dict):
+            raise FieldProblem("sensor.fov_deg", value, "a [flight] section with it (each "
+                               "layer's height sets the camera's strip)")
+        where = next((f"{name}.cell_size_m" for name, section in (("area", area),
+                      ("flight", flight)) if isinstance(section, dict)
+                      and section.get("cell_size_m") is not None), None)
+        if where is None:
+            raise FieldProblem(f"sensor.{key}", value, "a cell size with it (flight.cell_size_m "
+                               "or area.cell_size_m): eta = exp(-W / s) needs the side s")
+        section, field = where.split(".")
+        cell = data[section][field]
+        if not _is_number(cell) or not cell > 0:
+            raise FieldProblem(where, cell, f"the side of a cell in m (> 0), from which "
+                               f"sensor.{key} derives eta")
+        width = float(value)
+        if key == "fov_deg" and isinstance(flight, dict):
+            spec = FlightSpec.model_fields["base_altitude_m"]
+            base = flight.get("base_altitude_m", spec.default)
+            if not _is_number(base) or not 0 < base <= MAX_ALTITUDE_M:
+                raise FieldProblem("flight.base_altitude_m", base, str(spec.description))
+            width = camera_width(float(base), float(value))
+        eta = eta_of_sweep(width, float(cell))
+        if not eta > 0:
+            raise FieldProblem(f"sensor.{key}", value, f"a sweep width W with eta = exp(-W / s) "
+                               f"> 0 in float64 (W / s below 745; here {width / cell:.3g})")
+        return dict(data, sensor=dict(sensor, eta=eta))
+
     @model_validator(mode="after")
     def _fits(self) -> Scenario:
         """Check the run's estimated memory and work against the budgets, before allocating."""
@@ -982,6 +1055,29 @@ class Scenario(_Model):
         return float(raw[~(self.prior > self.sensor.C)].sum() / raw.sum())
 
     @property
+    def sensor_resolved(self) -> dict[str, Any] | None:
+        """The ``eta`` a sweep width or camera gives, with its inputs (None for an ``eta``).
+
+        A camera's ``eta`` is per layer; the planner's is the lowest layer's (vehicle 0), the
+        largest miss probability (:mod:`bridge.config.sweep`).
+        """
+        sensor = self.sensor
+        cell = self.flight.cell_size_m if self.flight is not None else self.area.cell_size_m
+        if cell is None or (sensor.sweep_width_m is None and sensor.fov_deg is None):
+            return None
+        out: dict[str, Any] = {"eta": sensor.eta, "cell_size_m": float(cell)}
+        if sensor.sweep_width_m is not None:
+            return out | {"from": "sweep_width_m", "sweep_width_m": float(sensor.sweep_width_m)}
+        f = self.flight
+        if f is None or sensor.fov_deg is None:  # refused by validation
+            return None
+        layers = camera_layers(float(sensor.fov_deg), float(f.base_altitude_m),
+                               float(f.layer_spacing_m), self.team.n_vehicles, float(cell))
+        return out | {"from": "fov_deg", "fov_deg": float(sensor.fov_deg),
+                      "planner_eta": "the lowest layer's (vehicle 0): the narrowest strip",
+                      "layers": layers}
+
+    @property
     def cells_of_no_interest(self) -> int:
         """``I`` of Eq. 11: cells whose start value is already ``C``."""
         return int(np.count_nonzero(self.prior <= self.sensor.C))
@@ -1003,6 +1099,12 @@ class Scenario(_Model):
     def dump(self, mode: Literal["python", "json"]) -> dict[str, Any]:
         """Dump the model as data that validates again (a place is not re-placed by [flight])."""
         data = self.model_dump(mode=mode)
+        sensor = data["sensor"]
+        for key in get_args(EtaSource):
+            if sensor[key] is None:
+                del sensor[key]
+            else:
+                del sensor["eta"]  # derived again from the width or angle when read
         if self.area.polygon is not None and isinstance(data.get("flight"), dict):
             data["flight"].pop("origin_lat", None)
             data["flight"].pop("origin_lon", None)
@@ -1030,6 +1132,9 @@ class Scenario(_Model):
             "estimator": self.strategy.estimator_kind,
             "cells_of_no_interest": self.cells_of_no_interest,
         }
+        sensing = self.sensor_resolved
+        if sensing is not None:
+            data["resolved"]["sensor"] = sensing
         placed = self.area.placed
         if placed is not None:
             data["resolved"]["place"] = {
@@ -1041,6 +1146,12 @@ class Scenario(_Model):
                 "cells_outside": placed.wasted_cells(float(self.area.min_share)),
             }
         return data
+
+
+def _is_number(value: Any) -> bool:
+    """Whether a raw TOML/JSON value is a number within +-1e300 (not a bool, inf or nan)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and (
+        -1e300 <= value <= 1e300)
 
 
 def _learner_field(s: Scenario) -> tuple[str, Any]:
