@@ -60,3 +60,27 @@ def read_tracks() -> Callable[[Path], dict[str, NDArray[Any]]]:
         return {c: np.asarray(table.column(c).to_numpy()) for c in table.column_names}
 
     return read
+
+
+@pytest.fixture(scope="session")
+def read_geo() -> Callable[[Path], dict[str, list[NDArray[np.float64]]]]:
+    """Reader of an ``.rrd`` file's map view: entity -> its GeoLineStrings / GeoPoints arrays."""
+    from rerun.chunk import RrdReader
+
+    def read(path: Path) -> dict[str, list[NDArray[np.float64]]]:
+        """Read each GeoLineStrings strip / GeoPoints row as a (k, 2) ``[lat, lon]`` array."""
+        out: dict[str, list[NDArray[np.float64]]] = {}
+        for chunk in RrdReader(path).stream().to_chunks():
+            batch = chunk.to_record_batch()
+            for name in ("GeoLineStrings:line_strings", "GeoPoints:positions"):
+                if name not in batch.schema.names:
+                    continue
+                for row in batch.column(name).to_pylist():
+                    if row is None:
+                        continue
+                    strips = row if name.startswith("GeoLine") else [row]
+                    out.setdefault(str(chunk.entity_path), []).extend(
+                        np.asarray(s, dtype=np.float64) for s in strips)
+        return out
+
+    return read

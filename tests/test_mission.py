@@ -3,7 +3,9 @@
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -65,6 +67,26 @@ def test_the_flown_place_run_writes_mission_and_no_airspace_violation(run: Path)
     assert "pos" in (run / "metrics.csv").read_text().splitlines()[0]
     assert {p.name for p in (run / "mission").iterdir()} >= {
         "uav_0.plan", "uav_0.waypoints", "mission.kml", "mission.geojson", "tracks.acmi"}
+
+
+def test_the_recording_maps_the_place_its_hole_and_keep_out(
+    run: Path, read_geo: Callable[[Path], dict[str, list[Any]]]
+) -> None:
+    place = load_scenario(run / "scenario.resolved.json").area.placed
+    assert place is not None
+    geo = read_geo(run / "run.rrd")
+    rings = [np.asarray(r.coords)[:, ::-1] for p in getattr(place.area_ll, "geoms",
+             [place.area_ll]) for r in (p.exterior, *p.interiors)]
+    assert len(geo["/map/area"]) == len(rings) >= 2  # the shore and its island
+    for got, want in zip(geo["/map/area"], rings, strict=True):
+        assert np.array_equal(got, want)
+    (zone,) = geo["/map/keep_out/0"]
+    assert np.array_equal(zone, np.asarray(place.keep_outs_ll[0].exterior.coords)[:, ::-1])
+    flown = tracks(run, "flown")
+    for vid in (0, 1, 2):
+        (track,) = geo[f"/map/vehicles/{vid}/flown"]
+        mine = vehicle(flown, vid)
+        assert {tuple(p) for p in track} <= set(zip(mine["lat"], mine["lon"], strict=True))
 
 
 def test_wpl_reads_back_with_pymavlink(run: Path) -> None:

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -62,7 +63,10 @@ def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: P
         "/world/waypoints",
         "/metrics/certainty",
         "/world/lost/1",
-    } | {f"/world/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown", "planned")}
+        "/map/area",
+        "/map/margin",
+    } | {f"/map/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown")} | {
+        f"/world/vehicles/{v}/{part}" for v in (0, 1) for part in ("aircraft", "flown", "planned")}
     assert expected <= entities, expected - entities
     rows = recording_rows(path)
     steps = record.steps
@@ -73,6 +77,40 @@ def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: P
     n0 = int(np.count_nonzero(record.flown["vehicle_id"] == 0))
     assert rows["/world/vehicles/0/aircraft"][0] == n0 + 1  # one row per sample, one static
     assert rows["/world/lost/1"][0] == 1
+
+
+def test_the_map_view_holds_the_area_and_the_flown_tracks_in_lat_lon(
+    record: FlightRecord, tmp_path: Path, read_geo: Callable[[Path], dict[str, list[Any]]]
+) -> None:
+    from shapely.geometry import Polygon
+
+    keep_out = Polygon([(8.546, 47.398), (8.547, 47.398), (8.547, 47.399)])
+    path = write_recording(record, tmp_path / "run.rrd", recording_id="rec-seed5-map",
+                           keep_outs_ll=(keep_out,))
+    geo = read_geo(path)
+    frame, a = record.frame, record.frame.area
+    (area,) = geo["/map/area"]  # the lx x ly rectangle's corners, from the south-west one
+    e, n, _ = frame.to_enu(area[:, 0], area[:, 1], np.full(5, frame.origin_alt_m))
+    lx, ly = a.lx * frame.cell_size_m, a.ly * frame.cell_size_m
+    want = np.array([[0, 0], [lx, 0], [lx, ly], [0, ly], [0, 0]], dtype=np.float64)
+    assert np.allclose(np.column_stack([e, n]), want, rtol=0, atol=0.01)  # within 1 cm
+    (margin,) = geo["/map/margin"]
+    assert margin[:, 0].min() < area[:, 0].min() and margin[:, 1].max() > area[:, 1].max()
+    (zone,) = geo["/map/keep_out/0"]
+    assert np.array_equal(zone, np.asarray(keep_out.exterior.coords)[:, ::-1])
+    for vid in (int(i) for i in record.ids):
+        rows = record.flown["vehicle_id"] == vid
+        flown = np.column_stack([record.flown["lat"][rows], record.flown["lon"][rows]])
+        (track,) = geo[f"/map/vehicles/{vid}/flown"]
+        assert np.array_equal(track[0], flown[0]) and np.array_equal(track[-1], flown[-1])
+        assert {tuple(p) for p in track} <= {tuple(p) for p in flown}  # thinned samples
+        points = np.concatenate(geo[f"/map/vehicles/{vid}/aircraft"])
+        assert np.array_equal(points, flown)  # every sample, on flight_time
+    blueprints = RrdReader(path).blueprints()
+    assert len(blueprints) == 1  # the default layout: the 3D view and the map side by side
+    views = {str(c.entity_path) for c in RrdReader(path).stream(store=blueprints[0]).to_chunks()}
+    assert sum(v.startswith("/view/") and v.count("/") == 2 for v in views) == 3, views
+    assert check_recording(path) == "rec-seed5-map"
 
 
 def test_uncertainty_colours_run_from_hot_to_cold() -> None:

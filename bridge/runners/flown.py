@@ -187,7 +187,10 @@ def _flight_outputs(
     def rrd() -> None:
         from bridge.views.recording import write_recording
 
-        write_recording(record, out / FLIGHT_FILES["recording"], recording_id=recording_id)
+        place = scenario.area.placed
+        write_recording(record, out / FLIGHT_FILES["recording"], recording_id=recording_id,
+                        area_ll=None if place is None else place.area_ll,
+                        keep_outs_ll=() if place is None else place.keep_outs_ll)
 
     def png() -> None:
         from bridge.views.plots3d import plot_tracks_3d

@@ -12,6 +12,16 @@ Entities (local ENU metres, ``up`` as the 3D z axis):
 * ``world/lost/{id}``: a marker where an aircraft was lost, labelled with the reason.
 * ``metrics/certainty``: ``1 - Z(t)/Z(0)``.
 
+The map view (geodetic, ``[lat, lon]`` degrees, on rerun's map tiles):
+
+* ``map/area``: the area's outline: a place's polygon (holes included), or the corners of the
+  ``lx x ly`` rectangle; ``map/margin``: area-plus-margin (static).
+* ``map/keep_out/{k}``: each keep-out zone's outline (static).
+* ``map/vehicles/{id}/flown``: the whole flown track (static, thinned as the 3D trails);
+  ``map/vehicles/{id}/aircraft``: the position at every flown sample (``flight_time``).
+
+A default blueprint shows the 3D view and the map side by side, the certainty below.
+
 Two timelines: ``step`` (planner step, sequence) and ``flight_time`` (seconds of flight).
 rerun is imported lazily, so the rest of the package works without it being loaded.
 """
@@ -24,7 +34,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from shapely.geometry import MultiPolygon, Polygon
 
+from bridge.frames import GridFrame
 from bridge.outputs.atomic import replacing
 from bridge.outputs.flight_records import FlightRecord
 
@@ -61,14 +73,16 @@ def _vehicle_rows(table: dict[str, NDArray[Any]], vid: int) -> dict[str, NDArray
 
 def write_recording(
     record: FlightRecord, path: Path, *, recording_id: str, application_id: str = APPLICATION_ID,
+    area_ll: Polygon | MultiPolygon | None = None, keep_outs_ll: tuple[Any, ...] = (),
 ) -> Path:
     """Write ``record`` to the ``.rrd`` file ``path`` atomically (no viewer); returns the path.
 
     ``recording_id``: the run's own (rerun merges recordings that share application and
-    recording ids, so two runs opened together must differ).
+    recording ids, so two runs opened together must differ). ``area_ll``/``keep_outs_ll``: a
+    place's lon/lat polygons for the map view (None / empty for an ``lx x ly`` area).
     """
     with replacing(path) as tmp:
-        _write(record, tmp, recording_id, application_id)
+        _write(record, tmp, recording_id, application_id, area_ll, keep_outs_ll)
     return path
 
 
@@ -99,12 +113,16 @@ def check_recording(path: Path) -> str:
     return str(stores[0].recording_id)
 
 
-def _write(record: FlightRecord, path: Path, recording_id: str, application_id: str) -> None:
+def _write(
+    record: FlightRecord, path: Path, recording_id: str, application_id: str,
+    area_ll: Polygon | MultiPolygon | None, keep_outs_ll: tuple[Any, ...],
+) -> None:
     """Log ``record`` into a new ``.rrd`` file ``path``."""
     import rerun as rr
 
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
-    rec.save(str(path))
+    rec.save(str(path), default_blueprint=_blueprint())
+    _log_map_view(rec, rr, record, area_ll, keep_outs_ll)
     frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
     e0, e1, n0, n1 = frame.flyable_bounds()
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -192,3 +210,70 @@ def _log_step_tracks(
         pts = np.stack([planned["east"][step], planned["north"][step], planned["up"][step]], 1)
         rec.log(f"world/vehicles/{vid}/planned",
                 rr.LineStrips3D([pts], colors=[[255, 255, 255]], radii=0.01 * s))
+
+
+# ----- the map view ------------------------------------------------------------------------
+
+
+def _blueprint() -> Any:
+    """Lay out the 3D view and the map side by side, the certainty below them."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="3D"),
+                       rrb.MapView(origin="map", name="map")),
+        rrb.TimeSeriesView(origin="metrics", name="certainty"),
+        row_shares=[3, 1],
+    ))
+
+
+def rectangle_lat_lon(frame: GridFrame, pad: int) -> NDArray[np.float64]:
+    """Ring the area's rectangle grown by ``pad`` cells: closed (5, 2) ``[lat, lon]`` (deg)."""
+    a = frame.area
+    gx = np.array([-pad, a.lx + pad, a.lx + pad, -pad, -pad], dtype=np.float64) - 0.5
+    gy = np.array([-pad, -pad, a.ly + pad, a.ly + pad, -pad], dtype=np.float64) - 0.5
+    e, n = frame.cell_centre(gx, gy)  # cell_centre adds half a cell: these are the corners
+    lat, lon, _ = frame.to_geodetic(e, n, np.zeros(5))
+    return np.column_stack([lat, lon])
+
+
+def polygon_lat_lon(geom: Polygon | MultiPolygon) -> list[NDArray[np.float64]]:
+    """Every ring (exteriors and holes) of a lon/lat polygon as ``[lat, lon]`` arrays (deg)."""
+    parts = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
+    rings = [r for p in parts for r in (p.exterior, *p.interiors)]
+    return [np.asarray(r.coords, dtype=np.float64)[:, 1::-1] for r in rings]
+
+
+def _log_map_view(
+    rec: Any, rr: Any, record: FlightRecord, area_ll: Polygon | MultiPolygon | None,
+    keep_outs_ll: tuple[Any, ...],
+) -> None:
+    """Log the area, margin, keep-outs and flown tracks in lat/lon for the map view."""
+    frame = record.frame
+    area = polygon_lat_lon(area_ll) if area_ll is not None else [rectangle_lat_lon(frame, 0)]
+    rec.log("map/area", rr.GeoLineStrings(lat_lon=area, colors=[[40, 40, 40]]), static=True)
+    rec.log("map/margin", rr.GeoLineStrings(
+        lat_lon=[rectangle_lat_lon(frame, frame.area.margin)], colors=[[150, 150, 150]]),
+        static=True)
+    for k, zone in enumerate(keep_outs_ll):
+        rec.log(f"map/keep_out/{k}", rr.GeoLineStrings(
+            lat_lon=polygon_lat_lon(zone), colors=[[200, 0, 0]]), static=True)
+    steps = max(record.steps, 1)
+    for k, vid in enumerate(int(i) for i in record.ids):
+        rows = _vehicle_rows(record.flown, vid)
+        if rows["time"].size == 0:
+            continue
+        colour = PALETTE[k % len(PALETTE)]
+        stride = max(1, round(rows["time"].size / (TRAIL_POINTS_PER_STEP * steps)))
+        keep = np.unique(np.r_[np.arange(0, rows["time"].size, stride), rows["time"].size - 1])
+        track = np.column_stack([rows["lat"][keep], rows["lon"][keep]])
+        rec.log(f"map/vehicles/{vid}/flown",
+                rr.GeoLineStrings(lat_lon=[track], colors=[colour]), static=True)
+        rr.send_columns(
+            f"map/vehicles/{vid}/aircraft",
+            indexes=[rr.TimeColumn("flight_time", duration=rows["time"])],
+            columns=rr.GeoPoints.columns(positions=np.column_stack([rows["lat"], rows["lon"]])),
+            recording=rec,
+        )
+        rec.log(f"map/vehicles/{vid}/aircraft", rr.GeoPoints.from_fields(colors=colour),
+                static=True)
