@@ -157,3 +157,67 @@ def test_bad_places_are_refused_in_one_line_naming_the_field(tmp_path, area, fil
 def test_poc_weighting_needs_a_poc_map(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match=r"strategy\.weight"):
         load_scenario(write_scenario(tmp_path, "lx = 4\nly = 4", 'weight = "poc"'))
+
+
+def _write_poc_files(tmp: Path) -> None:
+    """Write POC files of the wrong kind, each next to a valid area polygon ``a.geojson``."""
+    geojson(tmp, "a.geojson", [SQUARE])
+    geojson(tmp, "noprop.geojson", [SQUARE])
+    geojson(tmp, "neg.geojson", [SQUARE], {"poc": -0.5})
+    geojson(tmp, "zero.geojson", [SQUARE], {"poc": 0})
+    geojson(tmp, "text.geojson", [SQUARE], {"poc": "high"})
+    (tmp / "bad.geojson").write_text('{"type": "FeatureCollection", "features": [')
+    (tmp / "list.json").write_text("[1, 2, 3]")
+    (tmp / "words.csv").write_text("north,south\neast,west\n")
+    (tmp / "empty.csv").write_text("")
+    (tmp / "folder.csv").mkdir()
+    np.save(tmp / "words.npy", np.array([["a", "b"], ["c", "d"]]))
+    np.save(tmp / "cube.npy", np.ones((2, 2, 2)))
+
+
+POLY = 'polygon = "a.geojson"\ncell_size_m = 200.0\n'
+
+
+@pytest.mark.parametrize(
+    ("area", "expected"),
+    [
+        ('lx = 2\nly = 2\npoc = "words.csv"', "expected a readable numeric table"),
+        ('lx = 2\nly = 2\npoc = "empty.csv"', "expected shape (ly, lx) = (2, 2)"),
+        ('lx = 2\nly = 2\npoc = "folder.csv"', "expected a regular file"),
+        ('lx = 2\nly = 2\npoc = "words.npy"', "holds <U1 values; expected numbers"),
+        ('lx = 2\nly = 2\npoc = "cube.npy"', "expected a 2-d table"),
+        ('lx = 2\nly = 2\npoc = "noprop.geojson"', "expected a .csv/.npy table without"),
+        (POLY + 'poc = "bad.geojson"', "expected a readable GeoJSON file"),
+        (POLY + 'poc = "list.json"', 'expected a GeoJSON object with a "type"'),
+        (POLY + 'poc = "noprop.geojson"', '(feature 0 has no "poc" property)'),
+        (POLY + 'poc = "text.geojson"', "(feature 0 has poc = 'high')"),
+        (POLY + 'poc = "neg.geojson"', "(feature 0 has poc = -0.5)"),
+        (POLY + 'poc = "zero.geojson"', "expected a map with some probability > 0"),
+    ],
+)
+def test_a_poc_file_of_the_wrong_kind_is_refused_in_one_line(
+    tmp_path: Path, area: str, expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from bridge.cli.main import main
+
+    _write_poc_files(tmp_path)
+    path = write_scenario(tmp_path, area)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    message = str(err.value)
+    assert "\n" not in message and " area.poc = " in message and expected in message, message
+    assert main(["validate", str(path)]) == 2  # exit 2, one line, nothing else (no warning)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and " area.poc = " in lines[0], lines
+
+
+def test_a_keep_out_over_a_layouts_starts_is_named(tmp_path: Path) -> None:
+    geojson(tmp_path, "a.geojson", [SQUARE])
+    south = '[[8.49, 47.399], [8.53, 47.399], [8.53, 47.4015], [8.49, 47.4015]]'
+    path = write_scenario(tmp_path, POLY + f"keep_out = [{{ ring = {south} }}]",
+                          team='count = 3\nlayout = "south-edge"')
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    message = str(err.value)
+    assert "\n" not in message and " team.layout (south-edge)[0] = " in message, message
+    assert "is blocked by area.keep_out" in message and "give team.starts" in message, message

@@ -312,8 +312,9 @@ def rasterise_poc(path: Path, grid: PlacedGrid) -> NDArray[np.float64]:
         value = props.get("poc")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
                 value) or value < 0:
-            raise FieldProblem("poc", f"{path} feature {k} poc = {value!r}",
-                               "a number >= 0 in every polygon's \"poc\" property")
+            has = "no \"poc\" property" if value is None else f"poc = {value!r}"
+            raise FieldProblem("poc", str(path), "a number >= 0 in every polygon's \"poc\" "
+                               f"property (feature {k} has {has})")
         check_valid(geom, "poc", f"{path} feature {k}")
         g = grid.to_grid(geom)
         out += value * overlap_share(g, boxes, grid.cell_size_m) * (

@@ -182,8 +182,9 @@ def resolve_file(
     """
     base = Path((info.context or {}).get("base_dir", "."))
     path = (base / value).resolve()
-    if not path.is_file():
+    if not path.exists():
         raise FieldProblem(field, value, f"an existing file (looked for {path})")
+    _check_regular(path, MAX_MASK_BYTES, lambda accepted: FieldProblem(field, value, accepted))
     if path.suffix.lower() not in suffixes:
         raise FieldProblem(field, value, "a file ending in " + " or ".join(suffixes))
     return str(path)
@@ -375,11 +376,15 @@ class AreaSpec(_Model):
                 raise FieldProblem("poc", self.poc, "area.polygon with a GeoJSON POC map")
             return rasterise_poc(path, placed)
         try:
-            table = np.load(path, allow_pickle=False) if path.suffix.lower() == ".npy" else (
-                np.loadtxt(path, delimiter=",", ndmin=2))
-        except (OSError, ValueError) as err:
-            raise FieldProblem("poc", str(path), f"a readable numeric table ({err})") from err
-        table = np.asarray(table, dtype=np.float64)
+            if path.suffix.lower() == ".npy":
+                table = np.asarray(_read_npy(path), dtype=np.float64)
+            else:
+                with warnings.catch_warnings():  # an empty file warns, then fails the shape check
+                    warnings.simplefilter("ignore")
+                    table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+        except (OSError, ValueError, EOFError) as err:
+            raise FieldProblem("poc", str(path),
+                               f"a readable numeric table ({_one_line(err)})") from None
         if table.ndim != 2:
             raise FieldProblem("poc", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)")
         return np.asarray(table[::-1, :].T, dtype=np.float64)
@@ -919,7 +924,8 @@ class Scenario(_Model):
                     f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly} (inside the area)",
                 )
             if not viable[i]:
-                raise FieldProblem(f"{where}[{i}]", state, _viable_advice(area, x[i], y[i]))
+                advice = _start_advice(area, x[i], y[i], layout=self.team.starts is None)
+                raise FieldProblem(f"{where}[{i}]", state, advice)
             if not first[i]:
                 raise FieldProblem(
                     "team.first_move",
@@ -1199,6 +1205,21 @@ def _viable_advice(area: Area, x: np.int64, y: np.int64) -> str:
                 "needs a 3 x 3 block); widen area.lx, area.ly or area.margin")
     return (f"a viable state: no heading can keep flying from this cell inside the area plus "
             f"a margin of {area.margin}; start further inside or widen area.margin")
+
+
+def _start_advice(area: Area, x: np.int64, y: np.int64, *, layout: bool) -> str:
+    """Say what a start that is not viable needs, naming a keep-out within 2 cells of it."""
+    m = area.margin
+    near = area.blocked_mask[max(0, x + m - 2) : x + m + 3, max(0, y + m - 2) : y + m + 3]
+    if not near.any():
+        return _viable_advice(area, x, y)
+    fix = ("move or shrink area.keep_out (or keep_out_buffer_m), or give team.starts instead of "
+           "the layout" if layout else "move or shrink area.keep_out (or keep_out_buffer_m), "
+           "or start elsewhere")
+    if area.blocked_mask[x + m, y + m]:
+        return f"a start in an open cell: ({x}, {y}) is blocked by area.keep_out; {fix}"
+    return (f"{_viable_advice(area, x, y)}; area.keep_out blocks {int(near.sum())} cells within 2 "
+            f"of ({x}, {y}): {fix}")
 
 
 def _check_regular(path: Path, limit: int, problem: Callable[[str], Exception]) -> None:
