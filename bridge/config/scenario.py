@@ -48,7 +48,7 @@ from bridge.config.errors import (
     show,
 )
 from bridge.config.files import check_regular, one_line, read_document, shorten
-from bridge.config.flight import FlightSpec, Number
+from bridge.config.flight import MAX_ALTITUDE_M, FlightSpec, Number
 from bridge.config.limits import (
     MAX_DAMPING,
     MAX_DEPTH,
@@ -71,6 +71,14 @@ from bridge.config.limits import (
     show_bytes,
 )
 from bridge.config.places import PlacedGrid, placed_grid, rasterise_poc
+from bridge.config.sweep import (
+    MAX_FOV_DEG,
+    MAX_SWEEP_WIDTH_M,
+    EtaSource,
+    camera_layers,
+    camera_width,
+    eta_of_sweep,
+)
 from planner.communication import CommunicationSettings, GroundStation
 from planner.estimators import LearningMode
 from planner.headings import HEADING_NAMES, MOVE_INDEX, MOVE_NAMES, MoveName
@@ -172,8 +180,9 @@ def resolve_file(
     """
     base = Path((info.context or {}).get("base_dir", "."))
     path = (base / value).resolve()
-    if not path.is_file():
+    if not path.exists():
         raise FieldProblem(field, value, f"an existing file (looked for {path})")
+    check_regular(path, MAX_MASK_BYTES, lambda accepted: FieldProblem(field, value, accepted))
     if path.suffix.lower() not in suffixes:
         raise FieldProblem(field, value, "a file ending in " + " or ".join(suffixes))
     return str(path)
@@ -365,20 +374,38 @@ class AreaSpec(_Model):
                 raise FieldProblem("poc", self.poc, "area.polygon with a GeoJSON POC map")
             return rasterise_poc(path, placed)
         try:
-            table = np.load(path, allow_pickle=False) if path.suffix.lower() == ".npy" else (
-                np.loadtxt(path, delimiter=",", ndmin=2))
-        except (OSError, ValueError) as err:
-            raise FieldProblem("poc", str(path), f"a readable numeric table ({err})") from err
-        table = np.asarray(table, dtype=np.float64)
+            if path.suffix.lower() == ".npy":
+                table = np.asarray(_read_npy(path), dtype=np.float64)
+            else:
+                with warnings.catch_warnings():  # an empty file warns, then fails the shape check
+                    warnings.simplefilter("ignore")
+                    table = np.loadtxt(path, delimiter=",", ndmin=2, dtype=np.float64)
+        except (OSError, ValueError, EOFError) as err:
+            raise FieldProblem("poc", str(path),
+                               f"a readable numeric table ({one_line(err)})") from None
         if table.ndim != 2:
             raise FieldProblem("poc", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)")
         return np.asarray(table[::-1, :].T, dtype=np.float64)
 
 
 class SensorSpec(_Model):
-    """``[sensor]``: the uncertainty reduction per scan and the full-search threshold."""
+    """``[sensor]``: the miss probability per scan (or what gives it in metres) and the threshold.
+
+    Exactly one of ``eta``, ``sweep_width_m`` and ``fov_deg``; the last two give ``eta``
+    (:mod:`bridge.config.sweep`), filled in by :meth:`Scenario._eta_from_metres`.
+    """
 
     eta: StrictFloat = Field(gt=0, le=1, description="a number in (0, 1] (z <- eta**m z, Eq. 2)")
+    sweep_width_m: Number | None = Field(
+        default=None, gt=0, le=MAX_SWEEP_WIDTH_M,
+        description=f"a sweep width W in m in (0, {MAX_SWEEP_WIDTH_M:.0f}] (eta = exp(-W / s) "
+        "over a cell of side s)",
+    )
+    fov_deg: Number | None = Field(
+        default=None, gt=0, le=MAX_FOV_DEG,
+        description=f"a downward camera's full field of view in degrees in (0, {MAX_FOV_DEG:g}] "
+        "(W = 2 h tan(fov / 2) at each layer's height h; needs [flight])",
+    )
     C: StrictFloat = Field(
         ge=MIN_THRESHOLD, lt=1,
         description=f"a number in [{MIN_THRESHOLD:g}, 1) (fully searched when z <= C)",
@@ -839,6 +866,57 @@ class Scenario(_Model):
             placed_origin = {"cell_size_m": size}
         return dict(data, flight=dict(flight, **placed_origin))
 
+    @model_validator(mode="before")
+    @classmethod
+    def _eta_from_metres(cls, data: Any) -> Any:
+        """Derive ``sensor.eta`` from ``sweep_width_m`` or ``fov_deg`` (exactly one of three)."""
+        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict):
+            return data
+        sensor = data["sensor"]
+        given = [k for k in get_args(EtaSource) if sensor.get(k) is not None]
+        if sensor.get("eta") is not None:
+            given.insert(0, "eta")
+        if len(given) != 1:
+            path, value = (f"sensor.{given[-1]}", sensor[given[-1]]) if given else (
+                "sensor", sensor)
+            raise FieldProblem(path, value, "exactly one of sensor.eta, sensor.sweep_width_m "
+                               "(m) and sensor.fov_deg (deg)")
+        key = given[0]
+        if key == "eta":
+            return data
+        value = sensor[key]
+        top = MAX_FOV_DEG if key == "fov_deg" else MAX_SWEEP_WIDTH_M
+        if not _is_number(value) or not 0 < value <= top:
+            raise FieldProblem(f"sensor.{key}", value,
+                               str(SensorSpec.model_fields[key].description))
+        area, flight = data.get("area"), data.get("flight")
+        if key == "fov_deg" and not isinstance(flight, dict):
+            raise FieldProblem("sensor.fov_deg", value, "a [flight] section with it (each "
+                               "layer's height sets the camera's strip)")
+        where = next((f"{name}.cell_size_m" for name, section in (("area", area),
+                      ("flight", flight)) if isinstance(section, dict)
+                      and section.get("cell_size_m") is not None), None)
+        if where is None:
+            raise FieldProblem(f"sensor.{key}", value, "a cell size with it (flight.cell_size_m "
+                               "or area.cell_size_m): eta = exp(-W / s) needs the side s")
+        section, field = where.split(".")
+        cell = data[section][field]
+        if not _is_number(cell) or not cell > 0:
+            raise FieldProblem(where, cell, f"the side of a cell in m (> 0), from which "
+                               f"sensor.{key} derives eta")
+        width = float(value)
+        if key == "fov_deg" and isinstance(flight, dict):
+            spec = FlightSpec.model_fields["base_altitude_m"]
+            base = flight.get("base_altitude_m", spec.default)
+            if not _is_number(base) or not 0 < base <= MAX_ALTITUDE_M:
+                raise FieldProblem("flight.base_altitude_m", base, str(spec.description))
+            width = camera_width(float(base), float(value))
+        eta = eta_of_sweep(width, float(cell))
+        if not eta > 0:
+            raise FieldProblem(f"sensor.{key}", value, f"a sweep width W with eta = exp(-W / s) "
+                               f"> 0 in float64 (W / s below 745; here {width / cell:.3g})")
+        return dict(data, sensor=dict(sensor, eta=eta))
+
     @model_validator(mode="after")
     def _fits(self) -> Scenario:
         """Check the run's estimated memory and work against the budgets, before allocating."""
@@ -908,7 +986,8 @@ class Scenario(_Model):
                     f"a cell with 0 <= x < {area.lx} and 0 <= y < {area.ly} (inside the area)",
                 )
             if not viable[i]:
-                raise FieldProblem(f"{where}[{i}]", state, _viable_advice(area, x[i], y[i]))
+                advice = _start_advice(area, x[i], y[i], layout=self.team.starts is None)
+                raise FieldProblem(f"{where}[{i}]", state, advice)
             if not first[i]:
                 raise FieldProblem(
                     "team.first_move",
@@ -1064,6 +1143,29 @@ class Scenario(_Model):
         return float(raw[~(self.prior > self.sensor.C)].sum() / raw.sum())
 
     @property
+    def sensor_resolved(self) -> dict[str, Any] | None:
+        """The ``eta`` a sweep width or camera gives, with its inputs (None for an ``eta``).
+
+        A camera's ``eta`` is per layer; the planner's is the lowest layer's (vehicle 0), the
+        largest miss probability (:mod:`bridge.config.sweep`).
+        """
+        sensor = self.sensor
+        cell = self.flight.cell_size_m if self.flight is not None else self.area.cell_size_m
+        if cell is None or (sensor.sweep_width_m is None and sensor.fov_deg is None):
+            return None
+        out: dict[str, Any] = {"eta": sensor.eta, "cell_size_m": float(cell)}
+        if sensor.sweep_width_m is not None:
+            return out | {"from": "sweep_width_m", "sweep_width_m": float(sensor.sweep_width_m)}
+        f = self.flight
+        if f is None or sensor.fov_deg is None:  # refused by validation
+            return None
+        layers = camera_layers(float(sensor.fov_deg), float(f.base_altitude_m),
+                               float(f.layer_spacing_m), self.team.n_vehicles, float(cell))
+        return out | {"from": "fov_deg", "fov_deg": float(sensor.fov_deg),
+                      "planner_eta": "the lowest layer's (vehicle 0): the narrowest strip",
+                      "layers": layers}
+
+    @property
     def cells_of_no_interest(self) -> int:
         """``I`` of Eq. 11: cells whose start value is already ``C``."""
         return int(np.count_nonzero(self.prior <= self.sensor.C))
@@ -1085,6 +1187,12 @@ class Scenario(_Model):
     def dump(self, mode: Literal["python", "json"]) -> dict[str, Any]:
         """Dump the model as data that validates again (a place is not re-placed by [flight])."""
         data = self.model_dump(mode=mode)
+        sensor = data["sensor"]
+        for key in get_args(EtaSource):
+            if sensor[key] is None:
+                del sensor[key]
+            else:
+                del sensor["eta"]  # derived again from the width or angle when read
         if self.area.polygon is not None and isinstance(data.get("flight"), dict):
             data["flight"].pop("origin_lat", None)
             data["flight"].pop("origin_lon", None)
@@ -1112,6 +1220,9 @@ class Scenario(_Model):
             "estimator": self.strategy.estimator_kind,
             "cells_of_no_interest": self.cells_of_no_interest,
         }
+        sensing = self.sensor_resolved
+        if sensing is not None:
+            data["resolved"]["sensor"] = sensing
         placed = self.area.placed
         if placed is not None:
             data["resolved"]["place"] = {
@@ -1123,6 +1234,12 @@ class Scenario(_Model):
                 "cells_outside": placed.wasted_cells(float(self.area.min_share)),
             }
         return data
+
+
+def _is_number(value: Any) -> bool:
+    """Whether a raw TOML/JSON value is a number within +-1e300 (not a bool, inf or nan)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and (
+        -1e300 <= value <= 1e300)
 
 
 def _learner_field(s: Scenario) -> tuple[str, Any]:
@@ -1170,6 +1287,21 @@ def _viable_advice(area: Area, x: np.int64, y: np.int64) -> str:
                 "needs a 3 x 3 block); widen area.lx, area.ly or area.margin")
     return (f"a viable state: no heading can keep flying from this cell inside the area plus "
             f"a margin of {area.margin}; start further inside or widen area.margin")
+
+
+def _start_advice(area: Area, x: np.int64, y: np.int64, *, layout: bool) -> str:
+    """Say what a start that is not viable needs, naming a keep-out within 2 cells of it."""
+    m = area.margin
+    near = area.blocked_mask[max(0, x + m - 2) : x + m + 3, max(0, y + m - 2) : y + m + 3]
+    if not near.any():
+        return _viable_advice(area, x, y)
+    fix = ("move or shrink area.keep_out (or keep_out_buffer_m), or give team.starts instead of "
+           "the layout" if layout else "move or shrink area.keep_out (or keep_out_buffer_m), "
+           "or start elsewhere")
+    if area.blocked_mask[x + m, y + m]:
+        return f"a start in an open cell: ({x}, {y}) is blocked by area.keep_out; {fix}"
+    return (f"{_viable_advice(area, x, y)}; area.keep_out blocks {int(near.sum())} cells within 2 "
+            f"of ({x}, {y}): {fix}")
 
 
 def _too_deep(data: Any, limit: int = MAX_DEPTH) -> str | None:
