@@ -362,3 +362,58 @@ def test_flown_run_senses_targets_from_flown_scans_as_its_grid_twin(
         assert (tmp_path / "flown" / name).read_text() == (tmp_path / "grid" / name).read_text()
     np.testing.assert_array_equal(np.load(tmp_path / "flown" / "final_belief.npy"),
                                   np.load(tmp_path / "grid" / "final_belief.npy"))
+
+
+def test_summary_reports_separation_and_scheduled_cells(
+    flown_run: tuple[Path, dict[str, Any], FlightRecord],
+    read_tracks: Callable[[Path], dict[str, NDArray[Any]]],
+) -> None:
+    out, _, rec = flown_run
+    sep = json.loads((out / "summary.json").read_text())["flight"]["separation"]
+    assert sep["min_separation_m"] == 30.0 and set(sep["pairs"]) == {"0-1", "0-2", "1-2"}
+    t = read_tracks(out / FLIGHT_FILES["flown"])
+    pos = {v: np.stack([t[k][t["vehicle_id"] == v] for k in ("east", "north", "up")], 1)
+           for v in range(3)}
+    d01 = np.linalg.norm(pos[0] - pos[1], axis=1)
+    assert sep["pairs"]["0-1"]["min_3d_m"] == pytest.approx(d01.min(), abs=1e-3)
+    assert sep["min_3d_m"] == min(p["min_3d_m"] for p in sep["pairs"].values())
+    assert sep["min_3d_m"] >= 25.0  # adjacent layers 30 m apart
+    rows = np.loadtxt(out / FLIGHT_FILES["scheduled"], delimiter=",", skiprows=1, dtype=np.int64)
+    header = (out / FLIGHT_FILES["scheduled"]).read_text().splitlines()[0].split(",")
+    col = {name: rows[:, header.index(name)] for name in header}
+    assert rows.shape[0] == 10 * 3
+    np.testing.assert_array_equal(col["x"].reshape(10, 3), rec.scheduled_x[1:])
+    np.testing.assert_array_equal(col["flown_y"].reshape(10, 3), rec.flown_y[1:])
+    np.testing.assert_array_equal(col["visit_flown"].reshape(10, 3), rec.visit_flown)
+
+
+def test_vehicles_keep_one_colour_across_plots(
+    flown_run: tuple[Path, dict[str, Any], FlightRecord],
+) -> None:
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgb
+    from matplotlib.legend import Legend
+
+    from bridge.views.palette import vehicle_colours
+    from bridge.views.plots import paths_figure
+    from bridge.views.plots3d import tracks_3d_figure
+
+    out, _, rec = flown_run
+    want = {f"{v} (c172x)": tuple(vehicle_colours(3)[v] / 255.0) for v in range(3)}
+
+    def legend_colours(legends: list[Legend]) -> dict[str, tuple[float, ...]]:
+        return {t.get_text(): to_rgb(h.get_color()) for lg in legends
+                for t, h in zip(lg.get_texts(), lg.legend_handles, strict=True)
+                if t.get_text() in want}
+
+    paths = paths_figure(out)
+    fig3d = tracks_3d_figure(rec)
+    try:
+        in_paths = legend_colours(paths.legends)
+        ax = fig3d.axes[0]
+        in_3d = legend_colours([c for c in ax.get_children() if isinstance(c, Legend)])
+    finally:
+        plt.close(fig3d)
+    for found in (in_paths, in_3d):
+        assert set(found) == set(want)
+        assert all(np.allclose(found[k], want[k]) for k in want), (found, want)

@@ -4,6 +4,7 @@ Also ``uavsearch view``: it checks the recording reads before opening it, and re
 that fails.
 """
 
+import dataclasses
 import sys
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -19,7 +20,7 @@ from bridge.loop.closed_loop import fly_search
 from bridge.outputs.flight_records import FlightRecord
 from bridge.runners.flown import run_recording_id
 from bridge.views.plots3d import plot_tracks_3d
-from bridge.views.recording import check_recording, uncertainty_colours, write_recording
+from bridge.views.recording import check_recording, write_recording
 
 FAILING_GUIDANCE = """
 [[flight.failures]]
@@ -73,12 +74,6 @@ def test_recording_holds_the_expected_entities(record: FlightRecord, tmp_path: P
     n0 = int(np.count_nonzero(record.flown["vehicle_id"] == 0))
     assert rows["/world/vehicles/0/aircraft"][0] == n0 + 1  # one row per sample, one static
     assert rows["/world/lost/1"][0] == 1
-
-
-def test_uncertainty_colours_run_from_hot_to_cold() -> None:
-    c = uncertainty_colours(np.array([1.0, 0.5, 0.02, 0.001]), 0.02)
-    assert c.dtype == np.uint8 and c.shape == (4, 3)
-    assert c[0, 0] > c[1, 0] > c[2, 0] and np.array_equal(c[2], c[3])
 
 
 def test_static_3d_png(record: FlightRecord, tmp_path: Path) -> None:
@@ -167,3 +162,13 @@ def test_view_reports_a_viewer_that_fails_and_one_that_opens(
     assert main(["view", str(rrd.parent)]) == 0
     assert capsys.readouterr().out.strip() == (
         f"opened {rrd} (recording rec-seed5-view) in the rerun viewer")
+
+
+def test_recording_marks_the_closest_approaches(record: FlightRecord, tmp_path: Path) -> None:
+    wide = dataclasses.replace(record, min_separation_m=400.0)  # every pass is an encounter
+    listed = wide.separation["closest_events"]
+    assert listed and wide.separation["breaches"] >= 1
+    path = write_recording(wide, tmp_path / "run.rrd", recording_id="rec-seed5-sep")
+    rows = recording_rows(path)
+    assert rows["/world/separation"][0] == len(listed)
+    assert {"flight_time", "step"} <= set(rows["/world/separation"][1])

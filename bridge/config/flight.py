@@ -110,6 +110,12 @@ class FlightSpec(_Section):
     layer_spacing_m: Number = Field(
         default=30.0, ge=0, description="vertical spacing (m) between vehicles' layers, >= 0"
     )
+    min_separation_m: Number = Field(
+        default=30.0, ge=0,
+        description="the smallest 3D distance (m) kept between two aircraft, >= 0: layer "
+        "spacings below it are refused, flown runs count its breaches (default 30 m, about "
+        "100 ft, the vertical extent of a near mid-air collision)",
+    )
     bank_limit_deg: Number | None = Field(
         default=None, gt=0, lt=90,
         description="a bank limit in degrees (0, 90), at most the aircraft's (the default)",

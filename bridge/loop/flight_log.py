@@ -255,6 +255,7 @@ class FlightLog:
             cross_track_m=_cross_track_summary(self.reports),
             fallback_steps=self.fb_steps[:k],
             ordered=self.ordered[:k],
+            min_separation_m=setup.min_separation_m,
             timing={
                 "wall_s": time.perf_counter() - self.wall_start,
                 "flying_wall_s": end - start,

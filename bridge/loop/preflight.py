@@ -101,6 +101,7 @@ def preflight(scenario: Scenario, *, source: str = "scenario") -> FlightProfile:
 
 def _profile(spec: FlightSpec, n: int) -> FlightProfile:
     """Measure and check (raises FieldProblem with the field path under ``flight``)."""
+    _check_separation(spec, n)
     names = spec.model_names
     base = {m: envelope_for(m, spec.aircraft_dir) for m in names}
     band = speed_band(list(base.values()))
@@ -199,6 +200,17 @@ def _check_cell(spec: FlightSpec, name: str, env: Envelope, bank: float, v: floa
         f"at least {math.ceil(max(turn, keep) - 1e-6)} m: the smallest cell in which {name} "
         f"can fly {why}" + (f", in {w:g} m/s wind" if w > 0 else ""),
     )
+
+
+def _check_separation(spec: FlightSpec, n: int) -> None:
+    """Check adjacent layers are at least ``min_separation_m`` apart (they pass overhead)."""
+    spacing, least = float(spec.layer_spacing_m), float(spec.min_separation_m)
+    if n > 1 and spacing < least - 1e-9:
+        raise FieldProblem(
+            "flight.layer_spacing_m", spec.layer_spacing_m,
+            f"at least {least:g} m (flight.min_separation_m): aircraft in adjacent layers fly "
+            f"over one another, {spacing:g} m apart vertically",
+        )
 
 
 def _check_layers(spec: FlightSpec, n: int, v: float) -> None:

@@ -26,7 +26,8 @@ class FlightSetup:
 
     ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
     step}`` scheduled removals (the grid model's ``[[losses]]``). ``profiles``: each vehicle's
-    model as measured by :func:`bridge.loop.preflight.preflight`.
+    model as measured by :func:`bridge.loop.preflight.preflight`. ``min_separation_m``: the
+    3D distance (m) whose breaches a flown run counts.
     """
 
     frame: GridFrame
@@ -42,6 +43,7 @@ class FlightSetup:
     faults: dict[int, tuple[int, Fault]]
     losses: dict[int, int]
     trajectory: TrajectorySettings
+    min_separation_m: float = 30.0
 
     @property
     def envelopes(self) -> tuple[Envelope, ...]:
@@ -84,6 +86,7 @@ def flight_setup(
         faults=faults,
         losses=dict(scenario.loss_schedule),
         trajectory=profile.trajectory,
+        min_separation_m=float(spec.min_separation_m),
     )
 
 

@@ -14,6 +14,7 @@ m/s, ``cell_x``/``cell_y`` the cell under the sample.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from numpy.typing import NDArray
 
 from bridge.frames import GridFrame
 from bridge.outputs.atomic import replacing
+from bridge.outputs.separation import separation_summary
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 TRACK_COLUMNS = (
@@ -35,6 +37,7 @@ FLIGHT_FILES = {
     "flown": "flown_tracks.parquet",
     "recording": "run.rrd",
     "tracks_png": "tracks3d.png",
+    "scheduled": "scheduled.csv",
 }
 """File names a flown run adds to its run folder."""
 
@@ -133,7 +136,8 @@ class FlightRecord:
     step was flown on the generator's safe fallback reference. ``ordered``: (T, n) bool, the
     vehicle was ordered to fly the step (alive at its start): the scheduled visits, including
     those of aircraft lost during the step. ``fallbacks``: solves, fallback steps and their
-    share, reasons by kind, solve times (s).
+    share, reasons by kind, solve times (s). ``min_separation_m``: the 3D distance (m) whose
+    breaches :attr:`separation` counts.
     """
 
     frame: GridFrame
@@ -163,6 +167,12 @@ class FlightRecord:
     timing: dict[str, float]
     fallback_steps: NDArray[np.bool_] | None = None
     ordered: NDArray[np.bool_] | None = None
+    min_separation_m: float = 30.0
+
+    @cached_property
+    def separation(self) -> dict[str, Any]:
+        """Pairwise separation of the flown tracks against ``min_separation_m`` (computed once)."""
+        return separation_summary(self.flown, self.min_separation_m)
 
     @property
     def steps(self) -> int:
@@ -208,6 +218,35 @@ def write_tracks(record: FlightRecord, run_dir: Path) -> dict[str, Path]:
     return out
 
 
+SCHEDULED_COLUMNS = (
+    "step", "vehicle_id", "x", "y", "heading", "flown_x", "flown_y", "flown_heading",
+    "ordered", "visit_flown", "in_box", "replanned", "fallback",
+)
+"""Columns of ``scheduled.csv``: per step ``1..T`` and vehicle, the cell and heading the planner
+scheduled for the step's end, the cell and snapped heading flown there, and 0/1 flags: ordered
+to fly the step, scheduled cell flown, inside its waypoint box, re-planned from the flown
+state, flown on the generator's fallback reference."""
+
+
+def write_scheduled(record: FlightRecord, run_dir: Path) -> Path:
+    """Write ``scheduled.csv`` (:data:`SCHEDULED_COLUMNS`, rows by step then vehicle) atomically."""
+    t, n = record.steps, record.ids.size
+    blank = np.zeros((t, n), bool)
+    cols = [
+        np.repeat(np.arange(1, t + 1), n), np.tile(record.ids, t),
+        record.scheduled_x[1:], record.scheduled_y[1:], record.scheduled_o[1:],
+        record.flown_x[1:], record.flown_y[1:], record.flown_o[1:],
+        record.scheduled, record.visit_flown, record.in_box, record.replans,
+        blank if record.fallback_steps is None else record.fallback_steps,
+    ]
+    table = np.stack([np.asarray(c).reshape(-1).astype(np.int64) for c in cols], axis=1)
+    path = run_dir / FLIGHT_FILES["scheduled"]
+    with replacing(path) as tmp:
+        np.savetxt(tmp, table, fmt="%d", delimiter=",", header=",".join(SCHEDULED_COLUMNS),
+                   comments="")
+    return path
+
+
 def flight_summary(
     record: FlightRecord, grid_only_certainty: NDArray[np.float64] | None = None
 ) -> dict[str, Any]:
@@ -231,6 +270,7 @@ def flight_summary(
         "envelope": record.envelope,
         "cross_track_m": record.cross_track_m,
         "fallbacks": record.fallbacks,
+        "separation": record.separation,
         "lost": [
             {"vehicle_id": x.vehicle_id, "step": x.step, "time_s": round(x.time_s, 3),
              "reason": x.reason}

@@ -5,8 +5,11 @@ Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv``
 ``paths.png``; see :mod:`bridge.outputs.run_folder`), where ``paths.csv`` holds the *flown*
 cells and
 headings, a flown run writes ``planned_tracks.parquet`` and ``flown_tracks.parquet``
-(:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``run.rrd`` (rerun recording),
-``tracks3d.png`` and a ``flight`` section in ``summary.json``. A run stopped by Ctrl-C, SIGTERM
+(:data:`bridge.outputs.flight_records.TRACK_COLUMNS`), ``scheduled.csv`` (the scheduled cell of
+every vehicle and step beside the flown one,
+:data:`~bridge.outputs.flight_records.SCHEDULED_COLUMNS`), ``run.rrd`` (rerun recording),
+``tracks3d.png`` and a ``flight`` section in ``summary.json`` (with ``flight.separation``,
+:mod:`bridge.outputs.separation`). A run stopped by Ctrl-C, SIGTERM
 or an error writes all of these for the steps it finished (``flight.partial``,
 ``flight.steps_flown``). The recording's id is the run's own (:func:`run_recording_id`).
 """
@@ -27,7 +30,13 @@ from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.claim import Claim
-from bridge.outputs.flight_records import FLIGHT_FILES, FlightRecord, flight_summary, write_tracks
+from bridge.outputs.flight_records import (
+    FLIGHT_FILES,
+    FlightRecord,
+    flight_summary,
+    write_scheduled,
+    write_tracks,
+)
 from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
 from bridge.outputs.signals import raise_if_stopping
@@ -75,7 +84,7 @@ def run_flight(
     area, C = scenario.grid, float(scenario.sensor.C)
     parts = build_search(scenario)
     tracker = parts.targets
-    expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"],
+    expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"], FLIGHT_FILES["scheduled"],
                 *((FLIGHT_FILES["recording"],) if recording else ()),
                 *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
                 *(TARGET_FILES if tracker is not None else ()),
@@ -197,6 +206,7 @@ def _flight_outputs(
                        title=f"{name}: {what} over the final map")
 
     done: list[Output] = [("flight", section), ("tracks", lambda: write_tracks(record, out)),
+                          ("scheduled", lambda: write_scheduled(record, out)),
                           ("mission", lambda: mission_of_record(record, scenario, out))]
     if recording:
         done.append(("recording", rrd))

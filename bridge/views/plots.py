@@ -12,9 +12,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from bridge.outputs.atomic import replacing
 from bridge.outputs.run_folder import RESOLVED_NAME, SUMMARY_NAME, read_metrics, read_paths
+from bridge.views.palette import UNCERTAINTY_CMAP, uncertainty_range, vehicle_colours
 from planner.certainty import CERTAINTY_LEVELS
 
 if TYPE_CHECKING:
@@ -78,14 +80,24 @@ def plot_paths(
     out: str | Path | None = None,
     vehicles: Sequence[int] | None = None,
 ) -> Path:
-    """Plot the vehicles' paths over the final uncertainty map, margin drawn; return the PNG.
-
-    Start cells are marked with circles, end cells with triangles, lost vehicles with a red
-    cross where they were last alive, ground-truth targets (``targets.csv``) with stars.
-    ``vehicles`` picks vehicle ids to draw (default all).
-    """
+    """Plot :func:`paths_figure` of ``run_dir`` to ``out`` (default ``paths.png``); return it."""
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "paths.png"
+    fig = paths_figure(run_dir, vehicles)
+    with replacing(out) as tmp:
+        fig.savefig(tmp)
+    return out
+
+
+def paths_figure(run_dir: str | Path, vehicles: Sequence[int] | None = None) -> Figure:
+    """Draw the vehicles' paths over the final uncertainty map, margin drawn.
+
+    Start cells are marked with circles, end cells with triangles, lost vehicles with a red
+    cross where they were last alive, ground-truth targets (``targets.csv``) with stars. Each
+    vehicle has its colour of :mod:`bridge.views.palette` and a legend entry (with its model
+    when flown). ``vehicles`` picks vehicle ids to draw (default all).
+    """
+    run_dir = Path(run_dir)
     resolved = _read_json(run_dir / RESOLVED_NAME)
     lx, ly, m = resolved["area"]["lx"], resolved["area"]["ly"], resolved["area"]["margin"]
     map_file = run_dir / "final_map.npy"
@@ -93,6 +105,7 @@ def plot_paths(
     paths = read_paths(run_dir)
     ids = np.unique(paths["vehicle_id"]) if vehicles is None else np.asarray(vehicles)
 
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
     fig = _new_figure(6.4, 6.4 * (ly + 2 * m) / (lx + 2 * m) * 0.9 + 0.6)
@@ -100,13 +113,13 @@ def plot_paths(
     from matplotlib.colors import LogNorm
 
     c = float(resolved["sensor"]["C"])
-    floor = c * c  # two decades around the full-search threshold C stay readable
+    floor, top = uncertainty_range(c)
     image = ax.imshow(
-        np.clip(z, floor, 1.0).T,
+        np.clip(z, floor, top).T,
         origin="lower",
         extent=(-0.5, lx - 0.5, -0.5, ly - 0.5),
-        cmap="viridis",
-        norm=LogNorm(vmin=floor, vmax=1.0),
+        cmap=UNCERTAINTY_CMAP,
+        norm=LogNorm(vmin=floor, vmax=top),
         interpolation="nearest",
     )
     bar = fig.colorbar(image, ax=ax, label="final uncertainty z (log scale)", shrink=0.8)
@@ -125,10 +138,14 @@ def plot_paths(
             label=f"flyable margin ({m} cell)",
         )
     )
-    colours = _colours(len(ids))
+    colours = vehicle_colours(int(ids.max(initial=-1)) + 1)[ids] / 255.0
     lw = 1.2 if paths["step"].max(initial=0) * len(ids) < 1000 else 0.6
     lost_label = "lost"
+    models = flown_models(resolved, ids)
+    vehicles_key = []
     for colour, vid in zip(colours, ids.tolist(), strict=True):
+        vehicles_key.append(Line2D([], [], color=colour, lw=2.0, label=(
+            f"{vid} ({models[vid]})" if vid in models else str(vid))))
         rows = paths["vehicle_id"] == vid
         step, x, y, alive = (paths[k][rows] for k in ("step", "x", "y", "alive"))
         order = np.argsort(step)
@@ -154,23 +171,25 @@ def plot_paths(
     ax.set_xlabel("x (cells, east)")
     ax.set_ylabel("y (cells, north)")
     ax.set_title(f"{resolved.get('name', run_dir.name)}: paths of {len(ids)} vehicles")
-    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.08), ncol=4, fontsize=8, frameon=False)
-    with replacing(out) as tmp:
-        fig.savefig(tmp)
-    return out
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
+    fig.legend(handles=vehicles_key, loc="outside right upper", fontsize=7, title="vehicles",
+               title_fontsize=7, ncol=1 + (len(vehicles_key) - 1) // 25)
+    return fig
+
+
+def flown_models(resolved: dict[str, Any], ids: NDArray[np.int64]) -> dict[int, str]:
+    """Each vehicle's model from the resolved scenario's ``[flight]`` (empty when grid-only)."""
+    aircraft = (resolved.get("flight") or {}).get("aircraft")
+    if aircraft is None:
+        return {}
+    names = [aircraft] * (int(ids.max(initial=-1)) + 1) if isinstance(aircraft, str) else aircraft
+    return {int(v): str(names[int(v)]) for v in ids if int(v) < len(names)}
 
 
 def plot_run(run_dir: str | Path) -> list[Path]:
     """Draw both plots of a run folder: ``certainty.png`` and ``paths.png``."""
     return [plot_certainty(run_dir), plot_paths(run_dir)]
-
-
-def _colours(n: int) -> list[Any]:
-    """Pick ``n`` distinguishable colours."""
-    from matplotlib import colormaps
-
-    cmap = colormaps["tab20" if n > 10 else "tab10"]
-    return [cmap(i % cmap.N) for i in range(n)]
 
 
 def _read_json(path: Path) -> dict[str, Any]:

@@ -4,7 +4,8 @@ Fed from the :class:`FlightRecord` only; matplotlib (Agg backend) is imported la
 ground shows the final uncertainty of each searched cell on the log colour scale of the paths
 map (:func:`bridge.views.plots.plot_paths`: ``C**2`` to 1, the full-search threshold ``C`` marked on
 the colour bar); flown tracks are solid, planned (reference) tracks dotted, each vehicle in
-its colour; lost aircraft are red crosses, with a drop line to the ground and their reason.
+its colour (:mod:`bridge.views.palette`, as in ``paths.png`` and the recording); lost
+aircraft are red crosses, with a drop line to the ground and their reason.
 """
 
 from __future__ import annotations
@@ -16,13 +17,13 @@ import numpy as np
 
 from bridge.outputs.atomic import replacing
 from bridge.outputs.flight_records import FlightRecord
-from bridge.views.recording import PALETTE
+from bridge.views.palette import LOST_RGB, UNCERTAINTY_CMAP, uncertainty_range, vehicle_colours
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.axes3d import Axes3D
 
-LOST_COLOUR = "red"
+LOST_COLOUR = "#{:02x}{:02x}{:02x}".format(*LOST_RGB)
 """Colour of the lost-aircraft markers."""
 
 
@@ -41,12 +42,13 @@ def tracks_3d_figure(record: FlightRecord, *, title: str | None = None) -> Figur
     ax = cast("Axes3D", fig.add_axes((0.0, 0.02, 0.86, 0.92), projection="3d"))
     ax.computed_zorder = False  # draw order: ground, tracks, then the lost-aircraft markers
     c = float(record.C)
-    norm = LogNorm(vmin=c * c, vmax=1.0)  # two decades around C stay readable (as plots.py)
-    cmap = plt.get_cmap("viridis")
+    lo, hi = uncertainty_range(c)
+    norm = LogNorm(vmin=lo, vmax=hi)
+    cmap = plt.get_cmap(UNCERTAINTY_CMAP)
     ex = np.arange(area.lx + 1) * s
     ny = np.arange(area.ly + 1) * s
     ge, gn = np.meshgrid(ex, ny, indexing="ij")
-    face = cmap(norm(np.clip(record.z[-1], c * c, 1.0)))
+    face = cmap(norm(np.clip(record.z[-1], lo, hi)))
     ax.plot_surface(ge, gn, np.zeros_like(ge), facecolors=face, shade=False,
                     rstride=1, cstride=1, linewidth=0.2, edgecolor=(1, 1, 1, 0.4), zorder=0)
     bar = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.6, pad=0.1,
@@ -58,8 +60,9 @@ def tracks_3d_figure(record: FlightRecord, *, title: str | None = None) -> Figur
             ls="--")
     lost = {x.vehicle_id: x for x in record.losses}
     handles: list[Line2D] = []
+    palette = vehicle_colours(int(record.ids.max(initial=-1)) + 1) / 255.0
     for k, vid in enumerate(int(i) for i in record.ids):
-        colour = PALETTE[k % len(PALETTE)] / 255.0
+        colour = palette[vid]
         sel = record.flown["vehicle_id"] == vid
         ax.plot(record.flown["east"][sel], record.flown["north"][sel], record.flown["up"][sel],
                 color=colour, lw=1.2)

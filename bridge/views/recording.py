@@ -3,13 +3,17 @@
 Entities (local ENU metres, ``up`` as the 3D z axis):
 
 * ``world/area``: outlines of the searched area and of area-plus-margin (static).
-* ``world/map``: one flat box per searched cell, coloured by uncertainty (red = 1, green =
-  fully searched, on a log scale down to ``C``), logged every step.
+* ``world/map``: one flat box per searched cell, coloured by uncertainty on the colour map
+  of the PNGs (:mod:`bridge.views.palette`: viridis, log scale ``C**2`` to 1), every step.
 * ``world/vehicles/{id}/flown``: the flown track up to the end of each step (line strip).
 * ``world/vehicles/{id}/planned``: the reference the trajectory generator gave for each step.
 * ``world/vehicles/{id}/aircraft``: the aircraft position at every flown sample.
 * ``world/waypoints``: the scheduled cell centres each step was meant to reach.
 * ``world/lost/{id}``: a marker where an aircraft was lost, labelled with the reason.
+* ``world/separation``: at each listed closest approach (``flight.separation``), a line
+  between the two aircraft labelled with the pair and the 3D and horizontal distances (red
+  for a breach of the minimum separation).
+* Vehicle ``k`` has colour ``vehicle_colours(n)[k]`` here and in every PNG.
 * ``metrics/certainty``: ``1 - Z(t)/Z(0)``.
 
 Two timelines: ``step`` (planner step, sequence) and ``flight_time`` (seconds of flight).
@@ -27,27 +31,13 @@ from numpy.typing import NDArray
 
 from bridge.outputs.atomic import replacing
 from bridge.outputs.flight_records import FlightRecord
+from bridge.views.palette import LOST_RGB, uncertainty_colours, vehicle_colours
 
 APPLICATION_ID = "uavsearch"
 """The rerun application id of every recording (the recording id is each run's own)."""
 
-PALETTE = np.array(
-    [[230, 57, 70], [29, 53, 87], [69, 123, 157], [244, 162, 97], [42, 157, 143],
-     [131, 56, 236], [255, 190, 11], [58, 134, 255], [251, 86, 7], [106, 153, 78]],
-    dtype=np.uint8,
-)
-"""Per-vehicle colours, cycled by vehicle index."""
-
 TRAIL_POINTS_PER_STEP = 6
 """Flown samples kept per step in the logged trails (the Parquet table keeps them all)."""
-
-
-def uncertainty_colours(z: NDArray[np.float64], C: float) -> NDArray[np.uint8]:
-    """RGB (..., 3) uint8 of uncertainty: red at ``z = 1``, green at ``z <= C`` (log scale)."""
-    searched = np.clip(np.log(np.clip(z, C, 1.0)) / np.log(C), 0.0, 1.0)[..., None]
-    hot = np.array([214.0, 48.0, 49.0])
-    cold = np.array([44.0, 160.0, 90.0])
-    return np.asarray(hot + (cold - hot) * searched, dtype=np.uint8)
 
 
 def _rect(e0: float, e1: float, n0: float, n1: float) -> NDArray[np.float64]:
@@ -122,7 +112,8 @@ def _write(record: FlightRecord, path: Path, recording_id: str, application_id: 
     half = np.tile([0.47 * s, 0.47 * s, 0.5], (centres.shape[0], 1))
 
     ids = [int(i) for i in record.ids]
-    colours = {vid: PALETTE[k % len(PALETTE)] for k, vid in enumerate(ids)}
+    palette = vehicle_colours(max(ids, default=-1) + 1)
+    colours = {vid: palette[vid] for vid in ids}
     flown = {vid: _vehicle_rows(record.flown, vid) for vid in ids}
     planned = {vid: _vehicle_rows(record.planned, vid) for vid in ids}
     dt = record.dt_step_s
@@ -165,10 +156,11 @@ def _write(record: FlightRecord, path: Path, recording_id: str, application_id: 
                 rec.log(
                     f"world/lost/{loss.vehicle_id}",
                     rr.Points3D([[loss.east, loss.north, loss.up]], radii=0.25 * s,
-                                colors=[[255, 0, 0]],
+                                colors=[LOST_RGB],
                                 labels=[f"{loss.vehicle_id}: {loss.reason} "
                                         f"at {loss.time_s:.1f} s"]),
                 )
+    _log_separation(rec, rr, record, flown)
     rec.flush()
     rec.disconnect()
 
@@ -192,3 +184,26 @@ def _log_step_tracks(
         pts = np.stack([planned["east"][step], planned["north"][step], planned["up"][step]], 1)
         rec.log(f"world/vehicles/{vid}/planned",
                 rr.LineStrips3D([pts], colors=[[255, 255, 255]], radii=0.01 * s))
+
+
+def _log_separation(
+    rec: Any, rr: Any, record: FlightRecord, flown: dict[int, dict[str, NDArray[Any]]],
+) -> None:
+    """Log the closest approaches of ``record.separation`` at their flight times."""
+    sep = record.separation
+    least = float(sep["min_separation_m"])
+    for event in sep["closest_events"]:
+        ends = []
+        for vid in event["pair"]:
+            rows = flown[vid]
+            k = int(np.argmin(np.abs(rows["time"] - event["time_s"])))
+            ends.append([rows["east"][k], rows["north"][k], rows["up"][k]])
+        rec.set_time("step", sequence=int(np.ceil(event["time_s"] / record.dt_step_s - 1e-9)))
+        rec.set_time("flight_time", duration=float(event["time_s"]))
+        a, b = event["pair"]
+        rec.log("world/separation", rr.LineStrips3D(
+            [np.array(ends)], radii=0.03 * record.frame.cell_size_m,
+            colors=[LOST_RGB if event["distance_3d_m"] < least else (255, 165, 0)],
+            labels=[f"{a}-{b}: {event['distance_3d_m']:.1f} m "
+                    f"(horizontal {event['horizontal_m']:.1f} m)"],
+        ))
