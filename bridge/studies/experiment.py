@@ -14,11 +14,19 @@ An experiment file (TOML) names base scenarios and how to vary them::
     name = "ocl-0.5"
     set = { "learning.mode" = "ocl", "learning.pi" = 0.5 }
 
-Keys are dotted paths into the scenario (``"team.count"``, ``"sensor.eta"``); a key naming a
-whole table (``strategy = { kind = "greedy" }``) replaces that table. A variant's own value
-of a grid key wins over the grid (``"learning.n_train" = 0`` for greedy collapses the grid
+Keys are dotted paths into the scenario (``"team.count"``, ``"sensor.eta"``,
+``"flight.cell_size_m"``, ``"flight.wind.speed_mps"``); a key naming a whole table
+(``strategy = { kind = "greedy" }``) replaces that table. A variant's own value of a grid key
+wins over the grid (``"learning.n_train" = 0`` for greedy collapses the grid
 for it; the duplicates are dropped). Every run is one scenario run through the Sec. 8
-protocol (``planner.protocol``).
+protocol (``planner.protocol``) on the grid, or, with ``flown = true`` (the bases need a
+``[flight]`` section), flown: :func:`bridge.runners.flown.run_flight` with JSBSim aircraft,
+each run one unit of work on the same executors, writing the same run folder as ``uavsearch
+run`` (tracks, ``scheduled.csv``, ``run.rrd``, plots, ``summary.json`` with its ``flight``
+section) plus the experiment's ``settings.json``; a point the pre-flight checks refuse (a
+cell too small for the aircraft, a wind it cannot keep the schedule in) is a finished run
+with status ``"refused"`` and the reason. The flown experiment's report is the flyability
+report (:mod:`bridge.studies.flyability`).
 
 Output folder (default ``runs/experiments/<name>``, or ``--out``):
 
@@ -64,7 +72,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr, ValidationError
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictInt,
+    StrictStr,
+    ValidationError,
+)
 
 from bridge.config.scenario import (
     Scenario,
@@ -150,6 +166,9 @@ class ExperimentSpec(_Model):
     threads: StrictInt = Field(default=1, ge=1, description="torch threads per run, >= 1")
     grid: dict[str, list[Any]] = Field(default_factory=dict, description="dotted key = [values]")
     variants: tuple[Variant, ...] = Field(default=(Variant(name="base"),))
+    flown: StrictBool = Field(
+        default=False, description="true (fly every run with JSBSim) or false (grid only)"
+    )
 
     @property
     def seed_list(self) -> list[int]:
@@ -171,11 +190,13 @@ class RunSpec:
     scenario: dict[str, Any]
     base_dir: str
     threads: int = 1
+    flown: bool = False
 
     @property
     def settings_hash(self) -> str:
-        """SHA-256 of the resolved scenario (canonical JSON): what makes the run's results."""
-        text = json.dumps(self.scenario, sort_keys=True, separators=(",", ":"))
+        """SHA-256 of the resolved scenario (canonical JSON) and, when flown, that it is."""
+        settings = {"flown": True, "scenario": self.scenario} if self.flown else self.scenario
+        text = json.dumps(settings, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
@@ -270,6 +291,7 @@ def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
                             scenario=checked.dump(mode="json"),
                             base_dir=str(base_path.parent),
                             threads=spec.threads,
+                            flown=spec.flown,
                         )
                     )
     return runs
@@ -352,7 +374,7 @@ def write_run_tables(result: ProtocolResult, folder: Path) -> None:
 
 
 def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
-    """Run one experiment run and write its folder atomically; returns its summary row.
+    """Run one experiment run and write its folder atomically; returns its summary.
 
     Top-level and picklable so process pools and Ray can call it.
     """
@@ -360,22 +382,24 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
 
     torch.set_num_threads(run.threads)
     scenario = scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
-    start = time.perf_counter()
-    result, fields = run_protocol_scenario(scenario)
-    wall = time.perf_counter() - start
     final = Path(out_dir) / RUNS_DIR / run.run_id
     tmp = final.with_name(f".{run.run_id}.tmp{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
-    tmp.mkdir(parents=True)
-    write_run_tables(result, tmp)
+    start = time.perf_counter()
+    if run.flown:
+        fields = _fly(scenario, tmp)
+    else:
+        result, fields = run_protocol_scenario(scenario)
+        tmp.mkdir(parents=True)
+        write_run_tables(result, tmp)
     summary = {
         "run_id": run.run_id,
         "base": run.base,
         "variant": run.variant,
         "seed": run.seed,
         "params": run.params,
-        "wall_s": wall,
+        "wall_s": time.perf_counter() - start,
         **fields,
     }
     (tmp / SETTINGS).write_text(json.dumps(
@@ -392,6 +416,29 @@ def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     else:
         tmp.rename(final)
     return summary
+
+
+def _fly(scenario: Scenario, folder: Path) -> dict[str, Any]:
+    """Fly ``scenario`` into the new run folder ``folder``; its summary with the flyability row.
+
+    A scenario the pre-flight checks refuse gets a folder with ``status = "refused"`` and
+    the reason (a point of the study, not an error of the experiment).
+    """
+    from bridge.loop.preflight import preflight
+    from bridge.runners.flown import run_flight
+    from bridge.studies.flyability import flyability_row
+
+    try:
+        profile = preflight(scenario, source=scenario.name)
+    except ScenarioError as err:
+        folder.mkdir(parents=True)
+        fields: dict[str, Any] = {"status": "refused", "reason": str(err)}
+    else:
+        result = run_flight(scenario, folder, progress=False, profile=profile)
+        fields = dict(result.summary)
+    fields["mode"] = "flown"
+    fields["flyability"] = flyability_row(fields, scenario)
+    return fields
 
 
 def stored_hash(folder: Path) -> str | None:
@@ -561,6 +608,8 @@ def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
         row[f"steps_to_{p}"] = summary.get("steps_to_certainty", {}).get(str(p))
     for key, value in summary.get("params", {}).items():
         row[f"param:{key}"] = json.dumps(value) if isinstance(value, dict | list) else value
+    for key, value in summary.get("flyability", {}).items():
+        row[f"fly:{key}"] = value
     return row
 
 
@@ -573,7 +622,10 @@ def write_tables(out_dir: Path, runs: list[RunSpec]) -> None:
     for run_id in ids:
         folder = out_dir / RUNS_DIR / run_id
         rows.append(_row(json.loads((folder / SUMMARY).read_text(encoding="utf-8"))))
-        with (folder / "eval.csv").open(encoding="utf-8") as f:
+        curve = folder / "eval.csv" if (folder / "eval.csv").is_file() else folder / "metrics.csv"
+        if not curve.is_file():  # a refused flown point flew nothing
+            continue
+        with curve.open(encoding="utf-8") as f:
             for rec in csv.DictReader(f):
                 curves.append((run_id, int(rec["step"]), float(rec["certainty"])))
     columns = list(RUN_COLUMNS_FIXED)
@@ -636,8 +688,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         seeds=args.seeds,
     )
     if not args.no_report:
-        from bridge.studies.report import write_report
+        if load_experiment(args.experiment).flown:
+            from bridge.studies.flyability import write_flyability_report
 
-        write_report(out)
+            write_flyability_report(out)
+        else:
+            from bridge.studies.report import write_report
+
+            write_report(out)
     sys.stdout.write(f"{out}\n")
     return 0
