@@ -1,5 +1,6 @@
 """Pairwise separation of flown tracks (vectorised over pairs) and the minimum separation check."""
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -92,3 +93,18 @@ def test_layers_closer_than_the_minimum_separation_are_refused(tmp_path: Path) -
     path.write_text(text.replace("layer_spacing_m = 30.0",
                                  "layer_spacing_m = 20.0\nmin_separation_m = 15.0"))
     assert load_scenario(path).flight.min_separation_m == 15.0  # type: ignore[union-attr]
+
+
+def test_validate_json_uses_the_flown_summary_keys(capsys: pytest.CaptureFixture[str]) -> None:
+    from bridge.cli.main import main
+
+    root = Path(__file__).resolve().parents[1]
+    assert main(["validate", str(root / "scenarios/quickstart.toml"), "--fly", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    golden = json.loads((root / "tests/golden/quickstart/summary.json").read_text())["flight"]
+    for section in ("realised", "limits"):
+        assert set(report["flight"]["envelope"][section]) == set(golden["envelope"][section])
+    assert {"worst_p95", "worst_max"} <= set(golden["cross_track_m"])
+    assert set(report["flight"]["cross_track_m"]) == {"worst_p95", "worst_max"}
+    assert report["min_separation_m"] == 30.0 and report["layer_spacing_m"] == 30.0
+    assert report["flyable"] and report["flight"]["within_limits"]

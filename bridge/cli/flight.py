@@ -7,6 +7,7 @@ the command functions, so ``uavsearch --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -71,6 +72,11 @@ def add_validate(parser: argparse.ArgumentParser) -> None:
         "--fly", action="store_true",
         help="also fly a route of the worst turns and report the realised figures",
     )
+    parser.add_argument(
+        "--json", action="store_true",
+        help="print the report as JSON (flown figures under the keys of a flown summary's "
+        "flight.envelope and flight.cross_track_m)",
+    )
 
 
 def area_line(scenario: Scenario) -> str | None:
@@ -97,24 +103,27 @@ def cmd_validate(args: argparse.Namespace) -> int:
         fly_check,
         format_checks,
         format_fly_checks,
+        validate_report,
     )
 
     scenario = load_scenario(args.scenario)
     spec = flight_to_validate(scenario)
     profile = preflight(scenario, source=str(args.scenario))
     checks = check_scenario(scenario, profile)
+    flown = fly_check(scenario, profile) if args.fly else None
+    ok = all(c.flyable for c in checks) and all(c.within_limits for c in flown or [])
+    if args.json:
+        print(json.dumps(validate_report(spec, profile, checks, flown), indent=2))
+        return 0 if ok else 1
     print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {profile.dt_step_s:.2f} s, "
           f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
     print(format_checks(checks))
     if (line := area_line(scenario)) is not None:
         print(line)
-    ok = all(c.flyable for c in checks)
-    if args.fly:
-        flown = fly_check(scenario, profile)
+    if flown is not None:
         print()
         print("flown: the worst turns the planner may order (circle, reversals, diagonal runs)")
         print(format_fly_checks(flown))
-        ok = ok and all(c.within_limits for c in flown)
     print("verdict:", "flyable" if ok else "NOT flyable as configured")
     return 0 if ok else 1
 
