@@ -691,7 +691,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         if load_experiment(args.experiment).flown:
             from bridge.studies.flyability import write_flyability_report
 
-            write_flyability_report(out)
+            write_flyability_report(out, RUNS_DIR)
         else:
             from bridge.studies.report import write_report
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.scenario import Scenario
+from bridge.outputs.run_folder import SUMMARY_NAME
 
 TARGET_VISITS = 0.995
 """Share of scheduled visits every seed must fly for a cell to count as flyable (SPEC)."""
@@ -211,14 +212,15 @@ def _markdown(rows: list[dict[str, Any]], columns: list[str] | tuple[str, ...]) 
     return lines
 
 
-def write_flyability_report(out_dir: str | Path) -> Path:
-    """Write ``flyability.csv``, ``smallest_cell.csv``, the heat maps and ``flyability.md``."""
-    from bridge.studies.experiment import RUNS_DIR, SUMMARY
+def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path:
+    """Write ``flyability.csv``, ``smallest_cell.csv``, the heat maps and ``flyability.md``.
 
+    ``runs_dir``: the experiment's folder of run folders (``experiment.RUNS_DIR``).
+    """
     out = Path(out_dir)
-    summaries = [json.loads((p / SUMMARY).read_text(encoding="utf-8"))
-                 for p in sorted((out / RUNS_DIR).iterdir())
-                 if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY).is_file()]
+    summaries = [json.loads((p / SUMMARY_NAME).read_text(encoding="utf-8"))
+                 for p in sorted((out / runs_dir).iterdir())
+                 if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY_NAME).is_file()]
     summaries = [s for s in summaries if "flyability" in s]
     points = point_table(summaries)
     smallest = smallest_cells(points)
