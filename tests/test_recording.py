@@ -4,6 +4,7 @@ Also ``uavsearch view``: it checks the recording reads before opening it, and re
 that fails.
 """
 
+import dataclasses
 import sys
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -20,7 +21,7 @@ from bridge.loop.closed_loop import fly_search
 from bridge.outputs.flight_records import FlightRecord
 from bridge.runners.flown import run_recording_id
 from bridge.views.plots3d import plot_tracks_3d
-from bridge.views.recording import check_recording, uncertainty_colours, write_recording
+from bridge.views.recording import check_recording, write_recording
 
 FAILING_GUIDANCE = """
 [[flight.failures]]
@@ -113,12 +114,6 @@ def test_the_map_view_holds_the_area_and_the_flown_tracks_in_lat_lon(
     assert check_recording(path) == "rec-seed5-map"
 
 
-def test_uncertainty_colours_run_from_hot_to_cold() -> None:
-    c = uncertainty_colours(np.array([1.0, 0.5, 0.02, 0.001]), 0.02)
-    assert c.dtype == np.uint8 and c.shape == (4, 3)
-    assert c[0, 0] > c[1, 0] > c[2, 0] and np.array_equal(c[2], c[3])
-
-
 def test_static_3d_png(record: FlightRecord, tmp_path: Path) -> None:
     out = plot_tracks_3d(record, tmp_path / "tracks3d.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
@@ -205,3 +200,13 @@ def test_view_reports_a_viewer_that_fails_and_one_that_opens(
     assert main(["view", str(rrd.parent)]) == 0
     assert capsys.readouterr().out.strip() == (
         f"opened {rrd} (recording rec-seed5-view) in the rerun viewer")
+
+
+def test_recording_marks_the_closest_approaches(record: FlightRecord, tmp_path: Path) -> None:
+    wide = dataclasses.replace(record, min_separation_m=400.0)  # every pass is an encounter
+    listed = wide.separation["closest_events"]
+    assert listed and wide.separation["breaches"] >= 1
+    path = write_recording(wide, tmp_path / "run.rrd", recording_id="rec-seed5-sep")
+    rows = recording_rows(path)
+    assert rows["/world/separation"][0] == len(listed)
+    assert {"flight_time", "step"} <= set(rows["/world/separation"][1])
