@@ -39,7 +39,8 @@ DIAGONAL = math.sqrt(2.0)
 """Length of a diagonal step in cells."""
 
 FLOWN_TRAJECTORY = TrajectorySettings(
-    time_budget_s=2.0, accel_max_mps2=ACCEL_MPS2, max_iter=400, max_box_miss_m=25.0
+    time_budget_s=2.0, accel_max_mps2=ACCEL_MPS2, max_iter=400, max_box_miss_m=25.0,
+    compiled=True,
 )
 """Trajectory-generator settings of flown runs.
 
@@ -50,6 +51,8 @@ speed schedule follow straight/diagonal steps; ``max_box_miss_m`` accepts a solu
 outside its box, which with the default box (``tolerance_share`` 0.6 of half a cell: 90 m of
 150 m in a 300 m cell) still leaves 35 m of tracking error before the aircraft would be in
 another cell; missing by more falls back to the generator's safe pursuit reference.
+``compiled``: flown runs solve thousands of times, so the problem is compiled once per machine
+(:mod:`flight.solver_cache`).
 """
 
 

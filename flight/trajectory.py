@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from flight.envelope import G0, Envelope
 from flight.reference import Reference, TimedWaypoints
+from flight.solver_cache import cache_dir
 from flight.trajectory_model import NU, NX, Ocp, OcpWeights, build_ocp
 
 TWO_PI = 2.0 * math.pi
@@ -59,6 +60,7 @@ def shared_ocp(spec: OcpSettings) -> Ocp:
             bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
             solver_options=_solver_options(spec, warm=False),
             warm_options=_solver_options(spec, warm=True), solver=spec.solver,
+            compiled_in=cache_dir() if spec.compiled else None,
         )  # fmt: skip
     return ocp
 
@@ -89,6 +91,9 @@ class TrajectorySettings:
     the usable bank, so that the flown bank stays within the envelope. Size cells for the
     planned bank:
     ``min_cell_size(v, FlightLimits.from_envelope(env, settings).bank_max_rad)``.
+    ``compiled``: solve with the problem compiled to C and cached on disk
+    (:mod:`flight.solver_cache`; the same solutions, less CPU per solve, a few seconds of
+    compiling the first time a problem is met on a machine).
     """
 
     horizon_waypoints: int = 3
@@ -106,6 +111,7 @@ class TrajectorySettings:
     bank_share: float = 0.85
     pad_weight: float = 0.1
     solver: str = "auto"
+    compiled: bool = False
 
     def __post_init__(self) -> None:
         if self.horizon_waypoints < 1:
@@ -178,7 +184,7 @@ class OcpSettings:
     RK4 steps per interval), the limits that scale its cost (``bank_max`` rad,
     ``bank_rate_max`` rad/s, ``accel_max`` m/s^2), the cost ``weights``, the ``solver``
     ("ipopt" or "fatrop") and the settings its options are made of (``max_iter``, ``tol``,
-    ``time_budget_s``, ``warm_mu_init``, as in :class:`TrajectorySettings`).
+    ``time_budget_s``, ``warm_mu_init``, ``compiled``, as in :class:`TrajectorySettings`).
     """
 
     n_seg: int
@@ -194,6 +200,7 @@ class OcpSettings:
     tol: float
     time_budget_s: float
     warm_mu_init: float
+    compiled: bool = False
 
     @classmethod
     def of(cls, settings: TrajectorySettings, limits: FlightLimits, solver: str) -> OcpSettings:
@@ -204,7 +211,7 @@ class OcpSettings:
             dense_substeps=s.output_substeps, bank_max=limits.bank_max_rad,
             bank_rate_max=limits.bank_rate_max_rad_s, accel_max=s.accel_max_mps2,
             weights=s.weights, solver=solver, max_iter=s.max_iter, tol=s.tol,
-            time_budget_s=s.time_budget_s, warm_mu_init=s.warm_mu_init,
+            time_budget_s=s.time_budget_s, warm_mu_init=s.warm_mu_init, compiled=s.compiled,
         )  # fmt: skip
 
 

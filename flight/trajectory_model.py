@@ -35,6 +35,7 @@ limit of a level turn, ``1 / cos(phi) <= n_max``, is a bank bound and is folded 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -42,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flight.envelope import G0
+from flight.solver_cache import compiled_nlpsol
 
 NX = 5
 """State size: east, north, heading, bank, airspeed."""
@@ -183,6 +185,7 @@ def build_ocp(
     solver_options: dict[str, Any],
     warm_options: dict[str, Any],
     solver: str = "ipopt",
+    compiled_in: Path | None = None,
 ) -> Ocp:
     """Build the parametric multiple-shooting NLP and its solver once.
 
@@ -191,6 +194,8 @@ def build_ocp(
     baked in: they go in as ``lbx``/``ubx`` per solve.
     ``bank_max`` (rad), ``bank_rate_max`` (rad/s) and ``accel_max`` (m/s^2) only scale the cost.
     ``solver``: ``"ipopt"`` or ``"fatrop"`` (the options dicts are that plugin's).
+    ``compiled_in``: a folder of compiled solvers (:mod:`flight.solver_cache`) to load them
+    from, or compile them into; None solves on CasADi's virtual machine.
     """
     if solver not in ("ipopt", "fatrop"):
         raise ValueError(f"solver must be 'ipopt' or 'fatrop', got {solver!r}")
@@ -253,8 +258,12 @@ def build_ocp(
         nlp, perm_w, perm_g, sign_g, dims = _stage_order(xs, us, sl, g, p, cost, per_seg)
         solver_options = solver_options | dims
         warm_options = warm_options | dims
-    nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
-    warm_solver = ca.nlpsol("trajectory_warm", solver, nlp, warm_options)
+    if compiled_in is None:
+        nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
+        warm_solver = ca.nlpsol("trajectory_warm", solver, nlp, warm_options)
+    else:
+        nlp_solver = compiled_nlpsol("trajectory", solver, nlp, solver_options, compiled_in)
+        warm_solver = compiled_nlpsol("trajectory_warm", solver, nlp, warm_options, compiled_in)
 
     xd = ca.SX.sym("X", NX, n_int + 1)
     ud = ca.SX.sym("U", NU, n_int)
