@@ -18,7 +18,12 @@ Measured side by side in one run (``scenarios/paper-flight.toml``: 15 c172x, 20 
   steps to 98 % certainty flown vs the grid-only run of the same strategy and seed (target
   within 5 %).
 
-Usage: ``python benchmarks/closed_loop.py [--steps N] [--workers 1 2] [--scenario PATH]``.
+With ``--uncompiled-too`` each worker count is flown twice, side by side: with the trajectory
+solver on CasADi's virtual machine, then compiled (:mod:`flight.solver_cache`, the default of
+flown runs; compiled beforehand, so no run pays the compiler), and the runs must agree.
+
+Usage: ``python benchmarks/closed_loop.py [--steps N] [--workers 1 2] [--scenario PATH]
+[--uncompiled-too]``.
 ``--steps`` reduces the run (the printout says what was run). The machine's other load shows
 in the figures: run it on an idle machine for numbers to quote.
 """
@@ -26,6 +31,7 @@ in the figures: run it on an idle machine for numbers to quote.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -35,12 +41,14 @@ import numpy as np
 
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
-from bridge.loop.preflight import preflight
+from bridge.loop.preflight import FlightProfile, preflight
 from flight.frame import LocalFrame
 from flight.models import make_fdm, trim_level
 from planner.certainty import steps_to
 
 ROOT = Path(__file__).resolve().parents[1]
+LABEL = {True: "compiled", False: "VM"}
+"""How the printout names a trajectory solver compiled or not."""
 
 
 def trimmed_fdm(model: str, rate_hz: float, airspeed: float) -> Any:
@@ -113,6 +121,8 @@ def main() -> None:
     parser.add_argument("--bare-seconds", type=float, default=600.0)
     parser.add_argument("--interleave-seconds", type=float, default=10.0,
                         help="bare aircraft-seconds stepped after every flown step")
+    parser.add_argument("--uncompiled-too", action="store_true",
+                        help="also fly each worker count with the solver uncompiled")
     args = parser.parse_args()
 
     sc = load_scenario(args.scenario, steps=args.steps)
@@ -142,20 +152,28 @@ def main() -> None:
 
     # bare stepping is measured just before and just after each flown run (the machine's
     # other load drifts), and each run is compared with the mean of its two neighbours
+    def solver(compiled: bool) -> FlightProfile:
+        """Return the profile with the trajectory solver compiled or not."""
+        return dataclasses.replace(profile, trajectory=dataclasses.replace(
+            profile.trajectory, compiled=compiled))
+
+    fly_search(sc, steps=1, workers=1, profile=solver(True))  # compiles, if not cached yet
+    runs = [(w, c) for w in args.workers
+            for c in ((False, True) if args.uncompiled_too else (profile.trajectory.compiled,))]
     rows = []
     records = []
     rates = [bare()]
     interleaved = []
-    for w in args.workers:
+    for w, compiled in runs:
         side = InterleavedBare(spec.model_names[0], rate_hz, profile.airspeed_mps,
                                args.interleave_seconds)  # fmt: skip
         t0, c0 = time.perf_counter(), cpu_seconds()
-        rec = fly_search(sc, workers=w, progress=side, profile=profile)
+        rec = fly_search(sc, workers=w, progress=side, profile=solver(compiled))
         wall = time.perf_counter() - t0 - side.wall_s
         cpu = cpu_seconds() - c0 - side.cpu_s
         rates.append(bare())
         records.append(rec)
-        rows.append((w, wall, cpu, rec, 0.5 * (rates[-2] + rates[-1])))
+        rows.append((w, compiled, wall, cpu, rec, 0.5 * (rates[-2] + rates[-1])))
         interleaved.append(side)
 
     print()
@@ -172,34 +190,42 @@ def main() -> None:
           "[both at parallelism W; W = 1: wall / bare s]")
     print("  wall/bare1 = wall s on W processes / bare s on 1 process                    "
           "[NOT like for like when W > 1]")
-    print(f"{'workers':>7} {'wall s':>8} {'CPU s':>7} {'mission s':>9} {'RT factor':>9} "
-          f"{'ac-s/s':>7} {'bare s':>7} {'ovh CPU':>8} {'ovh wall':>8} {'wall/bare1':>10} "
-          f"{'solve s':>8} {'fly s':>7}")
-    for w, wall, cpu, rec, bare_rate in rows:
+    print(f"{'workers':>7} {'solver':>8} {'wall s':>8} {'CPU s':>7} {'mission s':>9} "
+          f"{'RT factor':>9} {'ac-s/s':>7} {'bare s':>7} {'ovh CPU':>8} {'ovh wall':>8} "
+          f"{'wall/bare1':>10} {'solve s':>8} {'fly s':>7}")
+    for w, compiled, wall, cpu, rec, bare_rate in rows:
         ac_s = rec.timing["aircraft_seconds"]
         mission = rec.steps * rec.dt_step_s
         bare_s = ac_s / bare_rate
-        print(f"{w:7d} {wall:8.1f} {cpu:7.1f} {mission:9.0f} {mission / wall:9.1f} "
+        print(f"{w:7d} {LABEL[compiled]:>8} {wall:8.1f} {cpu:7.1f} {mission:9.0f} "
+              f"{mission / wall:9.1f} "
               f"{ac_s / wall:7.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} {wall * w / bare_s:8.2f} "
               f"{wall / bare_s:10.2f} {rec.timing['solve_s']:8.1f} {rec.timing['fly_s']:7.1f}")
     print()
     print(f"the same, against bare stepping interleaved with the run ({args.interleave_seconds:g} "
           "aircraft-s after every step, in the parent process; its time is left out of the run's):")
-    print(f"{'workers':>7} {'bare ac-s/CPU s':>15} {'bare s':>7} {'ovh CPU':>8} {'ovh wall':>8}")
-    for (w, wall, cpu, rec, _), side in zip(rows, interleaved, strict=True):
+    print(f"{'workers':>7} {'solver':>8} {'bare ac-s/CPU s':>15} {'bare s':>7} {'ovh CPU':>8} "
+          f"{'ovh wall':>8}")
+    for (w, compiled, wall, cpu, rec, _), side in zip(rows, interleaved, strict=True):
         bare_s = rec.timing["aircraft_seconds"] / side.rate
-        print(f"{w:7d} {side.rate:15.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} "
+        print(f"{w:7d} {LABEL[compiled]:>8} {side.rate:15.0f} {bare_s:7.1f} {cpu / bare_s:8.2f} "
               f"{wall * w / bare_s:8.2f}")
-    stats = [r[3].fallbacks for r in rows]
+    stats = [r[4].fallbacks for r in rows]
     print("replan solve time (generator's median / max over vehicles, wall ms): "
-          + ", ".join(f"{w} workers {1e3 * s['median_solve_s']:.2f} / {1e3 * s['max_solve_s']:.1f}"
-                      for (w, *_), s in zip(rows, stats, strict=True)))
+          + ", ".join(f"{w} workers {LABEL[c]} {1e3 * s['median_solve_s']:.2f} / "
+                      f"{1e3 * s['max_solve_s']:.1f}"
+                      for (w, c, *_), s in zip(rows, stats, strict=True)))
     if len(rows) > 1:
-        base = rows[0][1]
-        for w, wall, _, _, _ in rows[1:]:
-            print(f"speed-up of {w} workers over {rows[0][0]}: {base / wall:.2f}x")
-        same = all(np.array_equal(records[0].z, r.z) for r in records[1:])
-        print(f"flown runs identical across worker counts: {same}")
+        base = rows[0][2]
+        for w, compiled, wall, *_ in rows[1:]:
+            print(f"speed-up of {w} workers {LABEL[compiled]} over {rows[0][0]} "
+                  f"{LABEL[rows[0][1]]}: {base / wall:.2f}x")
+        r0 = records[0]
+        same = all(np.array_equal(r0.z, r.z) and np.array_equal(r0.flown_x, r.flown_x)
+                   and np.array_equal(r0.flown_y, r.flown_y)
+                   and r0.envelope["realised"] == r.envelope["realised"]
+                   and r0.cross_track_m == r.cross_track_m for r in records[1:])
+        print(f"flown runs identical across worker counts and solvers: {same}")
 
     rec = records[0]
     flown98 = steps_to(rec.certainty, 98)
