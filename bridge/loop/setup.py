@@ -105,14 +105,22 @@ def grid_frame(scenario: Scenario) -> GridFrame:
     )
 
 
+def keep_in_box(frame: GridFrame) -> tuple[float, float, float, float]:
+    """Return the rectangle ``(e_lo, e_hi, n_lo, n_hi)`` (m) references keep in.
+
+    :data:`KEEP_IN_M` inside area-plus-margin (the generator's ``keep_in``).
+    """
+    e_lo, e_hi, n_lo, n_hi = frame.flyable_bounds()
+    return (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
+
+
 def vehicle_setups(setup: FlightSetup, state: TeamState) -> list[VehicleSetup]:
     """Trimmed start of each vehicle: its start cell's centre, its layer, its heading."""
     fr = setup.frame
     e, n = fr.cell_centre(state.x, state.y)
     up = fr.layer_altitude(np.arange(state.n))
     psi = fr.course_of_heading(state.o)
-    e_lo, e_hi, n_lo, n_hi = fr.flyable_bounds()
-    keep_in = (e_lo + KEEP_IN_M, e_hi - KEEP_IN_M, n_lo + KEEP_IN_M, n_hi - KEEP_IN_M)
+    keep_in = keep_in_box(fr)
     return [
         VehicleSetup(
             vehicle_id=int(state.ids[i]), model=setup.models[i],

@@ -25,23 +25,26 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario, ScenarioError
-from bridge.loop.preflight import FlightProfile, preflight
-from flight.envelope import G0, turn_radius
-from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
-
-WORST_TURNS = np.array(
-    [0, 1, 0, 0, 0]            # straight, then a long diagonal run (speed up to sqrt(2) V)
-    + [1] * 8                  # a full circle of 45-degree turns, one per cell
-    + [-1, 1] * 4              # reversals: the bank swings from one limit to the other
-    + [-1, -1, 0, 1, 0, -1]    # straight/diagonal switches
-    + [0, 0],
-    dtype=np.int64,
+from bridge.frames import GridFrame
+from bridge.loop.manoeuvres import (
+    Manoeuvre,
+    edge_area,
+    edge_routes,
+    open_area,
+    open_routes,
+    start_routes,
 )
-"""Turns (-1 left, 0 straight, +1 right, 45 degrees each) of the flyability route."""
+from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
+from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
+from bridge.loop.waypoints import waypoint_centres
+from flight.envelope import G0, turn_radius
+from flight.fleet import StepOrder, VehicleSetup, VehicleStack
+from flight.reference import TimedWaypoints
+from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
+from planner.viability import Area
 
 
 @dataclass(frozen=True)
@@ -120,8 +123,35 @@ def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> 
 
 
 @dataclass(frozen=True)
+class RouteFlight:
+    """Realised figures of one manoeuvre flown (SI units; degrees where named).
+
+    ``visits``/``in_box``: scheduled cells flown (the cell under the aircraft at the step's
+    end) and inside their waypoint box, of ``steps``; ``lost``: why and when, or None.
+    """
+
+    name: str
+    family: str
+    steps: int
+    max_bank_deg: float
+    max_load_factor: float
+    max_turn_rate_deg_s: float
+    min_airspeed_margin_mps: float
+    cross_track_p95_m: float
+    cross_track_max_m: float
+    visits: int
+    in_box: int
+    fallbacks: int
+    lost: str | None
+
+
+@dataclass(frozen=True)
 class FlyCheck:
-    """Realised figures of one model flying :data:`WORST_TURNS` (SI units; degrees where named)."""
+    """Worst realised figures of one model over its manoeuvres (SI units; degrees where named).
+
+    ``visits_flown``/``in_box``: shares over every scheduled visit of every route (as a
+    mission's); ``worst``: for each figure, the route that gave it; ``routes``: every route.
+    """
 
     model: str
     steps: int
@@ -132,12 +162,15 @@ class FlyCheck:
     max_turn_rate_deg_s: float
     turn_rate_limit_deg_s: float
     min_airspeed_margin_mps: float
+    stall_mps: float
     cross_track_p95_m: float
     cross_track_max_m: float
     visits_flown: float
     in_box: float
     fallbacks: int
     lost: str | None
+    worst: dict[str, str]
+    routes: tuple[RouteFlight, ...]
 
     @property
     def within_limits(self) -> bool:
@@ -155,76 +188,127 @@ class FlyCheck:
         )
 
 
+def manoeuvres(scenario: Scenario) -> list[tuple[Manoeuvre, Area]]:
+    """Return the routes ``fly_check`` flies, each with its area (walks seeded by the scenario)."""
+    area = scenario.grid
+    rng = np.random.default_rng(scenario.seed)
+    edge, free = edge_area(area), open_area(area.margin)
+    return ([(r, area) for r in start_routes(area, scenario.start_states)]
+            + [(r, edge) for r in edge_routes(edge, WALKS, rng)]
+            + [(r, free) for r in open_routes(free)])
+
+
+WALKS = 4
+"""Random walks among the routes (the planner's mix of moves)."""
+
+
 def fly_check(
     scenario: Scenario, profile: FlightProfile | None = None,
-    turns: NDArray[np.int64] | None = None,
+    routes: list[tuple[Manoeuvre, Area]] | None = None,
 ) -> list[FlyCheck]:
-    """Fly the worst-case route once per model of ``scenario.flight`` and report the figures.
+    """Fly the worst manoeuvres (:func:`manoeuvres`) once per model of ``scenario.flight``.
 
-    ``profile``: the scenario's pre-flight profile (run here if not given).
+    Each route flies as a mission step does: its cells' waypoints pulled in margin cells
+    (:func:`bridge.loop.waypoints.waypoint_centres`), the mission's box, plan-ahead, keep-in
+    box, generator settings, nominal speed, wind and turbulence. ``profile``: the scenario's
+    pre-flight profile (run here if not given); ``routes``: a subset of :func:`manoeuvres`.
     """
-    from bridge.loop.setup import flight_setup
-    from flight.fleet import StepOrder, VehicleSetup, VehicleStack
-    from flight.reference import TimedWaypoints
-    from flight.routes import turn_route
-
     spec = flight_to_validate(scenario)
     profile = preflight(scenario) if profile is None else profile
     setup = flight_setup(scenario, profile, workers=1)
-    route = WORST_TURNS if turns is None else np.asarray(turns, dtype=np.int64)
-    s, dt, v = setup.frame.cell_size_m, setup.dt_step_s, setup.airspeed_mps
-    start = (0.5 * s, 0.5 * s)
-    wps = turn_route(route, s, dt, start=start, heading_index=0, tolerance_m=setup.tolerance_m)
+    routes = manoeuvres(scenario) if routes is None else routes
     horizon = scenario.strategy.plan_ahead + 1
-    up = setup.frame.base_altitude_m
     out = []
     for model in spec.model_names:
         m = profile.of(model)
         env = m.envelope
-        stack = VehicleStack(VehicleSetup(
-            vehicle_id=0, model=model, aircraft_dir=setup.aircraft_dir, envelope=env,
-            origin=(setup.frame.origin_lat_deg, setup.frame.origin_lon_deg, 0.0),
-            start=(start[0], start[1], up), heading_rad=0.0, airspeed_mps=v,
-            trim_range=m.trim_range, authority=m.authority, trajectory=setup.trajectory,
-            wind=setup.wind,
-        ))
-        reports: list[dict[str, float]] = []
-        visits = boxes = fallbacks = 0
-        lost = None
-        k_done = 0
-        for k in range(route.size):
-            sel = slice(k, min(k + horizon, route.size))
-            order = StepOrder(0, TimedWaypoints(wps.position[sel], wps.time[sel],
-                                                wps.tolerance[sel]), (k + 1) * dt, up)
-            r = stack.step(order)
-            k_done = k + 1
-            fallbacks += int(r.fallback)
-            if r.report:
-                reports.append(r.report)
-            if r.lost is not None:
-                lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
-                break
-            e, n = float(r.flown["east"][-1]), float(r.flown["north"][-1])
-            cx, cy = setup.frame.cell_of(e, n)
-            tx, ty = setup.frame.cell_of(*wps.position[k])
-            visits += int(cx == tx and cy == ty)
-            boxes += int(max(abs(e - wps.position[k, 0]), abs(n - wps.position[k, 1]))
-                         <= setup.tolerance_m)
+        flights = [fly_route(setup, m, route, dataclasses.replace(setup.frame, area=area),
+                             horizon) for route, area in routes]
+        steps = sum(f.steps for f in flights)
+        figures = {
+            "max_bank_deg": max, "max_load_factor": max, "max_turn_rate_deg_s": max,
+            "min_airspeed_margin_mps": min, "cross_track_p95_m": max, "cross_track_max_m": max,
+        }
+        worst = {k: _worst_route(flights, k, fn) for k, fn in figures.items()}
+        value = {k: float(getattr(next(f for f in flights if f.name == name), k))
+                 if name else math.nan for k, name in worst.items()}
+        lost = [f"{f.name}: {f.lost}" for f in flights if f.lost]
         out.append(FlyCheck(
-            model=model, steps=k_done,
-            max_bank_deg=math.degrees(_worst(reports, "max_bank_rad", max)),
+            model=model, steps=steps,
+            max_bank_deg=value["max_bank_deg"],
             bank_limit_deg=math.degrees(env.usable_bank_rad),
-            max_load_factor=_worst(reports, "max_load_factor", max),
-            load_factor_limit=env.load_factor_max,
-            max_turn_rate_deg_s=math.degrees(_worst(reports, "max_turn_rate_rad_s", max)),
+            max_load_factor=value["max_load_factor"], load_factor_limit=env.load_factor_max,
+            max_turn_rate_deg_s=value["max_turn_rate_deg_s"],
             turn_rate_limit_deg_s=math.degrees(G0 * math.tan(env.usable_bank_rad) / env.v_min_mps),
-            min_airspeed_margin_mps=_worst(reports, "min_airspeed_margin_mps", min),
-            cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
-            cross_track_max_m=_worst(reports, "cross_track_max_m", max),
-            visits_flown=visits / route.size, in_box=boxes / route.size,
-            fallbacks=fallbacks, lost=lost,
+            min_airspeed_margin_mps=value["min_airspeed_margin_mps"], stall_mps=env.v_min_mps,
+            cross_track_p95_m=value["cross_track_p95_m"],
+            cross_track_max_m=value["cross_track_max_m"],
+            visits_flown=sum(f.visits for f in flights) / max(steps, 1),
+            in_box=sum(f.in_box for f in flights) / max(steps, 1),
+            fallbacks=sum(f.fallbacks for f in flights), lost="; ".join(lost) or None,
+            worst=worst, routes=tuple(flights),
         ))
     return out
+
+
+def _worst_route(flights: list[RouteFlight], key: str, fn: Any) -> str:
+    """Name of the route with the worst finite ``key`` (``fn``: max or min), "" if none."""
+    finite = [f for f in flights if math.isfinite(getattr(f, key))]
+    return fn(finite, key=lambda f: getattr(f, key)).name if finite else ""
+
+
+def fly_route(
+    setup: FlightSetup, model: ModelProfile, route: Manoeuvre, frame: GridFrame, horizon: int
+) -> RouteFlight:
+    """Fly ``route`` in ``frame`` as a mission's vehicle in its layer flies its scheduled cells.
+
+    Step ``k`` orders the waypoints of states ``k+1 .. k+horizon`` (the mission's plan-ahead
+    plus one), so only the steps with a full horizon are flown.
+    """
+    dt, tol = setup.dt_step_s, setup.tolerance_m
+    e, n = waypoint_centres(frame, route.x, route.y)
+    ce, cn = frame.cell_centre(route.x, route.y)
+    wps = np.stack([e, n], 1)
+    times = dt * np.arange(route.x.size, dtype=np.float64)
+    up = float(frame.layer_altitude(route.layer))
+    stack = VehicleStack(VehicleSetup(
+        vehicle_id=0, model=model.model, aircraft_dir=setup.aircraft_dir,
+        envelope=model.envelope, origin=(frame.origin_lat_deg, frame.origin_lon_deg,
+                                         frame.origin_alt_m),
+        start=(float(ce[0]), float(cn[0]), up),
+        heading_rad=float(frame.course_of_heading(route.o[0])),
+        airspeed_mps=setup.airspeed_mps, trim_range=model.trim_range,
+        authority=model.authority, trajectory=setup.trajectory, wind=setup.wind,
+        keep_in=keep_in_box(frame),
+    ))
+    reports: list[dict[str, float]] = []
+    visits = boxes = fallbacks = steps = 0
+    lost = None
+    for k in range(route.steps - horizon + 1):
+        sel = slice(k + 1, k + 1 + horizon)
+        r = stack.step(StepOrder(0, TimedWaypoints(wps[sel], times[sel], np.full(horizon, tol)),
+                                 times[k + 1], up))
+        steps += 1
+        fallbacks += int(r.fallback)
+        if r.report:
+            reports.append(r.report)
+        if r.lost is not None:
+            lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
+            break
+        fe, fn = float(r.flown["east"][-1]), float(r.flown["north"][-1])
+        cx, cy = frame.cell_of(fe, fn)
+        visits += int(cx == route.x[k + 1] and cy == route.y[k + 1])
+        boxes += int(max(abs(fe - ce[k + 1]), abs(fn - cn[k + 1])) <= tol)
+    return RouteFlight(
+        name=route.name, family=route.family, steps=steps,
+        max_bank_deg=math.degrees(_worst(reports, "max_bank_rad", max)),
+        max_load_factor=_worst(reports, "max_load_factor", max),
+        max_turn_rate_deg_s=math.degrees(_worst(reports, "max_turn_rate_rad_s", max)),
+        min_airspeed_margin_mps=_worst(reports, "min_airspeed_margin_mps", min),
+        cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
+        cross_track_max_m=_worst(reports, "cross_track_max_m", max),
+        visits=visits, in_box=boxes, fallbacks=fallbacks, lost=lost,
+    )
 
 
 def validate_report(

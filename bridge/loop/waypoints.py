@@ -30,19 +30,28 @@ def cell_waypoints(
         xj, yj, _ = queued_state(state, j)
         xs.append(xj)
         ys.append(yj)
-    cx, cy = np.stack(xs, 1), np.stack(ys, 1)
-    e, n = frame.cell_centre(cx, cy)
-    # Margin cells (nothing is scanned there; they are room to turn): aim MARGIN_PULL of a cell
-    # towards the area, so the turns flown there keep clear of the flyable region's outer edge.
-    pull = MARGIN_PULL * frame.cell_size_m
-    area = frame.area
-    e = e + pull * ((cx < 0).astype(float) - (cx >= area.lx).astype(float))
-    n = n + pull * ((cy < 0).astype(float) - (cy >= area.ly).astype(float))
+    e, n = waypoint_centres(frame, np.stack(xs, 1), np.stack(ys, 1))
     times = (t1 + np.arange(q + 1, dtype=np.float64)) * dt
     tol = np.full(q + 1, tolerance_m)
     return [
         TimedWaypoints(np.stack([e[i], n[i]], 1), times, tol) for i in range(state.n)
     ]
+
+
+def waypoint_centres(
+    frame: GridFrame, cx: NDArray[np.int64], cy: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Waypoint ``(east, north)`` (m) of cells ``(cx, cy)``: centres, margin cells pulled in.
+
+    Margin cells (nothing is scanned there; they are room to turn) aim :data:`MARGIN_PULL` of
+    a cell towards the area, so the turns flown there keep clear of the flyable region's edge.
+    """
+    e, n = frame.cell_centre(cx, cy)
+    pull = MARGIN_PULL * frame.cell_size_m
+    area = frame.area
+    e = e + pull * ((cx < 0).astype(float) - (cx >= area.lx).astype(float))
+    n = n + pull * ((cy < 0).astype(float) - (cy >= area.ly).astype(float))
+    return e, n
 
 
 def step_orders(
