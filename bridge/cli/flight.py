@@ -7,6 +7,7 @@ the command functions, so ``uavsearch --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -97,6 +98,7 @@ def area_line(scenario: Scenario) -> str | None:
 def cmd_validate(args: argparse.Namespace) -> int:
     """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
     from bridge.loop.preflight import preflight
+    from bridge.loop.remedies import remedies
     from bridge.loop.validate import (
         check_scenario,
         flight_to_validate,
@@ -111,9 +113,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     profile = preflight(scenario, source=str(args.scenario))
     checks = check_scenario(scenario, profile)
     flown = fly_check(scenario, profile) if args.fly else None
+    fixes = [] if flown is None else remedies(scenario, profile, flown)
     ok = all(c.flyable for c in checks) and all(c.within_limits for c in flown or [])
     if args.json:
-        print(json.dumps(validate_report(spec, profile, checks, flown), indent=2))
+        print(json.dumps(validate_report(spec, profile, checks, flown,
+                                         [dataclasses.asdict(f) for f in fixes]), indent=2))
         return 0 if ok else 1
     print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {profile.dt_step_s:.2f} s, "
           f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
@@ -122,8 +126,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(line)
     if flown is not None:
         print()
-        print("flown: the worst turns the planner may order (circle, reversals, diagonal runs)")
+        print("flown: the worst manoeuvres the planner may order (start, edge, reversal, open "
+              "and random-walk routes)")
         print(format_fly_checks(flown))
+    for f in fixes:
+        to = "no value tried passes" if f.suggested is None else f"set {f.suggested:g}"
+        print(f"margin used up: {f.setting} = {f.current:g}: {to} ({f.why})")
     print("verdict:", "flyable" if ok else "NOT flyable as configured")
     return 0 if ok else 1
 

@@ -313,13 +313,14 @@ def fly_route(
 
 def validate_report(
     spec: FlightSpec, profile: FlightProfile, checks: list[ModelCheck],
-    flown: list[FlyCheck] | None,
+    flown: list[FlyCheck] | None, remedies: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Build the validate report as JSON-ready data, flown figures under a flown summary's keys.
 
-    ``flight.envelope.realised`` / ``flight.envelope.limits`` and ``flight.cross_track_m``
-    (``worst_p95``, ``worst_max``) hold the worst over the models flown, as in a flown run's
-    ``summary.json``, so the two compare key by key; ``models`` holds each model's figures.
+    ``flight.envelope.realised`` / ``flight.envelope.limits``, ``flight.cross_track_m``
+    (``worst_p95``, ``worst_max``) and ``flight.visit_share_flown`` hold the worst over the
+    models and manoeuvres flown, as in a flown run's ``summary.json``, so the two compare key
+    by key; ``models`` holds each model's figures and routes; ``remedies``: what to change.
     """
     out: dict[str, Any] = {
         "cell_size_m": float(spec.cell_size_m), "dt_step_s": profile.dt_step_s,
@@ -356,7 +357,9 @@ def validate_report(
         "fallbacks": {"fallbacks": sum(c.fallbacks for c in flown)},
         "lost": [{"model": c.model, "reason": c.lost} for c in flown if c.lost],
         "within_limits": all(c.within_limits for c in flown),
+        "worst_routes": {c.model: c.worst for c in flown},
     }
+    out["remedies"] = remedies or []
     return out
 
 
@@ -414,5 +417,10 @@ def format_fly_checks(checks: list[FlyCheck]) -> str:
             f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
             f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
             + (f" (lost: {c.lost})" if c.lost else "")
+        )
+        lines.append(
+            f"{'':<10} worst: bank {c.worst['max_bank_deg']}, airspeed "
+            f"{c.worst['min_airspeed_margin_mps']}, cross-track {c.worst['cross_track_p95_m']} "
+            f"({len(c.routes)} routes, {c.steps} steps)"
         )
     return "\n".join(lines)

@@ -1,0 +1,157 @@
+"""What to change when ``validate --fly`` finds a margin used up, and by how much.
+
+A margin is used up (:func:`used_up`) when the worst manoeuvre's realised bank comes within
+:data:`BANK_ROOM_DEG` of the usable bank, its airspeed falls below the autopilot's own stall
+protection (``AutopilotGains.stall_protect`` times the stall speed), its p95 cross-track
+exceeds :data:`BOX_SHARE` of the waypoint box, or a scheduled visit is missed. Each remedy
+(:func:`remedies`) names a scenario setting and a value, found by flying every route that
+used a margin up again with the setting changed (the cell size by a search upwards, the
+margin one cell wider) or computed from the shortfall (airspeed, tolerance share).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
+from bridge.loop.preflight import FlightProfile, preflight
+from bridge.loop.validate import FlyCheck, RouteFlight, fly_check, manoeuvres
+from flight.guidance import AutopilotGains
+
+BANK_ROOM_DEG = 2.0
+"""Realised bank closer than this to the usable bank (deg) leaves the autopilot no room."""
+
+BOX_SHARE = 0.5
+"""p95 cross-track above this share of the waypoint box half-width uses the box up."""
+
+CELL_GROWTH = 1.1
+"""Factor between the cell sizes the search tries."""
+
+CELL_TRIES = 6
+"""Cell sizes tried upwards from the scenario's (up to ``CELL_GROWTH ** CELL_TRIES``)."""
+
+
+@dataclass(frozen=True)
+class Remedy:
+    """A setting to change: its dotted scenario key, value now, suggested value and why.
+
+    ``suggested`` is None when no value tried passes (``why`` says what was tried).
+    """
+
+    setting: str
+    current: float
+    suggested: float | None
+    why: str
+
+
+def used_up(check: FlyCheck, box_m: float) -> list[str]:
+    """Names of the margins ``check`` uses up: bank, airspeed, cross_track, visits."""
+    protect = (AutopilotGains.stall_protect - 1.0) * check.stall_mps
+    out = []
+    if check.max_bank_deg > check.bank_limit_deg - BANK_ROOM_DEG:
+        out.append("bank")
+    if check.min_airspeed_margin_mps < protect or check.lost:
+        out.append("airspeed")
+    if check.cross_track_p95_m > BOX_SHARE * box_m:
+        out.append("cross_track")
+    if check.visits_flown < 1.0:
+        out.append("visits")
+    return out
+
+
+def _route_used_up(check: FlyCheck, route: RouteFlight, box_m: float) -> bool:
+    """Whether one route of ``check`` uses up any margin of :func:`used_up`."""
+    protect = (AutopilotGains.stall_protect - 1.0) * check.stall_mps
+    return bool(route.max_bank_deg > check.bank_limit_deg - BANK_ROOM_DEG
+                or route.min_airspeed_margin_mps < protect or route.lost
+                or route.cross_track_p95_m > BOX_SHARE * box_m or route.visits < route.steps)
+
+
+def with_settings(scenario: Scenario, settings: dict[str, Any]) -> Scenario:
+    """Return ``scenario`` with dotted ``settings`` (``"flight.cell_size_m"``) replaced."""
+    data = copy.deepcopy(scenario.dump(mode="python"))
+    for dotted, value in settings.items():
+        node = data
+        *parts, last = dotted.split(".")
+        for part in parts:
+            node = node[part]
+        node[last] = value
+    return scenario_from_dict(data, source="remedy")
+
+
+def _used_up_on(scenario: Scenario, names: set[str]) -> list[str] | None:
+    """Margins used up by the routes ``names`` flown in ``scenario``; None if it is refused."""
+    try:
+        profile = preflight(scenario)
+    except ScenarioError:
+        return None
+    spec = scenario.flight
+    if spec is None:
+        return None
+    routes = [(r, a) for r, a in manoeuvres(scenario) if r.name in names]
+    box = float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m)
+    out: set[str] = set()
+    for c in fly_check(scenario, profile, routes):
+        out.update(used_up(c, box))
+    return sorted(out)
+
+
+def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) -> list[Remedy]:
+    """List the settings to change for the margins ``flown`` uses up (empty when none is)."""
+    spec = scenario.flight
+    if spec is None:
+        return []
+    cell, share = float(spec.cell_size_m), float(spec.tolerance_share)
+    box = share * 0.5 * cell
+    found = {m for c in flown for m in used_up(c, box)}
+    if not found:
+        return []
+    names = {r.name for c in flown for r in c.routes if _route_used_up(c, r, box)}
+    out = [_cell_remedy(scenario, names, cell, found)]
+    if {"bank", "visits", "cross_track"} & found and any(
+            not n.startswith("open") for n in names):
+        margin = int(scenario.area.margin)
+        left = _used_up_on(with_settings(scenario, {"area.margin": margin + 1}), names)
+        ok = left is not None and not ({"bank", "visits", "cross_track"} & set(left))
+        out.append(Remedy(
+            "area.margin", margin, margin + 1 if ok else None,
+            f"the worst turns are at the edges; one more margin cell "
+            f"{'leaves room' if ok else 'is not enough'} ("
+            f"{'refused' if left is None else ', '.join(left) or 'nothing'} used up)"))
+    if "airspeed" in found:
+        c = min(flown, key=lambda f: f.min_airspeed_margin_mps)
+        need = (AutopilotGains.stall_protect - 1.0) * c.stall_mps - c.min_airspeed_margin_mps
+        v = profile.airspeed_mps + max(need, 0.0) + 0.5
+        out.append(Remedy(
+            "flight.airspeed_mps", profile.airspeed_mps, round(v, 1),
+            f"the slowest manoeuvre ({c.worst['min_airspeed_margin_mps']}) flew "
+            f"{c.stall_mps + c.min_airspeed_margin_mps:.1f} m/s, below "
+            f"{AutopilotGains.stall_protect:g} x stall = "
+            f"{AutopilotGains.stall_protect * c.stall_mps:.1f} m/s; raise the nominal speed by "
+            f"{max(need, 0.0) + 0.5:.1f} m/s (the cell must then hold its wider turns)"))
+    if "cross_track" in found:
+        p95 = max(c.cross_track_p95_m for c in flown)
+        want = p95 / (BOX_SHARE * 0.5 * cell)
+        out.append(Remedy(
+            "flight.tolerance_share", share, round(want, 2) if want <= 1.0 else None,
+            f"p95 cross-track {p95:.1f} m is over {BOX_SHARE:g} of the {box:.0f} m box"
+            + ("" if want <= 1.0 else "; no share up to 1 holds it: change the cell size")))
+    return out
+
+
+def _cell_remedy(scenario: Scenario, names: set[str], cell: float, found: set[str]) -> Remedy:
+    """Search cell sizes upwards for one at which the worst routes use no margin up."""
+    tried = []
+    for k in range(1, CELL_TRIES + 1):
+        size = float(math.ceil(cell * CELL_GROWTH**k))
+        left = _used_up_on(with_settings(scenario, {"flight.cell_size_m": size}), names)
+        tried.append(f"{size:.0f} m: {'refused' if left is None else ', '.join(left) or 'ok'}")
+        if left is not None and not left:
+            return Remedy("flight.cell_size_m", cell, size,
+                          f"{', '.join(sorted(found))} used up at {cell:.0f} m; flown again: "
+                          + "; ".join(tried))
+    return Remedy("flight.cell_size_m", cell, None,
+                  f"{', '.join(sorted(found))} used up; no cell tried passes: " + "; ".join(tried))
