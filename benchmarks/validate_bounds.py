@@ -43,8 +43,9 @@ def main() -> None:
         cells = " ".join(
             f"{r[f'validate:{k}']:9.2f} /{r[f'flown:{k}']:8.2f} "
             f"{'ok' if r[f'bounded:{k}'] else 'NO':>3}" for k in keys)
+        visits = f"{100 * r['validate:visit_share_flown']:6.1f}/"
         print(f"{r['variant']:<16} {wind:5g} {cells} "
-              f"{100 * r['validate:visit_share_flown']:6.1f}/{100 * r['flown:visit_share_flown']:5.1f}")
+              f"{visits}{100 * r['flown:visit_share_flown']:5.1f}")
     shares = bounded_shares(rows)
     print(f"\npoints: {len(rows)}; bounded: " + ", ".join(
         f"{FIGURES[k][2] if k in FIGURES else k} {100 * v:.0f} %" for k, v in shares.items()))

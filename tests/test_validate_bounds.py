@@ -76,7 +76,7 @@ def test_with_settings_revalidates_the_changed_scenario() -> None:
 
 @pytest.fixture(scope="module")
 def smoke_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The flyability smoke experiment flown (two c172x, 3 steps, 4 points)."""
+    """Fly the flyability smoke experiment (two c172x, 3 steps, 4 points)."""
     out = tmp_path_factory.mktemp("bounds") / "smoke"
     run_experiment(SMOKE, out=out, progress_bar=False, workers=1)
     return out

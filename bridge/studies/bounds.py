@@ -31,7 +31,7 @@ FIGURES = {
 
 
 def points(experiment: Path) -> dict[str, list[RunSpec]]:
-    """The experiment's runs grouped into points (variant and parameters), in file order."""
+    """Group the experiment's runs into points (variant and parameters), in file order."""
     out: dict[str, list[RunSpec]] = {}
     for run in expand(load_experiment(experiment), experiment.parent):
         key = json.dumps([run.variant, run.params], sort_keys=True)
@@ -40,7 +40,7 @@ def points(experiment: Path) -> dict[str, list[RunSpec]]:
 
 
 def _flown(summary: dict[str, Any], key: str) -> float:
-    """A flown summary's figure ``key`` (under its ``flight`` section)."""
+    """Read a flown summary's figure ``key`` (under its ``flight`` section)."""
     flight = summary["flight"]
     if key == "worst_p95":
         return float(flight["cross_track_m"][key])
