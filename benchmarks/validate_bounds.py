@@ -2,7 +2,8 @@
 
 Over the points of a flown experiment (default ``scenarios/experiments/flyability.toml``),
 validate's worst bank, minimum airspeed margin and p95 cross-track against the worst seed's
-flown mission (:mod:`bridge.studies.bounds`); target 100 % of points bounded.
+flown mission (:mod:`bridge.studies.bounds`), strictly and within the figures' resolution
+(``bridge.studies.bounds.RESOLUTION``); target 100 % of points bounded.
 
 Usage: ``python benchmarks/validate_bounds.py [--experiment PATH] [--runs DIR]
 [--select TEXT] [--workers N]``. ``--runs``: an experiment output folder already flown
@@ -46,10 +47,11 @@ def main() -> None:
         visits = f"{100 * r['validate:visit_share_flown']:6.1f}/"
         print(f"{r['variant']:<16} {wind:5g} {cells} "
               f"{visits}{100 * r['flown:visit_share_flown']:5.1f}")
-    shares = bounded_shares(rows)
-    print(f"\npoints: {len(rows)}; bounded: " + ", ".join(
-        f"{FIGURES[k][2] if k in FIGURES else k} {100 * v:.0f} %" for k, v in shares.items()))
-
+    for kind in ("bounded", "near"):
+        shares = bounded_shares(rows, kind)
+        print(f"{'strictly' if kind == 'bounded' else 'within resolution'}: points {len(rows)}, "
+              + ", ".join(f"{FIGURES[k][2] if k in FIGURES else k} {100 * v:.0f} %"
+                          for k, v in shares.items()))
 
 if __name__ == "__main__":
     main()

@@ -90,3 +90,4 @@ def test_validate_bounds_the_smoke_missions(smoke_runs: Path) -> None:
         assert row["validate:min_airspeed_margin_mps"] <= row["flown:min_airspeed_margin_mps"]
         assert row["validate:worst_p95"] >= row["flown:worst_p95"]
     assert bounded_shares(rows) == dict.fromkeys([*FIGURES, "all"], 1.0)
+    assert bounded_shares(rows, "near") == dict.fromkeys([*FIGURES, "all"], 1.0)

@@ -7,7 +7,8 @@ cross-track with every seed's flown summary (``flight.envelope.realised`` and
 ``flight.cross_track_m``, the same keys): a figure is *bounded* when validate's is no better
 than every seed's (bank and cross-track at least, airspeed margin at most). Points the
 pre-flight checks refuse are left out. :func:`bounded_shares` gives the share of points
-bounded per figure, the table of ``benchmarks/validate_bounds.py``.
+bounded per figure (strictly, and within :data:`RESOLUTION`), the table of
+``benchmarks/validate_bounds.py``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ FIGURES = {
     "worst_p95": ("cross_track", "max", "p95 cross-track"),
 }
 """Compared figures: summary key -> (section, sense of worst, label)."""
+
+RESOLUTION = {"max_bank_deg": 0.1, "min_airspeed_margin_mps": 0.05, "worst_p95": 0.5}
+"""How far validate's figure may fall short and still count as bounded *within resolution*
+(deg, m/s, m): one route replayed through validate reproduces a mission's figures to about
+this (the planner's cells beyond the route differ, so does the generator's look-ahead)."""
 
 
 def points(experiment: Path) -> dict[str, list[RunSpec]]:
@@ -84,7 +90,9 @@ def bound_rows(
             worst = max(flown) if sense == "max" else min(flown)
             row[f"validate:{key}"] = mine[key]
             row[f"flown:{key}"] = worst
-            row[f"bounded:{key}"] = mine[key] >= worst if sense == "max" else mine[key] <= worst
+            short = worst - mine[key] if sense == "max" else mine[key] - worst
+            row[f"bounded:{key}"] = short <= 0.0
+            row[f"near:{key}"] = short <= RESOLUTION[key]
         row["validate:visit_share_flown"] = min(c.visits_flown for c in checks)
         row["flown:visit_share_flown"] = min(float(s["flight"]["visit_share_flown"])
                                              for s in summaries)
@@ -92,10 +100,13 @@ def bound_rows(
     return rows
 
 
-def bounded_shares(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """Share of points whose figure validate bounds, per figure and for all three at once."""
+def bounded_shares(rows: list[dict[str, Any]], kind: str = "bounded") -> dict[str, float]:
+    """Share of points whose figure validate bounds, per figure and for all three at once.
+
+    ``kind``: ``"bounded"`` (strictly) or ``"near"`` (within :data:`RESOLUTION`).
+    """
     if not rows:
         return {}
-    out = {key: sum(r[f"bounded:{key}"] for r in rows) / len(rows) for key in FIGURES}
-    out["all"] = sum(all(r[f"bounded:{k}"] for k in FIGURES) for r in rows) / len(rows)
+    out = {key: sum(r[f"{kind}:{key}"] for r in rows) / len(rows) for key in FIGURES}
+    out["all"] = sum(all(r[f"{kind}:{k}"] for k in FIGURES) for r in rows) / len(rows)
     return out
