@@ -22,7 +22,7 @@ from collections.abc import Callable, Mapping
 from functools import cached_property
 from pathlib import Path
 from types import UnionType
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Self, Union, get_args, get_origin
 
 import numpy as np
 from numpy.typing import NDArray
@@ -628,7 +628,32 @@ class LearningSpec(_Model):
     lm: LMSpec = Field(default_factory=LMSpec)
 
 
-class StationSpec(_Model):
+class _Ranged(_Model):
+    """A radio's range, in cells (``range_cells``) or metres (``range_m``), checked alike.
+
+    The subclasses declare both fields (with their own descriptions); the checks live here once.
+    """
+
+    @field_validator("range_cells", check_fields=False)
+    @classmethod
+    def _non_negative(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative range."""
+        return _check_range(value)
+
+    @field_validator("range_m", check_fields=False)
+    @classmethod
+    def _finite_metres(cls, value: float | str | None) -> float | str | None:
+        """Refuse a negative or infinite range."""
+        return _check_metres(value)
+
+    @model_validator(mode="after")
+    def _one_unit(self) -> Self:
+        """At most one of ``range_cells`` and ``range_m``."""
+        _one_range(getattr(self, "range_cells", None), getattr(self, "range_m", None))
+        return self
+
+
+class StationSpec(_Ranged):
     """``[communication.station]``: the ground station centralised learning (CL) needs."""
 
     x: StrictFloat | StrictInt = Field(description="a cell column (may lie in the margin)")
@@ -642,24 +667,6 @@ class StationSpec(_Model):
         description='a finite range >= 0 in metres from the station (flown runs), "unlimited", '
         "or absent: the radio range",
     )
-
-    @field_validator("range_cells")
-    @classmethod
-    def _non_negative(cls, value: float | str | None) -> float | str | None:
-        """Refuse a negative range."""
-        return _check_range(value)
-
-    @field_validator("range_m")
-    @classmethod
-    def _finite_metres(cls, value: float | str | None) -> float | str | None:
-        """Refuse a negative or infinite range."""
-        return _check_metres(value)
-
-    @model_validator(mode="after")
-    def _one_unit(self) -> StationSpec:
-        """At most one of ``range_cells`` and ``range_m``."""
-        _one_range(self.range_cells, self.range_m)
-        return self
 
 
 def _check_metres(value: float | str | None) -> float | str | None:
@@ -698,7 +705,7 @@ def _ranges(
     return m / cell_size_m, m
 
 
-class CommunicationSpec(_Model):
+class CommunicationSpec(_Ranged):
     """``[communication]``: radio range, loss, delay, relaying, ground station (default perfect).
 
     See ``planner.communication`` for the model and ``planner.knowledge`` for what each
@@ -727,24 +734,6 @@ class CommunicationSpec(_Model):
         default=5, ge=0, description="an integer >= 0 (steps a picture of another is kept)"
     )
     station: StationSpec | None = None
-
-    @field_validator("range_cells")
-    @classmethod
-    def _non_negative(cls, value: float | str | None) -> float | str | None:
-        """Refuse a negative range."""
-        return _check_range(value)
-
-    @field_validator("range_m")
-    @classmethod
-    def _finite_metres(cls, value: float | str | None) -> float | str | None:
-        """Refuse a negative or infinite range."""
-        return _check_metres(value)
-
-    @model_validator(mode="after")
-    def _one_unit(self) -> CommunicationSpec:
-        """At most one of ``range_cells`` and ``range_m``."""
-        _one_range(self.range_cells, self.range_m)
-        return self
 
     def settings(self, cell_size_m: float | None = None) -> CommunicationSettings:
         """Build the planner's communication settings (``cell_size_m`` converts ``range_m``)."""
