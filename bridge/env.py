@@ -71,7 +71,7 @@ from planner.headings import MOVE_NAMES
 from planner.simulation import advance, lose, scan_team, start_search
 from planner.strategies import Strategy
 from planner.team import TeamState
-from planner.uncertainty import fully_searched, total_uncertainty
+from planner.uncertainty import fully_searched, probability_of_success, total_uncertainty
 
 Obs = dict[str, Any]
 Infos = dict[str, dict[str, Any]]
@@ -344,8 +344,13 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         total = total_uncertainty(self.z)
         certainty = 1.0 - total / self._z0
         full = int(np.count_nonzero(fully_searched(self.z, self.scenario.sensor.C)))
-        self.metrics.append({"step": self.t, "total_uncertainty": total, "certainty": certainty,
-                             "fully_searched_cells": full, "live_vehicles": n_alive})
+        row: dict[str, Any] = {"step": self.t, "total_uncertainty": total,
+                               "certainty": certainty, "fully_searched_cells": full,
+                               "live_vehicles": n_alive}
+        poc = self.scenario.containment
+        if poc is not None:
+            row["pos"] = probability_of_success(self.z, poc)
+        self.metrics.append(row)
         return certainty
 
     def _info(self) -> dict[str, Any]:

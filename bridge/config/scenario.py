@@ -1123,6 +1123,19 @@ class Scenario(_Model):
         except ValueError as err:
             raise ScenarioError(f"area.poc = {show(self.area.poc)}: {err}") from None
 
+    @cached_property
+    def containment(self) -> NDArray[np.float64] | None:
+        """The POC map POS(t) is reported against (None when no cell is of interest).
+
+        ``area.poc``, else uniform over the cells of interest (SPEC "Probability of success").
+        """
+        if self.poc is not None:
+            return self.poc
+        interest = self.prior > self.sensor.C
+        if not interest.any():
+            return None
+        return normalise_poc(np.ones(interest.shape), interest)
+
     @property
     def poc_outside_share(self) -> float | None:
         """Share of the POC file's mass on cells of no interest or blocked (dropped), or None."""

@@ -149,7 +149,7 @@ class RunFolder:
                 raise ValueError("this run folder records POS: pass pos")
             row += (repr(float(pos)),)
             for level, first in self.steps_to_pos.items():
-                if first is None and pos >= int(level) / 100.0:
+                if first is None and reaches(pos, int(level)):
                     self.steps_to_pos[level] = step
         self._metrics.writerow(row)
         for i, xi, yi, oi, ai in zip(

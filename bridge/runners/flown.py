@@ -89,7 +89,7 @@ def run_flight(
                 *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
                 *(TARGET_FILES if tracker is not None else ()),
                 *(("train.csv",) if parts.protocol is not None else ())]
-    poc = scenario.poc
+    poc = scenario.containment
     folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
     label = _plot_label(scenario)
     recording_id = run_recording_id(scenario, folder.started)

@@ -63,7 +63,7 @@ def run_grid(
 
     parts = build_search(scenario)
     grid, tracker = scenario.grid, parts.targets
-    poc = scenario.poc
+    poc = scenario.containment
     expected = [*(TARGET_FILES if tracker is not None else ()),
                 *(PLOT_FILES if plots else ()), *(("train.csv",) if parts.protocol else ())]
     folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
