@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from bridge.cli.messages import place_lines, protocol_line, stopped_line
+from bridge.cli.messages import place_lines, result_lines, stopped_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.outputs.claim import Claim
 
@@ -44,14 +44,7 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int
         return stopped_status(stop_signal())
     s = result.summary
     f = s["flight"]
-    reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
-    print(f"wrote {out}" + (" (every aircraft lost)" if s["status"] == "all-lost" else ""))
-    if (line := protocol_line(s)) is not None:
-        print(line)
-    print(
-        f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps "
-        f"({f['flight_time_s']:.0f} s of flight); steps to certainty {reached}"
-    )
+    print("\n".join(result_lines(out, s, who="aircraft")))
     lost = "; ".join(f"{x['vehicle_id']}: {x['reason']} at {x['time_s']:.0f} s" for x in f["lost"])
     print(
         f"scheduled cell visits flown {100 * f['visit_share_flown']:.2f} % "

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bridge.cli.exits import EXIT_FAILED, EXIT_USAGE, stopped_status
-from bridge.cli.messages import place_lines, protocol_line, stopped_line
+from bridge.cli.messages import place_lines, result_lines, stopped_line
 from bridge.config.scenario import ScenarioError, load_scenario
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
@@ -147,14 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         except Exception as err:  # the run folder says "failed"; say so in one line
             raise run_failure(err, out) from err
     s = result.summary
-    reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
-    print(f"wrote {out}" + (" (every vehicle lost)" if s["status"] == "all-lost" else ""))
-    if (line := protocol_line(s)) is not None:
-        print(line)
-    print(
-        f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps; "
-        f"steps to certainty {reached}"
-    )
+    print("\n".join(result_lines(out, s)))
     for line in place_lines(s):
         print(line)
     return 0

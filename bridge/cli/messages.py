@@ -47,3 +47,21 @@ def place_lines(summary: dict[str, Any]) -> list[str]:
         lines.append(f"airspace violations: {airspace['samples']} flown samples inside keep-outs"
                      + (f" ({entries})" if entries else ""))
     return lines
+
+
+def result_lines(out: object, summary: dict[str, Any], who: str = "vehicle") -> list[str]:
+    """List what every finished run prints: where it wrote, what ``[learning]`` did, the figures.
+
+    ``who`` names the team's members in the all-lost remark ("vehicle", "aircraft"); a flown
+    summary adds its flight time.
+    """
+    s = summary
+    reached = ", ".join(f"{k}%: {v}" for k, v in s["steps_to_certainty"].items())
+    lost = f" (every {who} lost)" if s["status"] == "all-lost" else ""
+    lines = [f"wrote {out}{lost}"]
+    if (line := protocol_line(s)) is not None:
+        lines.append(line)
+    flown = f" ({s['flight']['flight_time_s']:.0f} s of flight)" if "flight" in s else ""
+    lines.append(f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps"
+                 f"{flown}; steps to certainty {reached}")
+    return lines
