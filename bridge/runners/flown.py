@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.build import area_report, build_search
+from bridge.build import build_search
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
@@ -41,9 +41,8 @@ from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
 from bridge.outputs.signals import raise_if_stopping
 from bridge.outputs.targets import TARGET_FILES, write_targets
-from bridge.outputs.training import write_training
 from bridge.runners.export import mission_of_record
-from bridge.runners.grid import PLOT_FILES, plot_run
+from bridge.runners.grid import PLOT_FILES, begin_run, plot_run
 from planner.uncertainty import probability_of_success
 
 
@@ -140,12 +139,7 @@ def run_flight(
             raise_if_stopping()  # a stop whose KeyboardInterrupt a solver swallowed
 
         try:
-            report = area_report(scenario)
-            if report is not None:
-                folder.extra["area"] = report
-            if parts.protocol is not None:
-                folder.extra["protocol"] = write_training(
-                    folder.path, parts.train(), parts.protocol, parts.copies)
+            begin_run(folder, scenario, parts)
             record = fly_search(scenario, workers=workers, progress=on_step, log=log,
                                 profile=profile, parts=parts)
             grid = grid_only_certainty(scenario) if compare_grid else None

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bridge.build import area_report, build_search
+from bridge.build import SearchParts, area_report, build_search
 from bridge.config.scenario import Scenario
 from bridge.outputs.claim import Claim
 from bridge.outputs.communication import CommLog
@@ -87,12 +87,7 @@ def run_grid(
     ):
         try:
             folder.extra["lost_vehicles"] = {}
-            report = area_report(scenario)
-            if report is not None:
-                folder.extra["area"] = report
-            if parts.protocol is not None:
-                folder.extra["protocol"] = write_training(
-                    folder.path, parts.train(), parts.protocol, parts.copies)
+            begin_run(folder, scenario, parts)
             records = run_search(parts.team, parts.z_prior, parts.strategy, parts.params,
                                  parts.rng, parts.steps, estimator=parts.estimator,
                                  losses=parts.losses, communication=parts.communication)
@@ -133,6 +128,16 @@ def run_grid(
             raise
         summary = folder.close(folder.end_status, outputs=outputs)
     return GridRunResult(folder.path, summary)
+
+
+def begin_run(folder: RunFolder, scenario: Scenario, parts: SearchParts) -> None:
+    """Start a run's summary: what a place leaves out, and the training phase (``train.csv``)."""
+    report = area_report(scenario)
+    if report is not None:
+        folder.extra["area"] = report
+    if parts.protocol is not None:
+        folder.extra["protocol"] = write_training(
+            folder.path, parts.train(), parts.protocol, parts.copies)
 
 
 def plot_run(path: Path) -> None:
