@@ -6,7 +6,7 @@ EXIT_USAGE = 2
 """Exit status for a bad scenario, bad arguments or an unusable output folder (argparse: 2)."""
 
 EXIT_FAILED = 1
-"""Exit status for a run that failed part way (or any unexpected error)."""
+"""Exit status for a run that failed part way, a study with failed runs, or an unexpected error."""
 
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 """Exit status after Ctrl-C (SIGINT): 130, the shell convention."""

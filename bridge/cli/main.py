@@ -325,7 +325,11 @@ COMMANDS: list[Command] = [
             "finished run is written at once to runs/<run_id>/ with the hash of its settings; a "
             "rerun skips finished runs and re-runs only those whose settings changed. "
             "Then runs.csv, certainty.csv, steps_to.csv, prediction_mae.csv, the figures and "
-            "report.md (the paper's claims checked one by one) are written."
+            "report.md (the paper's claims checked one by one) are written. A run that fails "
+            'does not stop the others: its folder gets summary.json status "failed" with the '
+            "error and error.txt with the traceback, the tables list it and leave it out of "
+            "every statistic, a rerun retries it, and the command exits 1 after writing "
+            "everything."
         ),
         add_arguments=add_experiment,
         run=cmd_experiment,
@@ -447,8 +451,10 @@ ERRORS_HELP = textwrap.fill(
     "errors: one line on stderr, 'error: <what failed> (<where the finished steps are>)'; "
     "exit status 2 for bad input (scenario, arguments, or an output folder that holds another "
     "run, is locked by a running one, or cannot be written), 1 for a run that failed (its run "
-    "folder keeps the finished steps and summary.json status \"failed\" with the error), 130 "
-    "for Ctrl-C and 143 for SIGTERM (the finished steps kept, status \"interrupted\"). "
+    "folder keeps the finished steps and summary.json status \"failed\" with the error) or for "
+    "an experiment or benchmark some of whose runs failed (the others done, the tables "
+    "written), 130 for Ctrl-C and 143 for SIGTERM (the finished steps kept, status "
+    "\"interrupted\"). "
     f"--debug or {DEBUG_ENV}=1 re-raises with the full traceback.",
     88,
 )

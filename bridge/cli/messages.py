@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -65,3 +66,14 @@ def result_lines(out: object, summary: dict[str, Any], who: str = "vehicle") -> 
     lines.append(f"final certainty {s['final_certainty']:.4f} after {s['steps_run']} steps"
                  f"{flown}; steps to certainty {reached}")
     return lines
+
+
+def failed_runs_line(failed: int, out: Path, listed_in: Sequence[str], error_file: str) -> str:
+    """Say that ``failed`` runs of a study failed, where they are listed and their tracebacks.
+
+    The study went on with its other runs and wrote its tables; a rerun retries the failed ones.
+    """
+    tables = " and ".join(str(out / name) for name in listed_in)
+    return (f"error: {failed} run(s) failed, the others went on (listed with their errors in "
+            f"{tables}; tracebacks in {out / 'runs'}/<run_id>/{error_file}; a rerun retries "
+            "them)")

@@ -46,7 +46,22 @@ Output folder (default ``runs/experiments/<name>``, or ``--out``):
   so old results are never reported as the new settings'.
 - ``runs.csv`` (one row per run) and ``certainty.csv`` (``run_id, step, certainty``), rebuilt
   from the run folders whose settings match the experiment file at the end (also after an
-  interruption).
+  interruption). When some run is not complete, ``runs.csv`` has a ``status`` column
+  (``complete``, ``all-lost``: the whole team lost by the end, ``refused``, ``failed``) and a
+  ``reason`` column (why it was refused or failed); a study whose runs all completed gets the
+  table it always had. An interrupted run leaves no folder (it is run on the next invocation).
+
+Failed runs. A run that raises an ordinary exception (a solver, a trim, a plug-in, an aircraft
+model misbehaving; not KeyboardInterrupt or SystemExit, which stop the experiment as before)
+does not stop the others: its folder is written with ``summary.json`` ``"status": "failed"``,
+``error`` (``"<type>: <message>"``, one line), ``error_type`` and ``traceback`` naming
+``error.txt``, the full traceback, beside whatever the run wrote before (a flown run's
+finished steps). A worker process that dies is recorded the same way for the run it held
+(:func:`_run_local` finds which). A failed run is not finished (:func:`finished`): the next
+invocation retries it, since a failure may be transient, and a success replaces its folder.
+The tables list failed runs with their error and leave them out of every statistic; the
+reports count runs by status and list the failures; ``uavsearch experiment`` exits 1 after
+writing everything, with one line saying how many runs failed and where their errors are.
 
 Executors: local processes (``concurrent.futures.ProcessPoolExecutor``; ``workers = 1`` runs
 in this process) with a tqdm progress bar, or Ray (``--executor ray``; the optional ``ray``
@@ -65,8 +80,11 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable, Iterator, Mapping
+import traceback
+from collections import deque
+from collections.abc import Callable, Generator, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args
@@ -91,6 +109,7 @@ from bridge.config.scenario import (
 from bridge.outputs.atomic import write_text
 from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
+from bridge.outputs.signals import raise_if_stopping
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
@@ -101,6 +120,10 @@ EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 SETTINGS = "settings.json"
+ERROR_FILE = "error.txt"
+"""The traceback of a failed run, in its folder."""
+COMPLETE, ALL_LOST, FAILED = "complete", "all-lost", "failed"
+"""Run statuses: ran to its end; its whole team lost; raised (the others: ``"refused"``)."""
 EVAL_COLUMNS = (
     "step",
     "certainty",
@@ -375,41 +398,139 @@ def write_run_tables(result: ProtocolResult, folder: Path, lx: int, ly: int) -> 
 def execute_run(run: RunSpec, out_dir: str) -> dict[str, Any]:
     """Run one experiment run and write its folder atomically; returns its summary.
 
-    Top-level and picklable so process pools and Ray can call it.
+    Top-level and picklable so process pools and Ray can call it. A run that raises an
+    ordinary exception is written as a failed run (:func:`failure_fields`), so the other runs
+    of the study go on; KeyboardInterrupt and SystemExit (Ctrl-C, SIGTERM) carry on as before,
+    leaving no folder, and so does an error raised while a stop is under way.
     """
     import torch
 
     torch.set_num_threads(run.threads)
-    scenario = scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
+    final, tmp = _folders(run, out_dir)
+    start = time.perf_counter()
+    try:
+        fields = _fly_run(run, tmp) if run.flown else _search_run(run, tmp)
+    except Exception as err:
+        raise_if_stopping()  # an error a stop caused (a solver cut short) is the stop
+        fields = failure_fields(run, tmp, err)
+    return _store(run, tmp, final, _summary(run, time.perf_counter() - start, fields))
+
+
+def record_failure(run: RunSpec, out_dir: Path, err: Exception) -> dict[str, Any]:
+    """Write ``run`` as failed by ``err`` raised outside it (its worker died, Ray lost it).
+
+    Called by the executors in the experiment's own process; returns the failed summary.
+    """
+    final, tmp = _folders(run, str(out_dir))
+    return _store(run, tmp, final, _summary(run, None, failure_fields(run, tmp, err)))
+
+
+def _folders(run: RunSpec, out_dir: str) -> tuple[Path, Path]:
+    """Name the run's folder and clear the temporary one (of this process) it is written in."""
     final = Path(out_dir) / RUNS_DIR / run.run_id
     tmp = final.with_name(f".{run.run_id}.tmp{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
-    start = time.perf_counter()
+    return final, tmp
+
+
+def _search_run(run: RunSpec, folder: Path) -> dict[str, Any]:
+    """Run a grid-only run through the Sec. 8 protocol into the new folder; its summary fields.
+
+    A team all lost by the end has ``status = "all-lost"``; a complete run's fields name no
+    status (as before statuses were recorded, so its ``summary.json`` is unchanged).
+    """
+    scenario = scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
+    result, fields = run_protocol_scenario(scenario)
+    folder.mkdir(parents=True)
+    comm = write_run_tables(result, folder, scenario.grid.lx, scenario.grid.ly)
+    if scenario.communication is not None:
+        fields["communication"] = comm
+    if not result.eval[-1].alive.any():
+        fields["status"] = ALL_LOST
+    return fields
+
+
+def _fly_run(run: RunSpec, folder: Path) -> dict[str, Any]:
+    """Fly a flown run into the new folder; its summary fields (:func:`_fly`)."""
+    return _fly(scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir),
+                folder)
+
+
+def failure_fields(run: RunSpec, folder: Path, err: Exception) -> dict[str, Any]:
+    """Record ``err`` ending ``run`` in ``folder``: the traceback file and the summary fields.
+
+    The fields: ``status = "failed"``, ``error`` (``"<type>: <message>"`` on one line),
+    ``error_type`` and ``traceback`` (the file name, :data:`ERROR_FILE`). What the run wrote
+    before it failed stays in the folder (a flown run's finished steps, with the summary its
+    run folder wrote, whose fields are kept). A flown run's summary also gets its flyability
+    row (status ``"failed"``, the error as reason, no flight figures: a partial flight's are
+    not the point's) when its scenario can be built.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / ERROR_FILE).write_text("".join(traceback.format_exception(err)), encoding="utf-8")
+    fields = _partial_summary(folder)
+    fields.update(status=FAILED, error=f"{type(err).__name__}: {one_line(err)}",
+                  error_type=type(err).__name__, traceback=ERROR_FILE)
     if run.flown:
-        fields = _fly(scenario, tmp)
-    else:
-        result, fields = run_protocol_scenario(scenario)
-        tmp.mkdir(parents=True)
-        comm = write_run_tables(result, tmp, scenario.grid.lx, scenario.grid.ly)
-        if scenario.communication is not None:
-            fields["communication"] = comm
-    summary = {
+        fields["mode"] = "flown"
+        scenario = _scenario_or_none(run)
+        if scenario is not None:
+            from bridge.studies.flyability import flyability_row
+
+            unflown = {k: v for k, v in fields.items() if k != "flight"}  # figures: none
+            fields["flyability"] = flyability_row(unflown, scenario)
+    return fields
+
+
+def one_line(err: BaseException) -> str:
+    """Render an exception's message on one line (``"(no message)"`` when it has none)."""
+    return " ".join(str(err).split()) or "(no message)"
+
+
+def _partial_summary(folder: Path) -> dict[str, Any]:
+    """Read the summary a run folder holds (none, or unreadable: empty)."""
+    try:
+        data = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _scenario_or_none(run: RunSpec) -> Scenario | None:
+    """Build the run's scenario, or None when it cannot be (then the failure says why)."""
+    try:
+        return scenario_from_dict(run.scenario, source=run.run_id, base_dir=run.base_dir)
+    except Exception:
+        return None
+
+
+def _summary(run: RunSpec, wall_s: float | None, fields: dict[str, Any]) -> dict[str, Any]:
+    """Compose a run's ``summary.json``: identity and parameters, wall time (s), ``fields``."""
+    return {
         "run_id": run.run_id,
         "base": run.base,
         "variant": run.variant,
         "seed": run.seed,
         "params": run.params,
-        "wall_s": time.perf_counter() - start,
+        "wall_s": wall_s,
         **fields,
     }
+
+
+def _store(run: RunSpec, tmp: Path, final: Path, summary: dict[str, Any]) -> dict[str, Any]:
+    """Write settings and summary into ``tmp``, then make it the run's folder; returns summary.
+
+    A folder of the same settings that is finished (not failed) is kept over this one (another
+    worker finished the same run first); any other is replaced once this one is complete.
+    """
     (tmp / SETTINGS).write_text(json.dumps(
         {"settings_sha256": run.settings_hash, "scenario": run.scenario}, indent=2) + "\n",
         encoding="utf-8")
     (tmp / SUMMARY).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    if stored_hash(final) == run.settings_hash:  # another worker finished the same run first
+    if stored_hash(final) == run.settings_hash and stored_status(final) != FAILED:
         shutil.rmtree(tmp)
-    elif final.exists():  # made with other settings: the new run replaces it
+    elif final.exists():
         old = final.with_name(f".{run.run_id}.old{os.getpid()}")
         final.rename(old)
         tmp.rename(final)
@@ -452,37 +573,106 @@ def stored_hash(folder: Path) -> str | None:
     return value if isinstance(value, str) else None
 
 
-def finished(out_dir: Path) -> dict[str, str | None]:
-    """Map the run ids whose folders are complete to the settings hash each was made with."""
+def run_status(summary: Mapping[str, Any]) -> str:
+    """Read a run's status from its summary (a complete grid-only run's names none: complete)."""
+    status = summary.get("status", COMPLETE)
+    return status if isinstance(status, str) else COMPLETE
+
+
+def stored_status(folder: Path) -> str | None:
+    """Read the status of the run in ``folder`` (None: no folder, or no readable summary)."""
+    summary = _partial_summary(folder)
+    return run_status(summary) if summary else None
+
+
+def _recorded(out_dir: Path) -> dict[str, Path]:
+    """Map the run ids with a written folder (a summary in it) to that folder."""
     root = out_dir / RUNS_DIR
     if not root.is_dir():
         return {}
-    return {p.name: stored_hash(p) for p in root.iterdir()
+    return {p.name: p for p in root.iterdir()
             if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY).is_file()}
+
+
+def finished(out_dir: Path) -> dict[str, str | None]:
+    """Map the run ids whose folders are finished to the settings hash each was made with.
+
+    A failed run is not finished: its folder stays (with its error) until the next invocation
+    runs it again, since a failure may be transient (a resource, a worker, a flaky plug-in).
+    """
+    return {name: stored_hash(p) for name, p in _recorded(out_dir).items()
+            if stored_status(p) != FAILED}
+
+
+def failed_runs(out_dir: Path, runs: list[RunSpec]) -> list[dict[str, Any]]:
+    """List the summaries of the ``runs`` whose folder holds a failure with their settings now."""
+    folders = _recorded(out_dir)
+    out = []
+    for run in runs:
+        folder = folders.get(run.run_id)
+        if folder is not None and stored_hash(folder) == run.settings_hash:
+            summary = _partial_summary(folder)
+            if run_status(summary) == FAILED:
+                out.append(summary)
+    return out
 
 
 def _run_local(
     runs: list[RunSpec], out_dir: Path, workers: int, progress: Callable[[], None]
 ) -> Iterator[dict[str, Any]]:
-    """Yield summaries as runs finish, on ``workers`` local processes (1: this process)."""
+    """Yield summaries as runs finish, on ``workers`` local processes (1: this process).
+
+    A worker process that dies (a crash in native code, the OOM killer) breaks its pool: the
+    runs it held are run again one at a time, each in a pool of its own, so only the run that
+    kills its worker is recorded failed, and the rest go on in a fresh pool.
+    """
     if workers == 1:
         for run in runs:
             yield execute_run(run, str(out_dir))
             progress()
         return
+    queue = deque(runs)
+    while queue:
+        caught = yield from _pool_pass(queue, out_dir, workers, progress)
+        for run in caught:
+            yield from _pool_pass(deque([run]), out_dir, 1, progress)
+
+
+def _pool_pass(
+    queue: deque[RunSpec], out_dir: Path, workers: int, progress: Callable[[], None]
+) -> Generator[dict[str, Any], None, list[RunSpec]]:
+    """Run ``queue`` on one process pool until it is empty or the pool breaks.
+
+    At most ``workers`` runs are handed to the pool at a time, so a break catches only those.
+    Returns the runs caught by a break of a pool of several workers (unknown which killed it);
+    in a pool of one, the run is the one that broke it and is recorded failed.
+    """
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending: set[Future[dict[str, Any]]] = {
-            pool.submit(execute_run, run, str(out_dir)) for run in runs
-        }
+        running: dict[Future[dict[str, Any]], RunSpec] = {}
+        caught: list[RunSpec] = []
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            while running or (queue and not caught):
+                while queue and not caught and len(running) < workers:
+                    run = queue.popleft()
+                    running[pool.submit(execute_run, run, str(out_dir))] = run
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    yield fut.result()
+                    run = running.pop(fut)
+                    try:
+                        summary = fut.result()
+                    except BrokenProcessPool as err:
+                        if workers > 1:
+                            caught.append(run)
+                            continue
+                        summary = record_failure(run, out_dir, err)
+                    except Exception as err:  # outside the run: e.g. it could not be sent
+                        summary = record_failure(run, out_dir, err)
+                    yield summary
                     progress()
         finally:
-            for fut in pending:
+            for fut in running:
                 fut.cancel()
+    return caught
 
 
 def _run_ray(
@@ -492,7 +682,10 @@ def _run_ray(
     workers: int,
     progress: Callable[[], None],
 ) -> Iterator[dict[str, Any]]:
-    """Yield summaries as runs finish on Ray (a local cluster unless ``address`` is given)."""
+    """Yield summaries as runs finish on Ray (a local cluster unless ``address`` is given).
+
+    A run Ray cannot deliver (its worker died, its node was lost) is recorded failed.
+    """
     try:
         import ray
     except ImportError:
@@ -507,11 +700,16 @@ def _run_ray(
             ray.init(address=address, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1)(execute_run)
-        pending = [remote.remote(run, str(out_dir)) for run in runs]
+        of = {remote.remote(run, str(out_dir)): run for run in runs}
+        pending = list(of)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                yield ray.get(ref)
+                try:
+                    summary = ray.get(ref)
+                except Exception as err:
+                    summary = record_failure(of[ref], out_dir, err)
+                yield summary
                 progress()
     finally:
         if started:
@@ -567,6 +765,10 @@ def run_experiment(
         sys.stderr.write(
             f"{out_dir}: {len(changed)} finished run(s) were made with other settings than "
             f"{path} gives now (first: {changed[0]}); re-running them\n")
+    retried = failed_runs(out_dir, todo)
+    if retried:
+        sys.stderr.write(f"{out_dir}: {len(retried)} run(s) failed before (first: "
+                         f"{retried[0]['run_id']}: {retried[0].get('error')}); retrying them\n")
     up_to_date = len(runs) - len(todo)
     if limit is not None:
         todo = todo[:limit]
@@ -602,11 +804,14 @@ def _run_all(
         write_tables(out_dir, runs)
 
 
-def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """Build the runs.csv row of one run summary."""
+def _row(summary: Mapping[str, Any], with_status: bool) -> dict[str, Any]:
+    """Build the runs.csv row of one run summary (``with_status``: its status and reason)."""
     row = {k: summary.get(k) for k in RUN_COLUMNS_FIXED}
     for p in CERTAINTY_LEVELS:
         row[f"steps_to_{p}"] = summary.get("steps_to_certainty", {}).get(str(p))
+    if with_status:
+        row["status"] = run_status(summary)
+        row["reason"] = summary.get("error") or summary.get("reason")
     for key, value in summary.get("communication", {}).items():
         row[f"comm:{key}"] = value
     for key, value in summary.get("params", {}).items():
@@ -617,20 +822,32 @@ def _row(summary: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def write_tables(out_dir: Path, runs: list[RunSpec]) -> None:
-    """Rebuild ``runs.csv`` and ``certainty.csv`` from the runs finished with their settings now."""
+    """Rebuild ``runs.csv`` and ``certainty.csv`` from the runs recorded with their settings now.
+
+    Failed runs are rows of ``runs.csv`` (no figures) and have no curve. The ``status`` and
+    ``reason`` columns (why a run failed or was refused) are there only when some run is not
+    complete, so the table of a study whose runs all completed is as it always was.
+    """
     done = finished(out_dir)
-    ids = [r.run_id for r in runs if done.get(r.run_id) == r.settings_hash]
-    rows = []
+    failed = {s["run_id"]: s for s in failed_runs(out_dir, runs)}
+    summaries = []
     curves: list[tuple[str, int, float]] = []
-    for run_id in ids:
-        folder = out_dir / RUNS_DIR / run_id
-        rows.append(_row(json.loads((folder / SUMMARY).read_text(encoding="utf-8"))))
+    for run in runs:
+        if run.run_id in failed:
+            summaries.append(failed[run.run_id])
+            continue
+        if done.get(run.run_id) != run.settings_hash:
+            continue
+        folder = out_dir / RUNS_DIR / run.run_id
+        summaries.append(json.loads((folder / SUMMARY).read_text(encoding="utf-8")))
         curve = folder / "eval.csv" if (folder / "eval.csv").is_file() else folder / "metrics.csv"
         if not curve.is_file():  # a refused flown point flew nothing
             continue
         with curve.open(encoding="utf-8") as f:
             for rec in csv.DictReader(f):
-                curves.append((run_id, int(rec["step"]), float(rec["certainty"])))
+                curves.append((run.run_id, int(rec["step"]), float(rec["certainty"])))
+    with_status = any(run_status(s) != COMPLETE for s in summaries)
+    rows = [_row(s, with_status) for s in summaries]
     columns = list(RUN_COLUMNS_FIXED)
     for row in rows:
         columns.extend(k for k in row if k not in columns)
@@ -644,6 +861,15 @@ def write_tables(out_dir: Path, runs: list[RunSpec]) -> None:
         writer_c.writerows((r, s, f"{c:.6f}") for r, s, c in curves)
 
 
+def failed_in_tables(out_dir: Path) -> list[str]:
+    """List the run ids ``runs.csv`` gives as failed (the study's failures as last tabulated)."""
+    path = out_dir / "runs.csv"
+    if not path.is_file():
+        return []
+    with path.open(encoding="utf-8") as f:
+        return [r["run_id"] for r in csv.DictReader(f) if r.get("status") == FAILED]
+
+
 __all__ = [
     "EXECUTORS",
     "ExperimentError",
@@ -653,8 +879,13 @@ __all__ = [
     "dispatch",
     "execute_run",
     "expand",
+    "failed_in_tables",
+    "failed_runs",
+    "finished",
     "load_experiment",
+    "record_failure",
     "run_experiment",
+    "run_status",
     "write_tables",
 ]
 
@@ -678,7 +909,13 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    """Run ``uavsearch experiment``: the runs, the tables, then the report; print the folder."""
+    """Run ``uavsearch experiment``: the runs, the tables, then the report; print the folder.
+
+    Exit status 1 (one line on stderr) when some runs failed, after everything is written.
+    """
+    from bridge.cli.exits import EXIT_FAILED
+    from bridge.cli.messages import failed_runs_line
+
     if args.workers is not None and args.workers < 1:
         raise ExperimentError(f"--workers = {args.workers}: expected an integer >= 1")
     out = run_experiment(
@@ -690,21 +927,29 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         progress_bar=not args.quiet,
         seeds=args.seeds,
     )
-    if not args.no_report:
-        from bridge.studies.communication_report import (
-            is_communication_experiment,
-            write_communication_report,
-        )
-
-        if load_experiment(args.experiment).flown:
-            from bridge.studies.flyability import write_flyability_report
-
-            write_flyability_report(out, RUNS_DIR)
-        elif is_communication_experiment(out):
-            write_communication_report(out)
-        else:
-            from bridge.studies.report import write_report
-
-            write_report(out)
+    report = None if args.no_report else _write_report(out, load_experiment(args.experiment))
     sys.stdout.write(f"{out}\n")
-    return 0
+    failed = failed_in_tables(out)
+    if not failed:
+        return 0
+    listed_in = ["runs.csv", *(() if report is None else (report.name,))]
+    sys.stderr.write(failed_runs_line(len(failed), out, listed_in, ERROR_FILE) + "\n")
+    return EXIT_FAILED
+
+
+def _write_report(out: Path, spec: ExperimentSpec) -> Path:
+    """Write the experiment's report: flyability (flown), communication, or the paper's."""
+    from bridge.studies.communication_report import (
+        is_communication_experiment,
+        write_communication_report,
+    )
+
+    if spec.flown:
+        from bridge.studies.flyability import write_flyability_report
+
+        return write_flyability_report(out, RUNS_DIR)
+    if is_communication_experiment(out):
+        return write_communication_report(out)
+    from bridge.studies.report import write_report
+
+    return write_report(out)
