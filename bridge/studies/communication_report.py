@@ -6,7 +6,8 @@ folder, ``degradation.csv`` (per strategy, range and loss: steps to 90 / 98 %, m
 disagreement, repeat-scan share, messages), ``degradation.png`` (steps to 90 and 98 % against
 range, one panel per loss rate and level, one line per strategy) and ``report.md`` with the
 table and two verdicts on the paper's rationale, each stated with the rule it was decided by.
-Runs that never reach a level are censored as in the paper report (``bridge.studies.report``).
+Runs that never reach a level are censored as in the paper report (``bridge.studies.report``);
+failed runs are left out of every figure, counted and listed with their error.
 """
 
 from __future__ import annotations
@@ -17,7 +18,16 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from bridge.studies.report import Stat, stat, welch_t
+from bridge.studies.experiment import FAILED
+from bridge.studies.report import (
+    Stat,
+    failed_section,
+    read_table,
+    stat,
+    status_line,
+    tabled_status,
+    welch_t,
+)
 
 RANGE_KEY = "param:communication.range_cells"
 LOSS_KEY = "param:communication.loss"
@@ -45,11 +55,11 @@ Key = tuple[str, str, str]
 """(variant, range, loss)."""
 
 
-def read_groups(out_dir: Path) -> dict[Key, list[dict[str, str]]]:
-    """Rows of ``runs.csv`` grouped by variant, range and loss."""
+def read_groups(rows: list[dict[str, str]]) -> dict[Key, list[dict[str, str]]]:
+    """Group the rows of ``runs.csv`` by variant, range and loss; failed runs left out."""
     groups: dict[Key, list[dict[str, str]]] = defaultdict(list)
-    with (out_dir / "runs.csv").open(encoding="utf-8") as f:
-        for row in csv.DictReader(f):
+    for row in rows:
+        if tabled_status(row) != FAILED:
             key = (row["variant"], row[RANGE_KEY], str(float(row[LOSS_KEY])))
             groups[key].append(row)
     return groups
@@ -74,7 +84,8 @@ def _penalised(rows: list[dict[str, str]], level: int) -> list[float]:
 def write_communication_report(out_dir: str | Path) -> Path:
     """Write ``degradation.csv``, ``degradation.png`` and ``report.md``; return the report path."""
     out = Path(out_dir)
-    groups = read_groups(out)
+    table_rows = read_table(out)
+    groups = read_groups(table_rows)
     variants = sorted({k[0] for k in groups}, key=_variant_order)
     ranges = sorted({k[1] for k in groups}, key=_range_order)
     losses = sorted({k[2] for k in groups}, key=float)
@@ -107,6 +118,8 @@ def write_communication_report(out_dir: str | Path) -> Path:
         "the share of scans, up to 50 % certainty, that hit an already scanned cell; `kB / run`",
         "the bytes of the delivered messages over the evaluation phase.",
         "",
+        status_line(tabled_status(r) for r in table_rows),
+        "",
     ]
     for level in LEVELS:
         table_md = _matrix(groups, variants, ranges, losses, level)
@@ -117,6 +130,9 @@ def write_communication_report(out_dir: str | Path) -> Path:
         lines += [f"![Degradation curves]({figure})", ""]
     lines += ["## Verdicts on the paper's rationale", ""]
     lines += _verdicts(groups, ranges, losses)
+    failed = failed_section(table_rows)
+    if failed:
+        lines += ["", *failed]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

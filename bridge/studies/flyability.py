@@ -13,7 +13,10 @@ points (the same settings, seeds apart) and writes into the experiment folder:
 - ``flyability_<aircraft>.png``: heat maps over cell size x wind speed coloured by the worst
   seed's visits flown and by its stall margin (min airspeed / stall speed), refused points
   marked;
-- ``flyability.md``: both tables.
+- ``flyability.md``: both tables, the runs counted by status, losses, refusals and failures.
+
+A failed run (status ``"failed"``, retried by the next invocation) is left out of every figure
+and listed with its error; its point counts it in ``failed`` and is not flyable.
 """
 
 from __future__ import annotations
@@ -36,7 +39,11 @@ ROW_KEYS = (
     "bank_share", "min_airspeed_mps", "stall_mps", "stall_ratio", "cross_track_p95_m",
     "p95_per_cell", "fallbacks", "min_separation_3d_m", "separation_breaches", "reason",
 )
-"""Fields of a run's flyability row (``runs.csv`` columns ``fly:<key>``)."""
+"""Fields of a run's flyability row (``runs.csv`` columns ``fly:<key>``); ``reason``: why the
+run was refused or failed."""
+
+NOT_FLOWN = ("refused", "failed")
+"""Statuses of runs that give no flight figures: refused before flight, failed (retried)."""
 
 
 def flyability_row(summary: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
@@ -50,7 +57,7 @@ def flyability_row(summary: dict[str, Any], scenario: Scenario) -> dict[str, Any
         cell_size_m=None if spec is None else float(spec.cell_size_m),
         wind_mps=0.0 if wind is None else float(wind.speed_mps),
         wind_from_deg=None if wind is None else float(wind.from_deg),
-        margin=int(scenario.area.margin), reason=summary.get("reason"),
+        margin=int(scenario.area.margin), reason=summary.get("reason") or summary.get("error"),
     )
     flight = summary.get("flight")
     if not flight:
@@ -81,7 +88,15 @@ POINT_COLUMNS = (
     "max_bank_deg", "bank_limit_deg", "stall_ratio_min", "min_airspeed_mps", "stall_mps",
     "p95_per_cell_max", "fallbacks", "min_separation_3d_m", "separation_breaches", "flyable",
 )
-"""Columns of ``flyability.csv``: one row per point, worst over its seeds."""
+"""Columns of ``flyability.csv``: one row per point, worst over its seeds.
+
+Figures are over the seeds that flew; refused and failed seeds are left out of them, and a
+point with any is not flyable (not every seed flew). The columns ``failed`` and
+``failure_reasons`` are added when some run failed (so the table of a study without failures
+is as it always was)."""
+
+FAILURE_COLUMNS = ("failed", "failure_reasons")
+"""Columns of ``flyability.csv`` present when some run failed."""
 
 
 def _worst(rows: list[dict[str, Any]], key: str, fn: Any) -> Any:
@@ -102,7 +117,9 @@ def point_table(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
     table = []
     for runs in groups.values():
         rows = [r["flyability"] for r in runs]
-        flown = [r for r in rows if r["status"] != "refused"]
+        flown = [r for r in rows if r["status"] not in NOT_FLOWN]
+        failed = [(s.get("seed"), r["reason"]) for s, r in zip(runs, rows, strict=True)
+                  if r["status"] == "failed"]
         first = rows[0]
         worst_bank = max(flown, key=lambda r: r["bank_share"] or 0.0, default=None)
         worst_stall = min(flown, key=lambda r: r["stall_ratio"] or math.inf, default=None)
@@ -112,7 +129,9 @@ def point_table(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "aircraft": first["aircraft"], "cell_size_m": first["cell_size_m"],
             "wind_mps": first["wind_mps"], "wind_from_deg": first["wind_from_deg"],
             "margin": first["margin"], "variant": runs[0].get("variant"), "seeds": len(rows),
-            "refused": len(rows) - len(flown),
+            "refused": sum(r["status"] == "refused" for r in rows),
+            "failed": len(failed),
+            "failure_reasons": " | ".join(f"seed {seed}: {why}" for seed, why in failed),
             "visits_flown_min": visits, "in_box_min": _worst(flown, "in_box", min),
             "lost": lost,
             "loss_reasons": " | ".join(r["loss_reasons"] for r in flown if r["loss_reasons"]),
@@ -192,9 +211,7 @@ def heat_maps(points: list[dict[str, Any]], out_dir: Path) -> list[Path]:
             fig.colorbar(im, ax=ax, label=label)
             for p in mine:
                 i, j = winds.index(p["wind_mps"]), cells.index(p["cell_size_m"])
-                text = ("refused" if p["refused"] == p["seeds"] else
-                        f"{p[key]:.3f}" + (f"\nlost {p['lost']}" if p["lost"] else ""))
-                ax.text(j, i, text, ha="center", va="center", fontsize=7)
+                ax.text(j, i, _cell_text(p, key), ha="center", va="center", fontsize=7)
             ax.set_xticks(range(len(cells)), [f"{c:g}" for c in cells])
             ax.set_yticks(range(len(winds)), [f"{w:g}" for w in winds])
             ax.set_xlabel("cell size (m)")
@@ -206,6 +223,14 @@ def heat_maps(points: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     return paths
 
 
+def _cell_text(point: dict[str, Any], key: str) -> str:
+    """Label a heat-map cell: the point's figure ``key`` (and losses), or why no seed flew."""
+    value = point[key]
+    if value is None:
+        return " / ".join(k for k in NOT_FLOWN if point[k]) or "n/a"
+    return f"{value:.3f}" + (f"\nlost {point['lost']}" if point["lost"] else "")
+
+
 def _markdown(rows: list[dict[str, Any]], columns: list[str] | tuple[str, ...]) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(str(_fmt(r.get(c))) for c in columns) + " |" for r in rows]
@@ -215,29 +240,37 @@ def _markdown(rows: list[dict[str, Any]], columns: list[str] | tuple[str, ...]) 
 def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path:
     """Write ``flyability.csv``, ``smallest_cell.csv``, the heat maps and ``flyability.md``.
 
-    ``runs_dir``: the experiment's folder of run folders (``experiment.RUNS_DIR``).
+    ``runs_dir``: the experiment's folder of run folders (``experiment.RUNS_DIR``). Failed
+    runs are counted, listed with their errors and left out of every figure.
     """
+    from bridge.studies.experiment import FAILED, run_status
+    from bridge.studies.report import status_line
+
     out = Path(out_dir)
-    summaries = [json.loads((p / SUMMARY_NAME).read_text(encoding="utf-8"))
-                 for p in sorted((out / runs_dir).iterdir())
-                 if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY_NAME).is_file()]
-    summaries = [s for s in summaries if "flyability" in s]
+    everything = [json.loads((p / SUMMARY_NAME).read_text(encoding="utf-8"))
+                  for p in sorted((out / runs_dir).iterdir())
+                  if p.is_dir() and not p.name.startswith(".") and (p / SUMMARY_NAME).is_file()]
+    summaries = [s for s in everything if "flyability" in s]
+    failed = [s for s in everything if run_status(s) == FAILED]
     points = point_table(summaries)
     smallest = smallest_cells(points)
-    _write_csv(out / "flyability.csv", points, POINT_COLUMNS)
+    columns = _with_failures(POINT_COLUMNS, bool(failed))
+    _write_csv(out / "flyability.csv", points, columns)
     small_cols = ("aircraft", "wind_mps", "smallest_flyable_cell_m", "cells_tried",
                   "flyable_cells")
     _write_csv(out / "smallest_cell.csv", smallest, small_cols)
     figures = heat_maps(points, out) if points else []
-    shown = ("aircraft", "cell_size_m", "wind_mps", "seeds", "refused", "visits_flown_min",
-             "in_box_min", "lost", "max_bank_deg", "bank_limit_deg", "min_airspeed_mps",
-             "stall_mps", "p95_per_cell_max", "fallbacks", "min_separation_3d_m",
-             "separation_breaches", "flyable")
+    shown = _with_failures(
+        ("aircraft", "cell_size_m", "wind_mps", "seeds", "refused", "visits_flown_min",
+         "in_box_min", "lost", "max_bank_deg", "bank_limit_deg", "min_airspeed_mps",
+         "stall_mps", "p95_per_cell_max", "fallbacks", "min_separation_3d_m",
+         "separation_breaches", "flyable"), bool(failed), reasons=False)
     lines = [
         f"# Flyability: {out.name}", "",
         f"{len(summaries)} flown runs in {len(points)} points. A point is flyable when every "
         f"seed flies at least {100 * TARGET_VISITS:g} % of its scheduled visits and loses no "
         "aircraft; figures are the worst seed's.", "",
+        status_line(run_status(s) for s in everything), "",
         "## Smallest flyable cell per aircraft and wind", "", *_markdown(smallest, small_cols),
         "", "## Points", "", *_markdown(points, shown), "",
         *(f"![{f.stem}]({f.name})" for f in figures), "",
@@ -247,11 +280,40 @@ def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path
         lines += ["## Losses", ""] + [
             f"- {p['aircraft']} {p['cell_size_m']:g} m, wind {p['wind_mps']:g} m/s: "
             f"{p['loss_reasons']}" for p in reasons] + [""]
-    refused = {f"{r['aircraft']} {r['cell_size_m']:g} m, wind {r['wind_mps']:g} m/s": r["reason"]
+    refused = {_where(r): r["reason"]
                for r in (x["flyability"] for x in summaries) if r["status"] == "refused"}
     if refused:
         lines += ["## Refused before flight", ""] + [
             f"- {where}: {why}" for where, why in refused.items()] + [""]
+    lines += _failed_section(failed, runs_dir)
     path = out / "flyability.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
+
+
+def _with_failures(columns: tuple[str, ...], failed: bool, *, reasons: bool = True
+                   ) -> list[str]:
+    """Put the failure columns after ``refused`` when some run failed (``reasons``: with why)."""
+    out = list(columns)
+    if failed:
+        at = out.index("refused") + 1
+        out[at:at] = FAILURE_COLUMNS if reasons else FAILURE_COLUMNS[:1]
+    return out
+
+
+def _where(row: dict[str, Any]) -> str:
+    """Name a run's point in the report: aircraft, cell size and wind."""
+    return f"{row['aircraft']} {row['cell_size_m']:g} m, wind {row['wind_mps']:g} m/s"
+
+
+def _failed_section(failed: list[dict[str, Any]], runs_dir: str) -> list[str]:
+    """List the failed runs with their point, error and traceback file (none: no lines)."""
+    if not failed:
+        return []
+    lines = ["## Failed (left out of the figures)", ""]
+    for s in failed:
+        row = s.get("flyability")
+        where = f"{_where(row)}, seed {s.get('seed')}" if row else "(scenario not built)"
+        lines.append(f"- {where} (`{s.get('run_id')}`): {s.get('error')} (traceback: "
+                     f"{runs_dir}/{s.get('run_id')}/{s.get('traceback')})")
+    return [*lines, ""]

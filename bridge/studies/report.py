@@ -15,7 +15,9 @@ Steps to X % are censored when a run does not reach X % within its evaluation ph
 tables give how many runs reached it and average only those (marked ``>`` when some did not).
 Comparisons use Welch's t statistic over seeds; the verdict rules are written in the report.
 The prediction-error table splits the error into predictions made inside packs (vehicles
-sharing cell and heading) and elsewhere. Matplotlib is imported lazily with the Agg backend.
+sharing cell and heading) and elsewhere. Failed runs (``runs.csv`` status ``"failed"``) are
+left out of every table, figure and verdict; the report counts the runs by status and lists
+the failed ones with their error. Matplotlib is imported lazily with the Agg backend.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bridge.studies.experiment import COMPLETE, ERROR_FILE, FAILED
 from planner.certainty import CERTAINTY_LEVELS
 from planner.strategies import TIE_BREAKS
 
@@ -66,35 +69,72 @@ def _num(text: str | None) -> float | None:
     return float(text)
 
 
-def read_runs(out_dir: Path) -> list[Run]:
-    """Read ``runs.csv`` into :class:`Run` records."""
-    runs = []
+def read_table(out_dir: Path) -> list[dict[str, str]]:
+    """Read the rows of ``runs.csv``, every run the experiment recorded (failed ones too)."""
     with (out_dir / "runs.csv").open(encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            steps: dict[int, int | None] = {}
-            for p in CERTAINTY_LEVELS:
-                v = _num(row.get(f"steps_to_{p}"))
-                steps[p] = None if v is None else int(v)
-            pi = _num(row.get("pi"))
-            runs.append(
-                Run(
-                    run_id=row["run_id"],
-                    variant=row["variant"],
-                    mode=row["mode"],
-                    pi=pi,
-                    tie_break=row.get("tie_break") or "random",
-                    n_train=int(float(row["n_train"] or 0)),
-                    n_vehicles=int(row["n_vehicles"]),
-                    seed=int(row["seed"]),
-                    steps_to=steps,
-                    n_eval=int(float(row["n_eval"])),
-                    mae=_num(row.get(MAE_COLUMN)),
-                    packed_share=_num(row.get("packed_share")),
-                    mae_packed=_num(row.get("mae_packed")),
-                    mae_unpacked=_num(row.get("mae_unpacked")),
-                    overlap_50=_num(row.get("overlap_50")),
-                )
+        return list(csv.DictReader(f))
+
+
+def tabled_status(row: dict[str, str]) -> str:
+    """Read a ``runs.csv`` row's status (the column is there only when a run is not complete)."""
+    return row.get("status") or COMPLETE
+
+
+def failed_rows(rows: Iterable[dict[str, str]]) -> list[dict[str, str]]:
+    """Select the rows of failed runs: they have no figures and stay out of every statistic."""
+    return [r for r in rows if tabled_status(r) == FAILED]
+
+
+def status_line(statuses: Iterable[str]) -> str:
+    """Count the runs by status, saying how many failed ones the figures leave out."""
+    counts = Counter(statuses)
+    text = "Runs by status: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) + "."
+    if counts[FAILED]:
+        text += (f" The {counts[FAILED]} failed run(s) are left out of every table and figure "
+                 "(listed with their errors below; a rerun retries them).")
+    return text
+
+
+def failed_section(rows: Iterable[dict[str, str]]) -> list[str]:
+    """Markdown list of the failed runs with their error and traceback file (none: no lines)."""
+    failed = failed_rows(rows)
+    if not failed:
+        return []
+    return ["## Failed runs (left out of the statistics)", "", *(
+        f"- `{r['run_id']}`: {r.get('reason')} (traceback: runs/{r['run_id']}/{ERROR_FILE})"
+        for r in failed), ""]
+
+
+def read_runs(out_dir: Path) -> list[Run]:
+    """Read ``runs.csv`` into :class:`Run` records, failed runs left out (they have no figures)."""
+    runs = []
+    for row in read_table(out_dir):
+        if tabled_status(row) == FAILED:
+            continue
+        steps: dict[int, int | None] = {}
+        for p in CERTAINTY_LEVELS:
+            v = _num(row.get(f"steps_to_{p}"))
+            steps[p] = None if v is None else int(v)
+        pi = _num(row.get("pi"))
+        runs.append(
+            Run(
+                run_id=row["run_id"],
+                variant=row["variant"],
+                mode=row["mode"],
+                pi=pi,
+                tie_break=row.get("tie_break") or "random",
+                n_train=int(float(row["n_train"] or 0)),
+                n_vehicles=int(row["n_vehicles"]),
+                seed=int(row["seed"]),
+                steps_to=steps,
+                n_eval=int(float(row["n_eval"])),
+                mae=_num(row.get(MAE_COLUMN)),
+                packed_share=_num(row.get("packed_share")),
+                mae_packed=_num(row.get("mae_packed")),
+                mae_unpacked=_num(row.get("mae_unpacked")),
+                overlap_50=_num(row.get("overlap_50")),
             )
+        )
     return runs
 
 
@@ -182,6 +222,7 @@ class Report:
 
     def __init__(self, out_dir: str | Path) -> None:
         self.out = Path(out_dir)
+        self.table = read_table(self.out)
         self.runs = read_runs(self.out)
         self.curves = read_curves(self.out)
         main = [r for r in self.runs if not r.variant.startswith(PATHS_PREFIX)]
@@ -757,6 +798,8 @@ def write_report(out_dir: str | Path) -> Path:
         "is the standard deviation over seeds; censored runs (98 % not reached) count as "
         "n_eval + 1 steps in the comparisons.",
         "",
+        status_line(tabled_status(r) for r in rep.table),
+        "",
     ]
     same = identical_over_seeds(rep)
     if same:
@@ -802,7 +845,8 @@ def write_report(out_dir: str | Path) -> Path:
             f"{row['mae_mean']:.3f} ± {row['mae_std']:.3f} | {_pct(row['packed_share'])} | "
             f"{_mae_cell(row['mae_packed'])} | {_mae_cell(row['mae_unpacked'])} |"
         )
-    lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
+    lines += ["", *failed_section(rep.table)]
+    lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
     path = rep.out / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
