@@ -58,10 +58,12 @@ def test_benchmark_writes_the_table_and_resumes(suite: Path, tmp_path: Path,
     runs = sorted((out / "runs").iterdir())
     assert len(runs) == 12
     stamps = [p.stat().st_mtime_ns for p in runs]
-    _, again = run_benchmark(suite=suite, strategies=["greedy", "claims", "sequential"],
-                             seeds=2, out=out, workers=1, progress_bar=False, figure=False)
+    _, again, failed = run_benchmark(suite=suite, strategies=["greedy", "claims", "sequential"],
+                                     seeds=2, out=out, workers=1, progress_bar=False,
+                                     figure=False)
     assert [p.stat().st_mtime_ns for p in sorted((out / "runs").iterdir())] == stamps
     assert [r["steps_50"] for r in again] == [float(r["steps_50"]) for r in rows]
+    assert failed == []
 
 
 def test_unknown_strategy_is_refused(suite: Path, tmp_path: Path) -> None:

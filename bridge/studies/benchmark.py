@@ -4,6 +4,9 @@
 scenario, each strategy (the scenario's ``[strategy]`` replaced, its ``tie_break`` kept) on
 seeds ``0 .. N-1``, with the experiment machinery (:func:`bridge.studies.experiment.dispatch`:
 local processes or Ray, one atomically written folder per run, a rerun skips finished runs).
+A run that fails is recorded as in an experiment (status ``"failed"``, ``error.txt``), left
+out of the table, listed in ``benchmark.md`` and retried by the next invocation; the command
+then exits 1.
 
 Per scenario and strategy (``benchmark.csv``, ``benchmark.md``, ``benchmark.png``):
 
@@ -38,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from bridge.cli.exits import EXIT_FAILED
+from bridge.cli.messages import failed_runs_line
 from bridge.config.scenario import (
     Scenario,
     ScenarioError,
@@ -45,11 +50,13 @@ from bridge.config.scenario import (
     scenario_from_dict,
 )
 from bridge.studies.experiment import (
+    ERROR_FILE,
     EXECUTORS,
     RUNS_DIR,
     SUMMARY,
     RunSpec,
     dispatch,
+    failed_runs,
     finished,
 )
 from planner.certainty import CERTAINTY_LEVELS
@@ -163,7 +170,7 @@ def _run_figures(folder: Path) -> tuple[float, float]:
 
 
 def aggregate(out_dir: Path, runs: list[RunSpec]) -> list[dict[str, Any]]:
-    """Rows of the suite table from the finished runs (missing runs are left out)."""
+    """Rows of the suite table from the finished runs (missing and failed runs are left out)."""
     done = finished(out_dir)
     groups: dict[tuple[str, str], list[RunSpec]] = {}
     for run in runs:
@@ -222,6 +229,17 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def failures_markdown(failed: list[dict[str, Any]]) -> str:
+    """Render the failed runs, left out of the table, with their errors (none: "")."""
+    if not failed:
+        return ""
+    lines = [f"\n## Failed runs ({len(failed)}, left out of the table; a rerun retries them)\n"]
+    lines += [f"- `{s['run_id']}` ({s['base']}, {s['variant']}, seed {s['seed']}): "
+              f"{s.get('error')} (traceback: {RUNS_DIR}/{s['run_id']}/{s.get('traceback')})"
+              for s in failed]
+    return "\n".join(lines) + "\n"
+
+
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
     """Plot steps to 98 % per strategy, one panel per scenario, 95 % intervals, bound dashed."""
     import matplotlib
@@ -259,8 +277,13 @@ def run_benchmark(
     address: str | None = None,
     progress_bar: bool = True,
     figure: bool = True,
-) -> tuple[Path, list[dict[str, Any]]]:
-    """Run every unfinished run of the suite, then write ``benchmark.csv``, ``.md``, ``.png``."""
+) -> tuple[Path, list[dict[str, Any]], list[dict[str, Any]]]:
+    """Run every unfinished run of the suite, then write ``benchmark.csv``, ``.md``, ``.png``.
+
+    Returns the folder, the table's rows and the summaries of the runs that failed (a failed
+    run does not stop the others; it is left out of the table, listed in ``benchmark.md``
+    and retried by the next invocation).
+    """
     from tqdm import tqdm
 
     names = list(strategies or DEFAULT_STRATEGIES)
@@ -275,15 +298,18 @@ def run_benchmark(
         for _ in dispatch(todo, out_dir, executor, n_workers, address, lambda: bar.update(1)):
             pass
     rows = aggregate(out_dir, runs)
+    failed = failed_runs(out_dir, runs)
     if rows:
         with (out_dir / "benchmark.csv").open("w", newline="", encoding="utf-8") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
-        (out_dir / "benchmark.md").write_text(markdown(rows), encoding="utf-8")
         if figure:
             plot(rows, out_dir / "benchmark.png")
-    return out_dir, rows
+    if rows or failed:
+        (out_dir / "benchmark.md").write_text(markdown(rows) + failures_markdown(failed),
+                                              encoding="utf-8")
+    return out_dir, rows, failed
 
 
 def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
@@ -310,11 +336,14 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
     if args.workers is not None and args.workers < 1:
         raise ScenarioError(f"--workers = {args.workers}: expected an integer >= 1")
-    out, rows = run_benchmark(suite=args.suite, strategies=args.strategies, seeds=args.seeds,
-                              out=args.out, executor=args.executor, workers=args.workers,
-                              address=args.address, progress_bar=not args.quiet,
-                              figure=not args.no_plot)
-    sys.stdout.write(markdown(rows))
+    out, rows, failed = run_benchmark(
+        suite=args.suite, strategies=args.strategies, seeds=args.seeds, out=args.out,
+        executor=args.executor, workers=args.workers, address=args.address,
+        progress_bar=not args.quiet, figure=not args.no_plot)
+    sys.stdout.write(markdown(rows) + failures_markdown(failed))
     sys.stdout.write(f"wrote {out}/benchmark.csv, benchmark.md"
                      + ("" if args.no_plot else ", benchmark.png") + "\n")
-    return 0
+    if not failed:
+        return 0
+    sys.stderr.write(failed_runs_line(len(failed), out, ["benchmark.md"], ERROR_FILE) + "\n")
+    return EXIT_FAILED
