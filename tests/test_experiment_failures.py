@@ -16,8 +16,9 @@ from pathlib import Path
 import pytest
 
 from bridge.cli.main import main
-from bridge.studies.experiment import ERROR_FILE, run_experiment
+from bridge.studies.experiment import run_experiment
 from bridge.studies.report import write_report
+from bridge.studies.status import ERROR_FILE
 
 BASE = """
 name = "tiny"

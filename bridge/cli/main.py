@@ -25,10 +25,14 @@ import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bridge.cli.exits import EXIT_FAILED, EXIT_USAGE, stopped_status
-from bridge.cli.messages import place_lines, result_lines, stopped_line
+from bridge.cli.messages import failed_runs_line, place_lines, result_lines, stopped_line
 from bridge.config.scenario import ScenarioError, load_scenario
+
+if TYPE_CHECKING:
+    from bridge.studies.experiment import StudyOutcome
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
 """Environment variable that, set to anything but ``""`` or ``0``, shows errors' tracebacks."""
@@ -204,7 +208,18 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     """Run ``uavsearch experiment``: every unfinished run, the tables, the report."""
     from bridge.studies.experiment import cmd_experiment as run_it
 
-    return run_it(args)
+    return study_status(run_it(args))
+
+
+def study_status(outcome: StudyOutcome) -> int:
+    """Exit status of a study that wrote everything: 0, or 1 and one line when runs failed."""
+    from bridge.studies.status import ERROR_FILE
+
+    if not outcome.failed:
+        return 0
+    print(failed_runs_line(outcome.failed, outcome.out, outcome.listed_in, ERROR_FILE),
+          file=sys.stderr)
+    return EXIT_FAILED
 
 
 # ----- benchmark ------------------------------------------------------------------------------
@@ -221,7 +236,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     """Run ``uavsearch benchmark``: the suite's unfinished runs, then the table."""
     from bridge.studies.benchmark import cmd_benchmark as run_it
 
-    return run_it(args)
+    return study_status(run_it(args))
 
 
 # ----- validate, view (flight; bridge.cli.flight) ---------------------------------------------

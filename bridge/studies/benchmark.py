@@ -41,8 +41,6 @@ from typing import Any
 
 import numpy as np
 
-from bridge.cli.exits import EXIT_FAILED
-from bridge.cli.messages import failed_runs_line
 from bridge.config.scenario import (
     Scenario,
     ScenarioError,
@@ -50,11 +48,11 @@ from bridge.config.scenario import (
     scenario_from_dict,
 )
 from bridge.studies.experiment import (
-    ERROR_FILE,
     EXECUTORS,
     RUNS_DIR,
     SUMMARY,
     RunSpec,
+    StudyOutcome,
     dispatch,
     failed_runs,
     finished,
@@ -330,7 +328,7 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def cmd_benchmark(args: argparse.Namespace) -> int:
+def cmd_benchmark(args: argparse.Namespace) -> StudyOutcome:
     """Run ``uavsearch benchmark``: the runs, then print the table and where it was written."""
     if args.seeds < 1:
         raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
@@ -343,7 +341,4 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     sys.stdout.write(markdown(rows) + failures_markdown(failed))
     sys.stdout.write(f"wrote {out}/benchmark.csv, benchmark.md"
                      + ("" if args.no_plot else ", benchmark.png") + "\n")
-    if not failed:
-        return 0
-    sys.stderr.write(failed_runs_line(len(failed), out, ["benchmark.md"], ERROR_FILE) + "\n")
-    return EXIT_FAILED
+    return StudyOutcome(out, len(failed), ("benchmark.md",))

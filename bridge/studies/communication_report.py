@@ -18,7 +18,6 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from bridge.studies.experiment import FAILED
 from bridge.studies.report import (
     Stat,
     failed_section,
@@ -28,6 +27,7 @@ from bridge.studies.report import (
     tabled_status,
     welch_t,
 )
+from bridge.studies.status import FAILED
 
 RANGE_KEY = "param:communication.range_cells"
 LOSS_KEY = "param:communication.loss"

@@ -110,6 +110,7 @@ from bridge.outputs.atomic import write_text
 from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
 from bridge.outputs.signals import raise_if_stopping
+from bridge.studies.status import ALL_LOST, COMPLETE, ERROR_FILE, FAILED, REFUSED, run_status
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
@@ -120,10 +121,6 @@ EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 SETTINGS = "settings.json"
-ERROR_FILE = "error.txt"
-"""The traceback of a failed run, in its folder."""
-COMPLETE, ALL_LOST, FAILED = "complete", "all-lost", "failed"
-"""Run statuses: ran to its end; its whole team lost; raised (the others: ``"refused"``)."""
 EVAL_COLUMNS = (
     "step",
     "certainty",
@@ -554,7 +551,7 @@ def _fly(scenario: Scenario, folder: Path) -> dict[str, Any]:
         profile = preflight(scenario, source=scenario.name)
     except ScenarioError as err:
         folder.mkdir(parents=True)
-        fields: dict[str, Any] = {"status": "refused", "reason": str(err)}
+        fields: dict[str, Any] = {"status": REFUSED, "reason": str(err)}
     else:
         result = run_flight(scenario, folder, progress=False, profile=profile)
         fields = dict(result.summary)
@@ -571,12 +568,6 @@ def stored_hash(folder: Path) -> str | None:
         return None
     value = data.get("settings_sha256") if isinstance(data, dict) else None
     return value if isinstance(value, str) else None
-
-
-def run_status(summary: Mapping[str, Any]) -> str:
-    """Read a run's status from its summary (a complete grid-only run's names none: complete)."""
-    status = summary.get("status", COMPLETE)
-    return status if isinstance(status, str) else COMPLETE
 
 
 def stored_status(folder: Path) -> str | None:
@@ -876,6 +867,7 @@ __all__ = [
     "ExperimentSpec",
     "RunSpec",
     "ScenarioError",
+    "StudyOutcome",
     "dispatch",
     "execute_run",
     "expand",
@@ -885,7 +877,6 @@ __all__ = [
     "load_experiment",
     "record_failure",
     "run_experiment",
-    "run_status",
     "write_tables",
 ]
 
@@ -908,14 +899,20 @@ def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def cmd_experiment(args: argparse.Namespace) -> int:
-    """Run ``uavsearch experiment``: the runs, the tables, then the report; print the folder.
+@dataclass(frozen=True)
+class StudyOutcome:
+    """What a study command leaves: its folder, its failed runs and the files that list them.
 
-    Exit status 1 (one line on stderr) when some runs failed, after everything is written.
+    The command line turns it into the exit status (``bridge.cli.main.study_status``).
     """
-    from bridge.cli.exits import EXIT_FAILED
-    from bridge.cli.messages import failed_runs_line
 
+    out: Path
+    failed: int
+    listed_in: tuple[str, ...]
+
+
+def cmd_experiment(args: argparse.Namespace) -> StudyOutcome:
+    """Run ``uavsearch experiment``: the runs, the tables, then the report; print the folder."""
     if args.workers is not None and args.workers < 1:
         raise ExperimentError(f"--workers = {args.workers}: expected an integer >= 1")
     out = run_experiment(
@@ -929,12 +926,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     )
     report = None if args.no_report else _write_report(out, load_experiment(args.experiment))
     sys.stdout.write(f"{out}\n")
-    failed = failed_in_tables(out)
-    if not failed:
-        return 0
-    listed_in = ["runs.csv", *(() if report is None else (report.name,))]
-    sys.stderr.write(failed_runs_line(len(failed), out, listed_in, ERROR_FILE) + "\n")
-    return EXIT_FAILED
+    listed_in = ("runs.csv", *(() if report is None else (report.name,)))
+    return StudyOutcome(out, len(failed_in_tables(out)), listed_in)
 
 
 def _write_report(out: Path, spec: ExperimentSpec) -> Path:

@@ -29,6 +29,7 @@ from typing import Any
 
 from bridge.config.scenario import Scenario
 from bridge.outputs.run_folder import SUMMARY_NAME
+from bridge.studies.status import FAILED, REFUSED, run_status
 
 TARGET_VISITS = 0.995
 """Share of scheduled visits every seed must fly for a cell to count as flyable (SPEC)."""
@@ -42,7 +43,7 @@ ROW_KEYS = (
 """Fields of a run's flyability row (``runs.csv`` columns ``fly:<key>``); ``reason``: why the
 run was refused or failed."""
 
-NOT_FLOWN = ("refused", "failed")
+NOT_FLOWN = (REFUSED, FAILED)
 """Statuses of runs that give no flight figures: refused before flight, failed (retried)."""
 
 
@@ -119,7 +120,7 @@ def point_table(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
         rows = [r["flyability"] for r in runs]
         flown = [r for r in rows if r["status"] not in NOT_FLOWN]
         failed = [(s.get("seed"), r["reason"]) for s, r in zip(runs, rows, strict=True)
-                  if r["status"] == "failed"]
+                  if r["status"] == FAILED]
         first = rows[0]
         worst_bank = max(flown, key=lambda r: r["bank_share"] or 0.0, default=None)
         worst_stall = min(flown, key=lambda r: r["stall_ratio"] or math.inf, default=None)
@@ -129,7 +130,7 @@ def point_table(summaries: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "aircraft": first["aircraft"], "cell_size_m": first["cell_size_m"],
             "wind_mps": first["wind_mps"], "wind_from_deg": first["wind_from_deg"],
             "margin": first["margin"], "variant": runs[0].get("variant"), "seeds": len(rows),
-            "refused": sum(r["status"] == "refused" for r in rows),
+            "refused": sum(r["status"] == REFUSED for r in rows),
             "failed": len(failed),
             "failure_reasons": " | ".join(f"seed {seed}: {why}" for seed, why in failed),
             "visits_flown_min": visits, "in_box_min": _worst(flown, "in_box", min),
@@ -243,7 +244,6 @@ def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path
     ``runs_dir``: the experiment's folder of run folders (``experiment.RUNS_DIR``). Failed
     runs are counted, listed with their errors and left out of every figure.
     """
-    from bridge.studies.experiment import FAILED, run_status
     from bridge.studies.report import status_line
 
     out = Path(out_dir)
@@ -281,7 +281,7 @@ def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path
             f"- {p['aircraft']} {p['cell_size_m']:g} m, wind {p['wind_mps']:g} m/s: "
             f"{p['loss_reasons']}" for p in reasons] + [""]
     refused = {_where(r): r["reason"]
-               for r in (x["flyability"] for x in summaries) if r["status"] == "refused"}
+               for r in (x["flyability"] for x in summaries) if r["status"] == REFUSED}
     if refused:
         lines += ["## Refused before flight", ""] + [
             f"- {where}: {why}" for where, why in refused.items()] + [""]

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.studies.experiment import COMPLETE, ERROR_FILE, FAILED
+from bridge.studies.status import COMPLETE, ERROR_FILE, FAILED
 from planner.certainty import CERTAINTY_LEVELS
 from planner.strategies import TIE_BREAKS
 
