@@ -3,8 +3,9 @@
 A :class:`VehicleStack` is the stateful lower level of the paper's Fig. 1 for one vehicle: each
 planner step it turns timed waypoints into a reference (the CasADi generator, receding horizon,
 warm-started) and flies the aircraft along it until the step's end (JSBSim under the
-autopilot). :class:`Fleet` steps all stacks, in this process or spread over worker processes
-(each worker owns whole stacks, so only waypoints go out and flown samples come back).
+autopilot). :class:`Fleet` steps all stacks, in this process or spread over workers: local
+worker processes, or Ray actors (``executor="ray"``, :class:`RayCrew`). Each worker owns
+whole stacks (a :class:`WorkerShare`), so only waypoints go out and flown samples come back.
 Parent and workers speak in typed messages (:class:`MessageKind`, one dataclass per kind); a
 worker's exception comes back as :class:`Failed` and is re-raised in the parent as its own type.
 """
@@ -23,7 +24,7 @@ import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, NoReturn, Protocol, TypeVar, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -398,6 +399,39 @@ def _expect(msg: object, expected: type[M]) -> M:
     return msg
 
 
+class WorkerShare:
+    """The stacks one worker owns, answering each message of the parent with one.
+
+    A local worker process serves it over its pipe (:func:`_serve`); on Ray it is the actor
+    itself (:class:`RayCrew`), its methods the messages. Exceptions of the start or of a
+    step are answered as :class:`Failed`, never raised, so they reach the parent in their own
+    type over either transport.
+    """
+
+    def __init__(self, setups: list[VehicleSetup]) -> None:
+        self.setups = setups
+        self.stacks: dict[int, VehicleStack] = {}
+
+    def start(self) -> Ready | Failed:
+        """Build the stacks (trim, set up solvers): :class:`Ready`, or why not."""
+        try:
+            self.stacks = {s.vehicle_id: VehicleStack(s) for s in self.setups}
+        except Exception as err:  # report construction errors to the parent
+            return Failed.of(err, "start")
+        return Ready()
+
+    def step(self, msg: Step) -> Stepped | Failed:
+        """Fly the orders of ``msg`` through one step: :class:`Stepped`, or why not."""
+        try:
+            return Stepped([self.stacks[o.vehicle_id].step(o) for o in msg.orders])
+        except Exception as err:
+            return Failed.of(err, "step")
+
+    def stop(self) -> Stats:
+        """Answer :class:`Stop`: the stacks' solver statistics."""
+        return Stats({vid: st.solver_stats() for vid, st in self.stacks.items()})
+
+
 def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
     """Worker process: serve ``setups`` on ``conn`` (:func:`_serve`) with SIGINT, SIGTERM ignored.
 
@@ -415,11 +449,10 @@ def _serve(conn: Connection, setups: list[VehicleSetup]) -> None:
 
     Exceptions go back as :class:`Failed`; a vanished parent ends the service.
     """
-    try:
-        stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
-        conn.send(Ready())
-    except Exception as err:  # report construction errors to the parent
-        conn.send(Failed.of(err, "start"))
+    share = WorkerShare(setups)
+    started = share.start()
+    conn.send(started)
+    if isinstance(started, Failed):
         return
     while True:
         try:
@@ -427,12 +460,30 @@ def _serve(conn: Connection, setups: list[VehicleSetup]) -> None:
         except (EOFError, OSError):  # the parent is gone
             return
         if isinstance(msg, Stop):
-            conn.send(Stats({vid: st.solver_stats() for vid, st in stacks.items()}))
+            conn.send(share.stop())
             return
-        try:
-            conn.send(Stepped([stacks[o.vehicle_id].step(o) for o in msg.orders]))
-        except Exception as err:
-            conn.send(Failed.of(err, "step"))
+        conn.send(share.step(msg))
+
+
+Executor = Literal["local", "ray"]
+"""Where a fleet's workers fly their shares: local spawn processes, or Ray actors."""
+EXECUTORS: tuple[Executor, ...] = get_args(Executor)
+
+
+class Crew(Protocol):
+    """The workers flying every share but the calling process's own, worker ``k`` group ``k``."""
+
+    def ready(self) -> None:
+        """Wait until every worker has built its stacks; a worker's exception re-raises here."""
+
+    def send(self, batches: list[list[StepOrder]]) -> None:
+        """Give worker ``k`` the orders ``batches[k]`` of one step (answered by :meth:`collect`)."""
+
+    def collect(self) -> list[StepResult]:
+        """Wait for the results of the step sent last, worker by worker."""
+
+    def stop(self) -> dict[int, dict[str, float]]:
+        """Stop every worker; return the solver statistics of those that answered in time."""
 
 
 class Fleet:
@@ -442,66 +493,61 @@ class Fleet:
     (``n // workers``, the smallest) between sending the others their orders and collecting
     their results, so its planning between steps fills the time the larger worker shares take
     (15 vehicles on 2: the parent flies 7 and plans, one worker flies 8), and one fewer process
-    pays the start-up (imports, models, solver build).
+    pays the start-up (imports, models, solver build). ``executor``: the other workers are
+    local spawn processes (``"local"``) or Ray actors (``"ray"``, one CPU each, in the Ray
+    session the caller has started); the shares, and so the flights, are the same.
     """
 
-    def __init__(self, setups: list[VehicleSetup], workers: int = 1) -> None:
+    def __init__(
+        self, setups: list[VehicleSetup], workers: int = 1, executor: Executor = "local"
+    ) -> None:
+        if executor not in EXECUTORS:
+            raise ValueError(f"executor = {executor!r}: expected one of {EXECUTORS}")
         self.workers = max(1, min(workers, len(setups)))
+        self.executor = executor
         self._stacks: dict[int, VehicleStack] = {}
-        self._conns: list[Connection] = []
-        self._procs: list[Any] = []
+        self._crew: Crew | None = None
         self._owner: dict[int, int] = {}
         self._final_stats: dict[int, dict[str, float]] = {}
         if self.workers == 1:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in setups}
             return
-        ctx = mp.get_context("spawn")
         groups = [setups[k :: self.workers] for k in range(self.workers)]
         own = groups.pop()  # the smallest group stays here (the slices are largest first)
-        with _sigint_ignored():  # children inherit SIG_IGN from their start on
-            for k, group in enumerate(groups):
-                parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
-                proc.start()
-                child.close()  # the parent keeps only its end, so a dead worker reads as EOF
-                self._conns.append(parent)
-                self._procs.append(proc)
-                for s in group:
-                    self._owner[s.vehicle_id] = k
+        self._owner = {s.vehicle_id: k for k, group in enumerate(groups) for s in group}
+        self._crew = _start_crew(groups, executor)
         try:
             self._stacks = {s.vehicle_id: VehicleStack(s) for s in own}  # while workers start
-            for conn, proc in zip(self._conns, self._procs, strict=True):
-                try:
-                    msg = conn.recv()
-                except EOFError:  # died before it could say why (e.g. killed, or a bad import)
-                    proc.join(timeout=5)
-                    raise RuntimeError(
-                        f"a flight worker exited while starting (exit code {proc.exitcode})"
-                    ) from None
-                _expect(msg, Ready)  # a worker's exception is re-raised as its own type
+            self._crew.ready()  # a worker's exception is re-raised as its own type
         except BaseException:  # a failed start or Ctrl-C: leave no worker behind
             self.close()
             raise
 
+    @property
+    def shares(self) -> tuple[int, ...]:
+        """Vehicles flown by each process: this one first, then each worker."""
+        counts = [0] * (self.workers - 1)
+        for k in self._owner.values():
+            counts[k] += 1
+        return (len(self._stacks), *counts)
+
     def step(self, orders: list[StepOrder]) -> dict[int, StepResult]:
         """Fly every ordered vehicle through one step; results keyed by vehicle id."""
-        if not self._conns:
+        if self._crew is None:
             return {o.vehicle_id: self._stacks[o.vehicle_id].step(o) for o in orders}
-        per: list[list[StepOrder]] = [[] for _ in self._conns]
+        per: list[list[StepOrder]] = [[] for _ in range(self.workers - 1)]
         here: list[StepOrder] = []
         for o in orders:
             if o.vehicle_id in self._stacks:
                 here.append(o)
             else:
                 per[self._owner[o.vehicle_id]].append(o)
-        for conn, batch in zip(self._conns, per, strict=True):
-            conn.send(Step(batch))
+        self._crew.send(per)
         # fly this process's own share while the workers fly theirs
         out: dict[int, StepResult] = {o.vehicle_id: self._stacks[o.vehicle_id].step(o)
                                       for o in here}  # fmt: skip
-        for conn in self._conns:
-            for r in _expect(conn.recv(), Stepped).results:
-                out[r.vehicle_id] = r
+        for r in self._crew.collect():
+            out[r.vehicle_id] = r
         return out
 
     def solver_stats(self) -> dict[int, dict[str, float]]:
@@ -518,9 +564,63 @@ class Fleet:
         """Stop the workers (collecting their solver statistics); safe after an interrupt.
 
         A worker still flying a step the parent stopped waiting for (Ctrl-C, or another
-        worker's error) answers that step first: its answers are drained until the
-        statistics come, for at most :data:`STOP_TIMEOUT_S`, after which it is terminated.
+        worker's error) answers that step first, within :data:`STOP_TIMEOUT_S` in all, after
+        which it is ended without its statistics.
         """
+        if self._crew is not None:
+            crew, self._crew = self._crew, None
+            self._final_stats.update(crew.stop())
+
+
+def _start_crew(groups: list[list[VehicleSetup]], executor: Executor) -> Crew:
+    """Start one worker per group on ``executor`` (Ray imported only when asked for)."""
+    return RayCrew(groups) if executor == "ray" else ProcessCrew(groups)
+
+
+class ProcessCrew:
+    """Workers in local spawn processes, each serving a :class:`WorkerShare` over a pipe."""
+
+    def __init__(self, groups: list[list[VehicleSetup]]) -> None:
+        ctx = mp.get_context("spawn")
+        self._conns: list[Connection] = []
+        self._procs: list[Any] = []
+        with _sigint_ignored():  # children inherit SIG_IGN from their start on
+            for group in groups:
+                parent, child = ctx.Pipe()
+                proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
+                proc.start()
+                child.close()  # the parent keeps only its end, so a dead worker reads as EOF
+                self._conns.append(parent)
+                self._procs.append(proc)
+
+    def ready(self) -> None:
+        """Wait for every worker's :class:`Ready`; a dead worker is a ``RuntimeError``."""
+        for conn, proc in zip(self._conns, self._procs, strict=True):
+            try:
+                msg = conn.recv()
+            except EOFError:  # died before it could say why (e.g. killed, or a bad import)
+                proc.join(timeout=5)
+                raise RuntimeError(
+                    f"a flight worker exited while starting (exit code {proc.exitcode})"
+                ) from None
+            _expect(msg, Ready)
+
+    def send(self, batches: list[list[StepOrder]]) -> None:
+        """Send worker ``k`` the :class:`Step` of ``batches[k]``."""
+        for conn, batch in zip(self._conns, batches, strict=True):
+            conn.send(Step(batch))
+
+    def collect(self) -> list[StepResult]:
+        """Receive every worker's :class:`Stepped` (a :class:`Failed` re-raises)."""
+        return [r for conn in self._conns for r in _expect(conn.recv(), Stepped).results]
+
+    def stop(self) -> dict[int, dict[str, float]]:
+        """Send :class:`Stop`, drain step answers until the :class:`Stats`, end the processes.
+
+        A worker still flying a step answers that step first; after :data:`STOP_TIMEOUT_S`
+        it is terminated.
+        """
+        stats: dict[int, dict[str, float]] = {}
         for conn in self._conns:
             try:
                 conn.send(Stop())
@@ -532,7 +632,7 @@ class Fleet:
                 while conn.poll(max(0.0, deadline - time.monotonic())):
                     msg = conn.recv()
                     if isinstance(msg, Stats):
-                        self._final_stats.update(msg.stats)
+                        stats.update(msg.stats)
                         break
             except (EOFError, OSError):
                 pass
@@ -543,6 +643,78 @@ class Fleet:
                 proc.terminate()
                 proc.join(timeout=5)
         self._conns, self._procs = [], []
+        return stats
+
+
+class RayCrew:
+    """Workers as Ray actors (one CPU each), actor ``k`` a :class:`WorkerShare` of group ``k``.
+
+    The actor is the object a local worker process serves over its pipe, so it answers with
+    the same typed messages: a worker's exception comes back as :class:`Failed` and is
+    re-raised here as its own type, with the same note and traceback as from a process (never
+    as a ``RayTaskError``); an actor that dies (killed, or a crash in native code) surfaces as
+    Ray's ``RayActorError``. Ray is imported here only and must be running already: the caller
+    owns the session. Ray's raylet starts actor processes in process groups of their own, so a
+    terminal's Ctrl-C or a SIGTERM to the run's process group does not reach them; the parent
+    handles it, then stops them (:meth:`stop`).
+    """
+
+    def __init__(self, groups: list[list[VehicleSetup]]) -> None:
+        import ray
+
+        if not ray.is_initialized():
+            raise RuntimeError(
+                "Fleet(executor='ray') needs a running Ray session: call ray.init() first"
+            )
+        cpus = ray.cluster_resources().get("CPU", 0.0)
+        if cpus < len(groups):  # the actors would wait for CPUs forever
+            raise RuntimeError(
+                f"{len(groups)} Ray actors of one CPU each do not fit the Ray session's "
+                f"{cpus:g} CPUs: start Ray with more, or fly on fewer workers"
+            )
+        self._ray = ray
+        actor = ray.remote(num_cpus=1)(WorkerShare)
+        self._actors: list[Any] = [actor.remote(group) for group in groups]
+        self._starting = [a.start.remote() for a in self._actors]  # built while the parent builds
+        self._stepping: list[Any] = []
+
+    def ready(self) -> None:
+        """Wait for every actor's :class:`Ready` (a :class:`Failed` re-raises)."""
+        for msg in self._ray.get(self._starting):
+            _expect(msg, Ready)
+
+    def send(self, batches: list[list[StepOrder]]) -> None:
+        """Ask actor ``k`` to fly the :class:`Step` of ``batches[k]`` (it starts at once)."""
+        self._stepping = [a.step.remote(Step(batch))
+                          for a, batch in zip(self._actors, batches, strict=True)]  # fmt: skip
+
+    def collect(self) -> list[StepResult]:
+        """Wait for every actor's :class:`Stepped` (a :class:`Failed` re-raises)."""
+        answers, self._stepping = self._ray.get(self._stepping), []
+        return [r for msg in answers for r in _expect(msg, Stepped).results]
+
+    def stop(self) -> dict[int, dict[str, float]]:
+        """Ask every actor for its :class:`Stats`, then kill the actors.
+
+        An actor's calls run in order, so one still flying a step the parent stopped waiting
+        for answers that step first; an actor not answering within :data:`STOP_TIMEOUT_S`, or
+        dead, gives no statistics.
+        """
+        ray = self._ray
+        stats: dict[int, dict[str, float]] = {}
+        try:
+            asked = [a.stop.remote() for a in self._actors]
+            done, _ = ray.wait(asked, num_returns=len(asked), timeout=STOP_TIMEOUT_S)
+            for ref in done:
+                try:
+                    stats.update(_expect(ray.get(ref), Stats).stats)
+                except ray.exceptions.RayActorError:  # died: its statistics are lost
+                    pass
+        finally:
+            for a in self._actors:
+                ray.kill(a)
+            self._actors, self._stepping = [], []
+        return stats
 
 
 STOP_TIMEOUT_S = 30.0

@@ -305,7 +305,7 @@ def test_the_calling_process_flies_the_smallest_share(
     sc = tiny(tmp_path, steps=1, count=3)
     fleet = Fleet(vehicle_setups(flight_setup(sc), build_team(sc)), workers=2)
     try:
-        assert len(fleet._stacks) == 1 and len(fleet._procs) == 1  # 3 on 2: here 1, worker 2
+        assert fleet.shares == (1, 2)  # 3 on 2: here 1, the worker 2
     finally:
         fleet.close()
     assert sorted(fleet.solver_stats()) == [0, 1, 2]

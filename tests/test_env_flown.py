@@ -115,7 +115,7 @@ def test_the_fleet_is_closed_by_close_and_when_a_step_fails(
     env = parallel_env(flown(4, flight="workers = 2"))
     env.reset()
     assert env.world is not None and env.world.fleet is not None
-    (worker,) = env.world.fleet._procs
+    (worker,) = env.world.fleet._crew._procs
     env.step(strategy_actions(env))
 
     def broken(self: Fleet, orders: object) -> None:
@@ -127,6 +127,6 @@ def test_the_fleet_is_closed_by_close_and_when_a_step_fails(
     assert env.world.fleet is None and not worker.is_alive()
     monkeypatch.undo()
     env.reset()
-    (worker,) = env.world.fleet._procs
+    (worker,) = env.world.fleet._crew._procs
     env.close()
     assert env.world.fleet is None and not worker.is_alive()
