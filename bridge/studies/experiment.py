@@ -69,7 +69,7 @@ from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any
 
 from pydantic import (
     BaseModel,
@@ -91,13 +91,12 @@ from bridge.config.scenario import (
 from bridge.outputs.atomic import write_text
 from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
+from flight.fleet import EXECUTORS, Executor
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
     from planner.protocol import ProtocolResult
 
-Executor = Literal["local", "ray"]
-EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 SETTINGS = "settings.json"
@@ -493,19 +492,9 @@ def _run_ray(
     progress: Callable[[], None],
 ) -> Iterator[dict[str, Any]]:
     """Yield summaries as runs finish on Ray (a local cluster unless ``address`` is given)."""
-    try:
-        import ray
-    except ImportError:
-        raise ExperimentError(
-            "--executor ray needs the optional ray extra: pip install 'uavsearch[ray]'"
-        ) from None
-    started = not ray.is_initialized()
-    if started:
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
-    try:
+    from bridge.runners.executors import ray_session
+
+    with ray_session(workers, address, missing=ExperimentError) as ray:
         remote = ray.remote(num_cpus=1)(execute_run)
         pending = [remote.remote(run, str(out_dir)) for run in runs]
         while pending:
@@ -513,9 +502,6 @@ def _run_ray(
             for ref in done:
                 yield ray.get(ref)
                 progress()
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def dispatch(
