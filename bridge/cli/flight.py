@@ -37,7 +37,8 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int
     try:
         result = run_flight(
             scenario, claim, progress=not args.quiet, plots=not args.no_plots,
-            workers=getattr(args, "workers", None), profile=profile,
+            workers=getattr(args, "workers", None), executor=getattr(args, "executor", "local"),
+            address=getattr(args, "address", None), profile=profile,
         )
     except KeyboardInterrupt:
         print(stopped_line(out), file=sys.stderr)

@@ -83,6 +83,8 @@ class Command:
 
 def add_run(parser: argparse.ArgumentParser) -> None:
     """Add the arguments of ``uavsearch run``."""
+    from flight.fleet import EXECUTORS
+
     parser.add_argument("scenario", type=Path, help="scenario file (.toml, or a resolved .json)")
     parser.add_argument(
         "--out",
@@ -106,6 +108,17 @@ def add_run(parser: argparse.ArgumentParser) -> None:
         help="flown runs: processes stepping the aircraft, 1..64 (default: the scenario's "
         "flight.workers)",
     )
+    parser.add_argument(
+        "--executor", choices=EXECUTORS, default="local",
+        help="flown runs: what the --workers besides this process are: local processes "
+        "(default) or Ray actors, one CPU each (the optional ray extra; a local Ray cluster of "
+        "--workers CPUs is started unless Ray is running or --address is given). This "
+        "process flies its own share either way, and the flight is the same on both",
+    )
+    parser.add_argument(
+        "--address", default=None,
+        help="with --executor ray: the Ray cluster to join (default: a local one)",
+    )
 
 
 def _worker_count(text: str) -> int:
@@ -125,7 +138,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from bridge.outputs.signals import stop_signal
     from bridge.runners.grid import default_run_dir, run_grid
 
+    if args.address is not None and args.executor != "ray":
+        raise ScenarioError(f"--address {args.address}: only used with --executor ray")
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
+    if args.executor == "ray" and scenario.flight is None:
+        raise ScenarioError(
+            f"--executor ray: {args.scenario} has no [flight] section; a grid-only run is one "
+            "process (Ray actors fly the aircraft of flown runs; uavsearch experiment "
+            "--executor ray spreads whole runs)"
+        )
     if args.out is None:
         claim = claim_folder(default_run_dir(scenario), fresh=True)
     else:
@@ -299,6 +320,7 @@ COMMANDS: list[Command] = [
             "uavsearch run scenarios/paper-cooperative.toml --seed 3 --out runs/coop-3",
             "uavsearch run scenarios/losses.toml --steps 100 --no-plots",
             "uavsearch run scenarios/quickstart.toml          # flown: three c172x",
+            "uavsearch run scenarios/scale-100.toml --steps 10 --workers 2 --executor ray",
         ),
     ),
     Command(

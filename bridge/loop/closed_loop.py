@@ -57,7 +57,7 @@ from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
 from bridge.loop.waypoints import step_orders
 from bridge.outputs.flight_records import FlightRecord, LossRecord
-from flight.fleet import Fleet
+from flight.fleet import Executor, Fleet
 from planner.simulation import advance, decide, lose, replace_states, run_search
 from planner.team import TeamState
 from planner.uncertainty import scan, total_uncertainty
@@ -133,7 +133,7 @@ class FlownWorld:
 
     :func:`fly_search` drives it with the scenario's strategy, :mod:`bridge.env` with its
     agents' actions; both fly, sense and update through the same :meth:`step`.
-    :meth:`start` makes the start scan and the fleet (worker processes with ``workers > 1``),
+    :meth:`start` makes the start scan and the fleet (workers with ``workers > 1``),
     which :meth:`close` releases: call it however the search ends. Between steps ``state`` is
     the team at ``t`` (flown cells and headings, the scheduled losses reaching ``t+1`` already
     applied) and ``z`` the map ``z(t)``: what the decision of step ``t`` starts from.
@@ -146,6 +146,7 @@ class FlownWorld:
         *,
         steps: int | None = None,
         workers: int | None = None,
+        executor: Executor = "local",
         log: FlightLog | None = None,
         profile: FlightProfile | None = None,
         parts: SearchParts | None = None,
@@ -153,7 +154,7 @@ class FlownWorld:
         self.wall_start = time.perf_counter()
         self.scenario = scenario
         self.log = FlightLog() if log is None else log
-        self.setup = flight_setup(scenario, profile, workers=workers)
+        self.setup = flight_setup(scenario, profile, workers=workers, executor=executor)
         self.parts = build_search(scenario) if parts is None else parts
         self.parts.train()
         self.n_steps = self.parts.steps if steps is None else steps
@@ -175,7 +176,8 @@ class FlownWorld:
                   state, self.wall_start)
         self.radio = FlownRadio(self.parts, setup.frame, state, self.n_steps + 1, self.z0_total)
         comms0 = self.radio.start(state, self.up, log.certainty[0])
-        self.fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers)
+        self.fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers,
+                           executor=setup.executor)
         log.flying_start = time.perf_counter()
         self._lose_scheduled(1)
         return StepEvent(0, self.z, log.certainty[0], state.x, state.y, state.o, state.alive,
@@ -224,6 +226,7 @@ def fly_search(
     *,
     steps: int | None = None,
     workers: int | None = None,
+    executor: Executor = "local",
     progress: ProgressFn | None = None,
     log: FlightLog | None = None,
     profile: FlightProfile | None = None,
@@ -240,9 +243,14 @@ def fly_search(
     can take :meth:`FlightLog.record` of the finished steps when this raises, e.g. on
     ``KeyboardInterrupt`` or a failing aircraft stack; the aircraft (and worker processes) are
     shut down before the exception leaves.
+
+    ``workers``: overrides the scenario's ``flight.workers``; ``executor``: the workers besides
+    this process are local processes (``"local"``) or Ray actors (``"ray"``), in the Ray
+    session the caller has open (:func:`bridge.runners.executors.ray_session`;
+    :func:`bridge.runners.flown.run_flight` opens one). The flight is the same on either.
     """
-    world = FlownWorld(scenario, steps=steps, workers=workers, log=log, profile=profile,
-                       parts=parts)
+    world = FlownWorld(scenario, steps=steps, workers=workers, executor=executor, log=log,
+                       profile=profile, parts=parts)
     try:
         start = world.start()
         if progress is not None:

@@ -267,6 +267,7 @@ class FlightLog:
                 "solve_s": self.solve_s,
                 "fly_s": self.fly_s,
                 "workers": float(setup.workers),
+                "executor": setup.executor,
                 "aircraft_seconds": float(self.alive[1 : k + 1].sum() * setup.dt_step_s),
             },
         )

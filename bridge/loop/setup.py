@@ -12,7 +12,7 @@ from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from flight.envelope import Envelope
-from flight.fleet import Fault, VehicleSetup, Wind
+from flight.fleet import Executor, Fault, VehicleSetup, Wind
 from flight.trajectory import TrajectorySettings
 from planner.team import TeamState
 
@@ -27,7 +27,9 @@ class FlightSetup:
     ``faults``: ``{vehicle id: (step, kind)}`` induced failures; ``losses``: ``{vehicle id:
     step}`` scheduled removals (the grid model's ``[[losses]]``). ``profiles``: each vehicle's
     model as measured by :func:`bridge.loop.preflight.preflight`. ``min_separation_m``: the
-    3D distance (m) whose breaches a flown run counts.
+    3D distance (m) whose breaches a flown run counts. ``workers`` and ``executor``: the
+    processes the fleet flies on, besides this one local processes or Ray actors
+    (:class:`flight.fleet.Fleet`).
     """
 
     frame: GridFrame
@@ -44,6 +46,7 @@ class FlightSetup:
     losses: dict[int, int]
     trajectory: TrajectorySettings
     min_separation_m: float = 30.0
+    executor: Executor = "local"
 
     @property
     def envelopes(self) -> tuple[Envelope, ...]:
@@ -52,9 +55,13 @@ class FlightSetup:
 
 
 def flight_setup(
-    scenario: Scenario, profile: FlightProfile | None = None, *, workers: int | None = None
+    scenario: Scenario, profile: FlightProfile | None = None, *, workers: int | None = None,
+    executor: Executor = "local",
 ) -> FlightSetup:
     """Resolve ``scenario.flight`` with its pre-flight ``profile`` (run here when not given).
+
+    ``workers``: overrides ``flight.workers``; ``executor``: where the workers besides this
+    process fly.
 
     Raises ScenarioError when the scenario has no ``[flight]`` or fails the pre-flight checks.
     """
@@ -87,6 +94,7 @@ def flight_setup(
         losses=dict(scenario.loss_schedule),
         trajectory=profile.trajectory,
         min_separation_m=float(spec.min_separation_m),
+        executor=executor,
     )
 
 

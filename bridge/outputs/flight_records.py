@@ -137,7 +137,9 @@ class FlightRecord:
     vehicle was ordered to fly the step (alive at its start): the scheduled visits, including
     those of aircraft lost during the step. ``fallbacks``: solves, fallback steps and their
     share, reasons by kind, solve times (s). ``min_separation_m``: the 3D distance (m) whose
-    breaches :attr:`separation` counts.
+    breaches :attr:`separation` counts. ``timing``: how the run was flown, not a function of
+    the scenario: wall, solve and fly times (s), ``aircraft_seconds``, and the fleet's ``workers``
+    and ``executor`` (``"local"`` processes or ``"ray"`` actors).
     """
 
     frame: GridFrame
@@ -164,7 +166,7 @@ class FlightRecord:
     fallbacks: dict[str, Any]
     envelope: dict[str, dict[str, float]]
     cross_track_m: dict[str, float]
-    timing: dict[str, float]
+    timing: dict[str, float | str]
     fallback_steps: NDArray[np.bool_] | None = None
     ordered: NDArray[np.bool_] | None = None
     min_separation_m: float = 30.0

@@ -15,6 +15,7 @@ id is the run's own (:func:`run_recording_id`).
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -43,6 +44,7 @@ from bridge.outputs.signals import raise_if_stopping
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.runners.export import mission_of_record
 from bridge.runners.grid import PLOT_FILES, begin_run, plot_run
+from flight.fleet import Executor
 from planner.uncertainty import probability_of_success
 
 
@@ -64,6 +66,8 @@ def run_flight(
     recording: bool = True,
     compare_grid: bool = True,
     workers: int | None = None,
+    executor: Executor = "local",
+    address: str | None = None,
     profile: FlightProfile | None = None,
 ) -> FlightRunResult:
     """Fly ``scenario`` and write its run folder ``out``; returns the result.
@@ -76,83 +80,87 @@ def run_flight(
     A team all lost ends the flight there, status ``"all-lost"``.
     ``profile``: the scenario's pre-flight profile; without one :func:`preflight` runs first,
     so a refused scenario writes no folder. ``out``: a folder claimed by the caller, or a path
-    claimed here (see :class:`~bridge.outputs.run_folder.RunFolder`).
+    claimed here (see :class:`~bridge.outputs.run_folder.RunFolder`). ``workers`` (default:
+    the scenario's ``flight.workers``) and ``executor``: the fleet's processes, besides this
+    one local processes or Ray actors (see :func:`fleet_session`; ``address``: the Ray cluster
+    to join); the flight is the same on any.
     """
     if profile is None:
         profile = preflight(scenario)
-    area, C = scenario.grid, float(scenario.sensor.C)
-    parts = build_search(scenario)
-    tracker = parts.targets
-    expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"], FLIGHT_FILES["scheduled"],
-                *((FLIGHT_FILES["recording"],) if recording else ()),
-                *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
-                *(TARGET_FILES if tracker is not None else ()),
-                *(("train.csv",) if parts.protocol is not None else ())]
-    poc = scenario.containment
-    folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
-    label = _plot_label(scenario)
-    recording_id = run_recording_id(scenario, folder.started)
-    bar = _progress_bar(parts.steps) if progress else None
-    log = FlightLog()
-    comm_log = CommLog(folder.path, (area.lx, area.ly))
+    with fleet_session(scenario, executor, workers, address):  # before the folder is made
+        area, C = scenario.grid, float(scenario.sensor.C)
+        parts = build_search(scenario)
+        tracker = parts.targets
+        expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"], FLIGHT_FILES["scheduled"],
+                    *((FLIGHT_FILES["recording"],) if recording else ()),
+                    *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
+                    *(TARGET_FILES if tracker is not None else ()),
+                    *(("train.csv",) if parts.protocol is not None else ())]
+        poc = scenario.containment
+        folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
+        label = _plot_label(scenario)
+        recording_id = run_recording_id(scenario, folder.started)
+        bar = _progress_bar(parts.steps) if progress else None
+        log = FlightLog()
+        comm_log = CommLog(folder.path, (area.lx, area.ly))
 
-    def communication() -> None:
-        comm_log.close()
-        if scenario.communication is not None:
-            folder.extra["communication"] = comm_log.summary()
+        def communication() -> None:
+            comm_log.close()
+            if scenario.communication is not None:
+                folder.extra["communication"] = comm_log.summary()
 
-    def outputs(
-        record: FlightRecord | None, grid: NDArray[np.float64] | None, partial: bool,
-    ) -> list[Output]:
-        """List the end-of-run outputs of ``record`` (None: the flight never started)."""
-        done: list[Output] = [("communication", communication)]
-        if tracker is not None:
-            done.append(("targets", lambda: folder.extra.update(
-                targets=write_targets(folder.path, tracker))))
-        if record is not None:
-            done += _flight_outputs(folder, record, grid, scenario, label, plots=plots,
-                                    recording=recording, recording_id=recording_id,
-                                    partial=partial)
-            if plots:
-                done.append(("plots", lambda: plot_run(folder.path)))
-        return done
+        def outputs(
+            record: FlightRecord | None, grid: NDArray[np.float64] | None, partial: bool,
+        ) -> list[Output]:
+            """List the end-of-run outputs of ``record`` (None: the flight never started)."""
+            done: list[Output] = [("communication", communication)]
+            if tracker is not None:
+                done.append(("targets", lambda: folder.extra.update(
+                    targets=write_targets(folder.path, tracker))))
+            if record is not None:
+                done += _flight_outputs(folder, record, grid, scenario, label, plots=plots,
+                                        recording=recording, recording_id=recording_id,
+                                        partial=partial)
+                if plots:
+                    done.append(("plots", lambda: plot_run(folder.path)))
+            return done
 
-    with folder:
-        ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+        with folder:
+            ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
 
-        def on_step(ev: StepEvent) -> None:
-            folder.record_step(
-                ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
-                fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
-                n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
-                alive=ev.alive,
-                pos=None if poc is None else probability_of_success(ev.z, poc),
-            )
-            folder.set_final_map(ev.z)
-            if ev.comms is not None:
-                comm_log.add(ev.step, ev.certainty, ev.comms, *comm_log.scans(ev.counts))
-            if tracker is not None:  # targets are sensed from the flown scans
-                tracker.observe(ev.counts, ev.step, parts.sense_rng)
-            if bar is not None and ev.step > 0:
-                bar.update(1)
-                bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
-            raise_if_stopping()  # a stop whose KeyboardInterrupt a solver swallowed
+            def on_step(ev: StepEvent) -> None:
+                folder.record_step(
+                    ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
+                    fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
+                    n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
+                    alive=ev.alive,
+                    pos=None if poc is None else probability_of_success(ev.z, poc),
+                )
+                folder.set_final_map(ev.z)
+                if ev.comms is not None:
+                    comm_log.add(ev.step, ev.certainty, ev.comms, *comm_log.scans(ev.counts))
+                if tracker is not None:  # targets are sensed from the flown scans
+                    tracker.observe(ev.counts, ev.step, parts.sense_rng)
+                if bar is not None and ev.step > 0:
+                    bar.update(1)
+                    bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
+                raise_if_stopping()  # a stop whose KeyboardInterrupt a solver swallowed
 
-        try:
-            begin_run(folder, scenario, parts)
-            record = fly_search(scenario, workers=workers, progress=on_step, log=log,
-                                profile=profile, parts=parts)
-            grid = grid_only_certainty(scenario) if compare_grid else None
-        except BaseException as err:
+            try:
+                begin_run(folder, scenario, parts)
+                record = fly_search(scenario, workers=workers, executor=executor,
+                                    progress=on_step, log=log, profile=profile, parts=parts)
+                grid = grid_only_certainty(scenario) if compare_grid else None
+            except BaseException as err:
+                if bar is not None:
+                    bar.close()
+                # write what finished, then let the exception carry on
+                folder.stop(err, outputs(log.record() if log.started else None, None, True))
+                raise
             if bar is not None:
                 bar.close()
-            # write what finished, then let the exception carry on
-            folder.stop(err, outputs(log.record() if log.started else None, None, True))
-            raise
-        if bar is not None:
-            bar.close()
-        summary = folder.close(folder.end_status, outputs=outputs(record, grid, False))
-    return FlightRunResult(folder.path, summary, record)
+            summary = folder.close(folder.end_status, outputs=outputs(record, grid, False))
+        return FlightRunResult(folder.path, summary, record)
 
 
 def run_recording_id(scenario: Scenario, started: datetime) -> str:
@@ -161,6 +169,23 @@ def run_recording_id(scenario: Scenario, started: datetime) -> str:
     Rerun merges recordings that share an id; this one is the run's own.
     """
     return f"{scenario.name}-seed{scenario.seed}-{started.strftime('%Y%m%dT%H%M%S.%fZ')}"
+
+
+def fleet_session(
+    scenario: Scenario, executor: Executor, workers: int | None, address: str | None
+) -> contextlib.AbstractContextManager[object]:
+    """Return the Ray session a fleet on ``executor`` flies in (local: its workers' CPUs).
+
+    Nothing for local processes; for Ray, :func:`~bridge.runners.executors.ray_session` (the
+    session running, or one started here for the flight and shut down after it).
+    """
+    if executor != "ray":
+        return contextlib.nullcontext()
+    from bridge.runners.executors import ray_session
+
+    spec = scenario.flight
+    cpus = workers if workers is not None else (1 if spec is None else int(spec.workers))
+    return ray_session(cpus, address)
 
 
 def _plot_label(scenario: Scenario) -> str:
