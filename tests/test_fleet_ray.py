@@ -1,0 +1,150 @@
+"""A flown run's fleet on Ray actors: the same flight as on local processes, errors in their type.
+
+Real Ray (one local session of two CPUs for the module, as ``uavsearch run --executor ray``
+starts it), JSBSim, CasADi and planner on the tiny flown search of ``conftest``. The SIGTERM test
+runs ``uavsearch run --executor ray`` in a subprocess that joins this module's session
+(``--address``), so the module still starts Ray once.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from bridge.config.scenario import load_scenario
+from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.runners.flown import run_flight
+from flight.envelope import envelope_for, measure_trim_range
+from flight.fleet import Executor, Fleet, VehicleSetup, WorkerTraceback
+from flight.guidance import measure_authority
+from flight.models import TrimError
+from flight.schedule import FLOWN_TRAJECTORY
+
+ROOT = Path(__file__).resolve().parents[1]
+VOLATILE = {"wall_s", "timing", "median_solve_s", "max_solve_s"}
+"""Keys of ``summary.json`` holding wall-clock figures (and how the run was flown)."""
+TEXT_FILES = ("metrics.csv", "paths.csv", "scheduled.csv")
+
+
+@pytest.fixture(scope="module")
+def ray_on() -> Iterator[ModuleType]:
+    """One local Ray session of two CPUs for the module, started the way runs start it."""
+    pytest.importorskip("ray")
+    from bridge.runners.executors import ray_session
+
+    with ray_session(2) as ray:
+        yield ray
+
+
+def _without(value: Any, keys: set[str]) -> Any:
+    """``value`` (a JSON value) with ``keys`` dropped from every object in it."""
+    if isinstance(value, dict):
+        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
+    if isinstance(value, list):
+        return [_without(v, keys) for v in value]
+    return value
+
+
+def test_ray_actors_fly_the_run_bit_for_bit(
+    ray_on: ModuleType, tmp_path: Path, tiny_flight_toml: Callable[..., str],
+    read_tracks: Callable[[Path], dict[str, NDArray[Any]]],
+) -> None:
+    """3 aircraft on 2 workers (this process 1, the actor 2), against processes and 1 worker."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_flight_toml("tiny-ray", 3, 4, seed=3, count=3, lx=5), encoding="utf-8")
+    sc = load_scenario(path)
+    cases: tuple[tuple[str, int, Executor], ...] = (
+        ("ray", 2, "ray"), ("local", 2, "local"), ("one", 1, "local"))
+    runs = {
+        name: run_flight(sc, tmp_path / name, progress=False, plots=False, recording=False,
+                         workers=workers, executor=executor).out
+        for name, workers, executor in cases
+    }
+    ray_out = runs["ray"]
+    ray_summary = json.loads((ray_out / "summary.json").read_text(encoding="utf-8"))
+    timing = ray_summary["flight"]["timing"]
+    assert timing["executor"] == "ray" and timing["workers"] == 2.0
+    assert ray_summary["flight"]["fallbacks"]["solves"] == 3 * 3  # the actor's counters came back
+    for other in ("local", "one"):
+        out = runs[other]
+        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+        assert summary["flight"]["timing"]["executor"] == "local"
+        assert _without(ray_summary, VOLATILE) == _without(summary, VOLATILE), other
+        for name in TEXT_FILES:
+            assert (ray_out / name).read_text() == (out / name).read_text(), (other, name)
+        np.testing.assert_array_equal(np.load(ray_out / "final_map.npy"),
+                                      np.load(out / "final_map.npy"))
+        for kind in ("flown", "planned"):
+            a, b = read_tracks(ray_out / FLIGHT_FILES[kind]), read_tracks(out / FLIGHT_FILES[kind])
+            assert a.keys() == b.keys()
+            for column in a:
+                np.testing.assert_array_equal(a[column], b[column], err_msg=f"{other} {column}")
+
+
+def _setup(vehicle_id: int, airspeed_mps: float) -> VehicleSetup:
+    """Set up a c172x at 300 m heading north (it trims from about 20 m/s)."""
+    return VehicleSetup(
+        vehicle_id=vehicle_id, model="c172x", aircraft_dir=None, envelope=envelope_for("c172x"),
+        origin=(47.0, 8.0, 400.0), start=(0.0, 0.0, 300.0), heading_rad=0.0,
+        airspeed_mps=airspeed_mps, trim_range=measure_trim_range("c172x"),
+        authority=measure_authority("c172x"), trajectory=FLOWN_TRAJECTORY,
+    )
+
+
+def test_an_actor_that_cannot_trim_stops_the_fleet_with_a_trim_error(ray_on: ModuleType) -> None:
+    """Vehicle 0 is the actor's (this process keeps the last share) and fails to trim."""
+    with pytest.raises(TrimError, match="could not trim 'c172x'") as info:
+        Fleet([_setup(0, 5.0), _setup(1, 50.0)], workers=2, executor="ray")
+    assert info.value.__notes__ == ["raised in a flight worker during its start"]
+    assert isinstance(info.value.__cause__, WorkerTraceback)
+    assert "TrimError" in str(info.value.__cause__)  # the actor's own traceback
+    deadline = time.monotonic() + 30  # the failed fleet's actor was killed: its CPU comes back
+    while ray_on.available_resources().get("CPU", 0.0) < 2.0:
+        assert time.monotonic() < deadline, "the failed fleet left its actor running"
+        time.sleep(0.1)
+
+
+def test_sigterm_to_a_run_on_ray_actors_keeps_its_outputs_and_stats(
+    ray_on: ModuleType, tmp_path: Path, tiny_flight_toml: Callable[..., str],
+) -> None:
+    """SIGTERM to ``uavsearch run --executor ray``'s process group after two steps."""
+    path, out = tmp_path / "tiny.toml", tmp_path / "run"
+    path.write_text(tiny_flight_toml("tiny-ray-term", 40), encoding="utf-8")
+    address = ray_on.get_runtime_context().gcs_address
+    exe = Path(sys.executable).with_name("uavsearch")
+    proc = subprocess.Popen([str(exe), "run", str(path), "--out", str(out), "--quiet",
+                             "--no-plots", "--workers", "2", "--executor", "ray",
+                             "--address", address],
+                            env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    metrics = out / "metrics.csv"
+    while not (metrics.exists() and len(metrics.read_text().splitlines()) >= 2 + 2):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no steps flown"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1] == f"stopped by SIGTERM: the finished steps are in {out}"
+    s = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    steps = s["steps_run"]
+    assert s["status"] == "interrupted" and steps >= 2 and s["flight"]["steps_flown"] == steps
+    assert "outputs_missing" not in s and "outputs_failed" not in s
+    assert s["flight"]["timing"]["executor"] == "ray"
+    # both aircraft's counters (the actor's too); a step cut short may have been solved
+    assert 2 * steps <= s["flight"]["fallbacks"]["solves"] <= 2 * (steps + 1)
+    assert (out / FLIGHT_FILES["flown"]).stat().st_size > 0
