@@ -1,9 +1,10 @@
-"""A flown run's fleet on Ray actors: the same flight as on local processes, errors in their type.
+"""A flown run's fleet on Ray actors: the same flight as on processes, errors in their type.
 
 Real Ray (one local session of two CPUs for the module, as ``uavsearch run --executor ray``
 starts it), JSBSim, CasADi and planner on the tiny flown search of ``conftest``. The SIGTERM test
 runs ``uavsearch run --executor ray`` in a subprocess that joins this module's session
-(``--address``), so the module still starts Ray once.
+(``--address``), so the module still starts Ray once. ``uavsearch run`` refuses the Ray options
+where they cannot apply, in one line.
 """
 
 from __future__ import annotations
@@ -148,3 +149,24 @@ def test_sigterm_to_a_run_on_ray_actors_keeps_its_outputs_and_stats(
     # both aircraft's counters (the actor's too); a step cut short may have been solved
     assert 2 * steps <= s["flight"]["fallbacks"]["solves"] <= 2 * (steps + 1)
     assert (out / FLIGHT_FILES["flown"]).stat().st_size > 0
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["scenarios/paper-greedy.toml", "--executor", "ray"],
+     "error: --executor ray: scenarios/paper-greedy.toml has no [flight] section; a grid-only "
+     "run is one process (Ray actors fly the aircraft of flown runs; uavsearch experiment "
+     "--executor ray spreads whole runs)"),
+    (["scenarios/quickstart.toml", "--address", "10.0.0.1:6379"],
+     "error: --address 10.0.0.1:6379: only used with --executor ray"),
+])
+def test_run_refuses_ray_options_it_cannot_use_in_one_line(
+    args: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from bridge.cli.main import main
+
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "run"
+    assert main(["run", *args, "--out", str(out)]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [said]
+    assert not out.exists()
