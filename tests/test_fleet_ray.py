@@ -18,25 +18,21 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import ModuleType
-from typing import Any
 
-import numpy as np
 import pytest
-from numpy.typing import NDArray
+from test_fleet import _setup
+from test_golden import differences
 
 from bridge.config.scenario import load_scenario
 from bridge.outputs.flight_records import FLIGHT_FILES
 from bridge.runners.flown import run_flight
-from flight.envelope import envelope_for, measure_trim_range
-from flight.fleet import Executor, Fleet, VehicleSetup, WorkerTraceback
-from flight.guidance import measure_authority
+from flight.fleet import Executor, Fleet, WorkerTraceback
 from flight.models import TrimError
-from flight.schedule import FLOWN_TRAJECTORY
 
 ROOT = Path(__file__).resolve().parents[1]
-VOLATILE = {"wall_s", "timing", "median_solve_s", "max_solve_s"}
-"""Keys of ``summary.json`` holding wall-clock figures (and how the run was flown)."""
-TEXT_FILES = ("metrics.csv", "paths.csv", "scheduled.csv")
+COMPARED = ("metrics.csv", "paths.csv", "scheduled.csv", "final_map.npy", "summary.json",
+            FLIGHT_FILES["flown"], FLIGHT_FILES["planned"])
+"""A run folder's files compared bit for bit (``summary.json`` without its timing)."""
 
 
 @pytest.fixture(scope="module")
@@ -49,18 +45,8 @@ def ray_on() -> Iterator[ModuleType]:
         yield ray
 
 
-def _without(value: Any, keys: set[str]) -> Any:
-    """``value`` (a JSON value) with ``keys`` dropped from every object in it."""
-    if isinstance(value, dict):
-        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
-    if isinstance(value, list):
-        return [_without(v, keys) for v in value]
-    return value
-
-
 def test_ray_actors_fly_the_run_bit_for_bit(
     ray_on: ModuleType, tmp_path: Path, tiny_flight_toml: Callable[..., str],
-    read_tracks: Callable[[Path], dict[str, NDArray[Any]]],
 ) -> None:
     """3 aircraft on 2 workers (this process 1, the actor 2), against processes and 1 worker."""
     path = tmp_path / "tiny.toml"
@@ -82,26 +68,9 @@ def test_ray_actors_fly_the_run_bit_for_bit(
         out = runs[other]
         summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         assert summary["flight"]["timing"]["executor"] == "local"
-        assert _without(ray_summary, VOLATILE) == _without(summary, VOLATILE), other
-        for name in TEXT_FILES:
-            assert (ray_out / name).read_text() == (out / name).read_text(), (other, name)
-        np.testing.assert_array_equal(np.load(ray_out / "final_map.npy"),
-                                      np.load(out / "final_map.npy"))
-        for kind in ("flown", "planned"):
-            a, b = read_tracks(ray_out / FLIGHT_FILES[kind]), read_tracks(out / FLIGHT_FILES[kind])
-            assert a.keys() == b.keys()
-            for column in a:
-                np.testing.assert_array_equal(a[column], b[column], err_msg=f"{other} {column}")
-
-
-def _setup(vehicle_id: int, airspeed_mps: float) -> VehicleSetup:
-    """Set up a c172x at 300 m heading north (it trims from about 20 m/s)."""
-    return VehicleSetup(
-        vehicle_id=vehicle_id, model="c172x", aircraft_dir=None, envelope=envelope_for("c172x"),
-        origin=(47.0, 8.0, 400.0), start=(0.0, 0.0, 300.0), heading_rad=0.0,
-        airspeed_mps=airspeed_mps, trim_range=measure_trim_range("c172x"),
-        authority=measure_authority("c172x"), trajectory=FLOWN_TRAJECTORY,
-    )
+        problems = {name: d for name in COMPARED
+                    if (d := differences(out / name, ray_out / name)) is not None}  # fmt: skip
+        assert not problems, f"on Ray actors against {other}: {problems}"
 
 
 def test_an_actor_that_cannot_trim_stops_the_fleet_with_a_trim_error(ray_on: ModuleType) -> None:
