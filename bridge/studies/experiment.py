@@ -87,7 +87,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any
 
 from pydantic import (
     BaseModel,
@@ -111,13 +111,12 @@ from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
 from bridge.outputs.signals import raise_if_stopping
 from bridge.studies.status import ALL_LOST, COMPLETE, ERROR_FILE, FAILED, REFUSED, run_status
+from flight.fleet import EXECUTORS, Executor
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
 if TYPE_CHECKING:
     from planner.protocol import ProtocolResult
 
-Executor = Literal["local", "ray"]
-EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 RUNS_DIR = "runs"
 SUMMARY = "summary.json"
 SETTINGS = "settings.json"
@@ -677,19 +676,9 @@ def _run_ray(
 
     A run Ray cannot deliver (its worker died, its node was lost) is recorded failed.
     """
-    try:
-        import ray
-    except ImportError:
-        raise ExperimentError(
-            "--executor ray needs the optional ray extra: pip install 'uavsearch[ray]'"
-        ) from None
-    started = not ray.is_initialized()
-    if started:
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
-    try:
+    from bridge.runners.executors import ray_session
+
+    with ray_session(workers, address, missing=ExperimentError) as ray:
         remote = ray.remote(num_cpus=1)(execute_run)
         of = {remote.remote(run, str(out_dir)): run for run in runs}
         pending = list(of)
@@ -702,9 +691,6 @@ def _run_ray(
                     summary = record_failure(of[ref], out_dir, err)
                 yield summary
                 progress()
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def dispatch(
