@@ -29,13 +29,16 @@ def main() -> None:
                         default=ROOT / "scenarios/experiments/flyability.toml")
     parser.add_argument("--runs", type=Path, default=None)
     parser.add_argument("--select", default=None)
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2,
+                        help="local processes flying the experiment and validating its points")
+    parser.add_argument("--routes", action="store_true",
+                        help="print, per point, the routes that gave validate's worst figures")
     args = parser.parse_args()
     runs = args.runs
     if runs is None:
         runs = ROOT / "runs" / load_experiment(args.experiment).name
         run_experiment(args.experiment, out=runs, workers=args.workers, progress_bar=False)
-    rows = bound_rows(args.experiment, runs, args.select)
+    rows = bound_rows(args.experiment, runs, args.select, args.workers)
     keys = list(FIGURES)
     print(f"{'variant':<16} {'wind':>5} " + " ".join(
         f"{FIGURES[k][2] + ' v/f':>24}" for k in keys) + f" {'visits v/f':>14}")
@@ -47,6 +50,9 @@ def main() -> None:
         visits = f"{100 * r['validate:visit_share_flown']:6.1f}/"
         print(f"{r['variant']:<16} {wind:5g} {cells} "
               f"{visits}{100 * r['flown:visit_share_flown']:5.1f}")
+        if args.routes:
+            for model, worst in r["worst_routes"].items():
+                print(f"    {model}: " + ", ".join(f"{k} {v}" for k, v in worst.items()))
     for kind in ("bounded", "near"):
         shares = bounded_shares(rows, kind)
         print(f"{'strictly' if kind == 'bounded' else 'within resolution'}: points {len(rows)}, "

@@ -6,8 +6,23 @@ import numpy as np
 import pytest
 
 from bridge.config.scenario import load_scenario
-from bridge.loop.manoeuvres import edge_area, edge_routes, open_area, open_routes, start_routes
-from bridge.loop.remedies import used_up, with_settings
+from bridge.loop.manoeuvres import (
+    approach_routes,
+    edge_area,
+    edge_routes,
+    open_area,
+    open_routes,
+    start_routes,
+)
+from bridge.loop.mined import (
+    LEAD,
+    WINDOW,
+    downwind_headings,
+    mined_routes,
+    search_seeds,
+    severity,
+)
+from bridge.loop.remedies import remedies, used_up, with_settings
 from bridge.loop.validate import FlyCheck, manoeuvres
 from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
 from bridge.studies.experiment import run_experiment
@@ -25,8 +40,10 @@ def test_every_route_is_a_sequence_of_allowed_planner_moves(area: Area) -> None:
     starts = (np.array([0, area.lx - 1]), np.array([0, 0]), np.array([0, 0]))
     routes = ([(r, area) for r in start_routes(area, starts)]
               + [(r, edge) for r in edge_routes(edge, 3, rng)]
+              + [(r, edge) for r in approach_routes(edge)]
               + [(r, open_area(1)) for r in open_routes(open_area(1))])
-    assert {r.family for r, _ in routes} == {"start", "edge", "reversal", "walk", "open"}
+    assert {r.family for r, _ in routes} == {"start", "edge", "reversal", "walk", "open",
+                                             "approach"}
     for route, where in routes:
         assert where.is_viable(route.x, route.y, route.o).all(), route.name
         step = np.stack([np.diff(route.x), np.diff(route.y)], 1)
@@ -35,6 +52,82 @@ def test_every_route_is_a_sequence_of_allowed_planner_moves(area: Area) -> None:
         assert (np.abs(turn) <= 1).all(), route.name  # at most 45 degrees per move
     edges = [r for r, _ in routes if r.family == "edge"]
     assert any((r.x < 0).any() or (r.y < 0).any() for r in edges)  # margin cells are flown
+
+
+def _is_route(area: Area, route: object) -> bool:
+    """Whether ``route`` stays viable and moves one cell in its new heading, <= 45 deg a move."""
+    x, y, o = route.x, route.y, route.o  # type: ignore[attr-defined]
+    step = np.stack([np.diff(x), np.diff(y)], 1)
+    turn = (np.diff(o) + 4) % 8 - 4
+    return bool(area.is_viable(x, y, o).all() and (step == DELTAS[o[1:]]).all()
+                and (np.abs(turn) <= 1).all())
+
+
+def test_approach_routes_reverse_right_after_the_straight_cells() -> None:
+    area = Area(8, 8, 1)
+    routes = approach_routes(area)
+    assert {r.name.rsplit("-", 1)[1] for r in routes} == {f"{t}{j}" for t in ("left", "right")
+                                                          for j in (0, 1, 2)}
+    for r in routes:
+        turn = (np.diff(r.o) + 4) % 8 - 4
+        j = int(r.name[-1])
+        first = int(np.flatnonzero(turn)[0])  # the turn off the diagonal run
+        assert r.o[0] % 2 == 1 and (turn[:first] == 0).all()
+        assert (turn[first + 1 : first + 1 + j] == 0).all(), r.name  # j straight cells
+        reversal = turn[first + 1 + j : first + 1 + j + 6]
+        assert reversal[0] != 0, r.name  # the reversal begins at once
+        sense = int(reversal[0])
+        assert (reversal == sense).sum() >= 4 or (r.x < 0).any() or (r.y < 0).any(), r.name
+        # the diagonal run is the longest allowed: from one diagonal cell further on, the
+        # turn and the j straight cells would not all be allowed moves
+        x, y, o = (int(v[first]) for v in (r.x, r.y, r.o))
+        assert not _moves_allowed(area, (x, y, o), [1, 1 + int(turn[first])] + [1] * j), r.name
+
+
+def _moves_allowed(area: Area, state: tuple[int, int, int], moves: list[int]) -> bool:
+    """Whether move indices ``moves`` (0 l, 1 f, 2 r) from ``state`` are all allowed."""
+    x, y, o = state
+    for u in moves:
+        if not area.allowed_moves(np.array([x]), np.array([y]), np.array([o]))[0, u]:
+            return False
+        o = (o + u - 1) % 8
+        x, y = x + int(DELTAS[o][0]), y + int(DELTAS[o][1])
+    return True
+
+
+def test_mined_routes_are_the_planners_own_moves_from_other_seeds() -> None:
+    scenario = load_scenario(ROOT / "scenarios/flight-wind.toml")
+    routes = mined_routes(scenario)
+    assert [r.name for r in routes] == [r.name for r in mined_routes(scenario)]
+    assert scenario.seed not in search_seeds(scenario.seed)
+    assert len(set(search_seeds(scenario.seed))) == len(search_seeds(scenario.seed))
+    starts = [r for r in routes if r.name.startswith("mined-start")]
+    windows = [r for r in routes if not r.name.startswith("mined-start")]
+    assert len(windows) == 24 and starts
+    x0, y0, o0 = scenario.start_states
+    for r in routes:
+        assert r.family == "mined" and r.steps == LEAD + WINDOW
+        assert _is_route(scenario.grid, r), r.name
+    for r in starts:  # flown from the vehicle's own start state, in its own layer
+        assert (r.x[0], r.y[0], r.o[0]) == (x0[r.layer], y0[r.layer], o0[r.layer])
+    down = downwind_headings(scenario)
+    assert down is not None and down.sum() == 3  # within 67.5 deg of the wind's course
+    scores = [severity(scenario.grid, np.stack([r.x, r.y, r.o], 1)[LEAD:], down)
+              for r in windows]
+    assert scores == sorted(scores, reverse=True)  # the most severe windows, in order
+
+
+def test_severity_counts_turns_reversals_switches_and_margin_cells() -> None:
+    area = Area(4, 4, 1)
+    straight = np.array([[0, 1, 2], [1, 1, 2], [2, 1, 2]])  # east, no turn, inside
+    assert severity(area, straight) == 0.0
+    #   x  y  o: a right turn (2 -> 3, straight to diagonal), then a left (3 -> 2): one
+    #   reversal of the turn sense, two switches; the last cell lies in the margin
+    zigzag = np.array([[2, 1, 2], [3, 0, 3], [4, 0, 2]])
+    assert severity(area, zigzag) == 2 + 2 * 1 + 2 + 1
+    east = np.zeros(8, dtype=bool)
+    east[2] = True  # the turn into heading 2 (east) is flown downwind: one more
+    assert severity(area, zigzag, east) == 2 + 2 * 1 + 2 + 1 + 1
 
 
 def test_manoeuvres_reach_every_corner_of_the_margin() -> None:
@@ -65,6 +158,19 @@ def test_used_up_names_each_margin_at_its_threshold() -> None:
     assert used_up(_check(min_airspeed_margin_mps=2.0), 90.0) == ["airspeed"]  # < 0.1 v_min
     assert used_up(_check(cross_track_p95_m=46.0), 90.0) == ["cross_track"]
     assert used_up(_check(visits_flown=0.99), 90.0) == ["visits"]
+    # layers 30 m apart, 30 m to keep: one aircraft 0.5 m up and one 0.5 m down breach it
+    assert used_up(_check(max_altitude_error_m=0.5), 90.0, (30.0, 30.0)) == ["separation"]
+    assert used_up(_check(max_altitude_error_m=0.5), 90.0, (31.0, 30.0)) == []
+    assert used_up(_check(max_altitude_error_m=9.0), 90.0) == []  # one layer: nothing to keep
+
+
+def test_spacing_remedy_keeps_adjacent_layers_apart_at_the_worst_error() -> None:
+    scenario = load_scenario(ROOT / "scenarios/flyability-base.toml")
+    check = _check(max_altitude_error_m=4.3, worst={"max_altitude_error_m": "edge-h1-left"})
+    fixes = remedies(scenario, None, [check])  # type: ignore[arg-type]
+    assert [(f.setting, f.current, f.suggested) for f in fixes] == [
+        ("flight.layer_spacing_m", 30.0, 39.0)]  # ceil(30 + 2 * 4.3)
+    assert "edge-h1-left" in fixes[0].why and "21.4 m apart" in fixes[0].why
 
 
 def test_with_settings_revalidates_the_changed_scenario() -> None:

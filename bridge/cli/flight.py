@@ -120,8 +120,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(line)
     if flown is not None:
         print()
-        print("flown: the worst manoeuvres the planner may order (start, edge, reversal, open "
-              "and random-walk routes)")
+        print("flown: the worst manoeuvres the planner may order (start, edge, reversal, "
+              "approach, open and random-walk routes, and windows of the planner's own searches "
+              "at other seeds)")
         print(format_fly_checks(flown))
     for f in fixes:
         to = "no value tried passes" if f.suggested is None else f"set {f.suggested:g}"

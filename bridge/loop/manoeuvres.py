@@ -11,6 +11,9 @@ that stays in the viable set of its area, so the planner could order each of the
   box, at every heading relative to the wind;
 - *reversal routes*: the search's back and forth, straight to an edge then a 180-degree turn
   as late as allowed (or one cell early), from the middle at each heading in both senses;
+- *approach routes*: a diagonal run to an edge, a 45-degree turn onto a straight heading,
+  ``0..2`` straight cells, then a 180-degree reversal at once, in both senses: the speed
+  drops from ``sqrt(2) V`` to ``V`` just before the tightest turns, in the margin column;
 - *open routes*: :data:`WORST_TURNS` (a full circle, reversals, straight/diagonal switches)
   started at each of the 8 headings, in open air;
 - *start routes*: reversal routes from the team's own start states, the start transient
@@ -102,21 +105,24 @@ def edge_route(
 
 
 def reversal_route(
-    area: Area, start: tuple[int, int, int], sense: int, steps: int, name: str, early: int = 0
+    area: Area, start: tuple[int, int, int], sense: int, steps: int, name: str, early: int = 0,
+    now: bool = False,
 ) -> Manoeuvre:
     """Sweeps from ``start``: straight on to an edge, then a 180-degree turn of ``sense``.
 
     The turn starts when ``early + 1`` more straight moves would no longer be allowed (0: the
     latest, tightest turn) and keeps turning ``sense`` (+1 right) while allowed, straight
     or the other way when not, until the heading is reversed; then straight on again: the
-    back-and-forth of a search. ``steps`` moves.
+    back-and-forth of a search. ``now``: the first reversal begins at the first move.
+    ``steps`` moves.
     """
     states = [start]
     prefer = [1 + sense, 1, 1 - sense]  # move indices while turning
     turned: int | None = None  # 45-degree turns of ``sense`` so far in a reversal, or None
-    for _ in range(steps):
+    for k in range(steps):
         ok = _allowed(area, *states[-1])
-        if turned is None and ok[1] and _straight_room(area, _move(states[-1], 1), early):
+        if (turned is None and not (now and k == 0) and ok[1]
+                and _straight_room(area, _move(states[-1], 1), early)):
             states.append(_move(states[-1], 1))
             continue
         u = next(m for m in prefer if ok[m])
@@ -125,6 +131,67 @@ def reversal_route(
         if turned >= 4:
             turned = None
     return _route(f"{name}-{'right' if sense > 0 else 'left'}", "reversal", states)
+
+
+def approach_route(
+    area: Area, start: tuple[int, int, int], turn: int, straights: int, sense: int, name: str,
+    after: int = 8,
+) -> Manoeuvre | None:
+    """Diagonal run from ``start``, turn ``turn`` (+1 right), ``straights`` cells, reversal.
+
+    The diagonal run is the longest for which the turn and the straight cells stay allowed,
+    so the reversal (of ``sense``, begun at once, then :func:`reversal_route`'s back and
+    forth for ``after`` moves) comes as close to the edge as the planner may bring it.
+    None when ``start`` is not diagonal or no such route exists.
+    """
+    if start[2] % 2 == 0:
+        return None
+    best: list[tuple[int, int, int]] | None = None
+    run = [start]
+    for _ in range(MAX_ROUTE):
+        cand = _turn_then_straight(area, run, turn, straights)
+        if cand is not None:
+            best = cand
+        if not _allowed(area, *run[-1])[1]:
+            break
+        run.append(_move(run[-1], 1))
+    if best is None:
+        return None
+    rest = reversal_route(area, best[-1], sense, after, name, now=True)
+    states = best + list(zip(rest.x[1:].tolist(), rest.y[1:].tolist(), rest.o[1:].tolist(),
+                             strict=True))
+    turn_name = "right" if turn > 0 else "left"
+    return _route(f"{rest.name}-{turn_name}{straights}", "approach", states)
+
+
+def _turn_then_straight(
+    area: Area, run: list[tuple[int, int, int]], turn: int, straights: int
+) -> list[tuple[int, int, int]] | None:
+    """``run`` then a turn ``turn`` and ``straights`` straight moves, None if not all allowed."""
+    states = list(run)
+    moves = [1 + turn] + [1] * straights
+    for u in moves:
+        if not _allowed(area, *states[-1])[u]:
+            return None
+        states.append(_move(states[-1], u))
+    return states
+
+
+def approach_routes(area: Area) -> list[Manoeuvre]:
+    """:func:`approach_route` from ``area``'s middle at each diagonal heading, every variant."""
+    x, y = area.lx // 2, area.ly // 2
+    out = []
+    for o in range(1, N_HEADINGS, 2):
+        if not area.is_viable(np.array(x), np.array(y), np.array(o)):
+            continue
+        for turn in (1, -1):
+            for straights in (0, 1, 2):
+                for sense in (1, -1):
+                    r = approach_route(area, (x, y, o), turn, straights, sense,
+                                       f"approach-h{o}")
+                    if r is not None:
+                        out.append(r)
+    return out
 
 
 def _straight_room(area: Area, state: tuple[int, int, int], moves: int) -> bool:

@@ -3,10 +3,13 @@
 A margin is used up (:func:`used_up`) when the worst manoeuvre's realised bank comes within
 :data:`BANK_ROOM_DEG` of the usable bank, its airspeed falls below the autopilot's own stall
 protection (``AutopilotGains.stall_protect`` times the stall speed), its p95 cross-track
-exceeds :data:`BOX_SHARE` of the waypoint box, or a scheduled visit is missed. Each remedy
+exceeds :data:`BOX_SHARE` of the waypoint box, a scheduled visit is missed, or (a team of
+more than one) adjacent layers flown at the worst altitude error, one up and one down, come
+closer than ``flight.min_separation_m`` (:func:`bridge.loop.validate.vertical_room`). Each remedy
 (:func:`remedies`) names a scenario setting and a value, found by flying every route that
 used a margin up again with the setting changed (the cell size by a search upwards, the
-margin one cell wider) or computed from the shortfall (airspeed, tolerance share).
+margin one cell wider) or computed from the shortfall (airspeed, tolerance share, layer
+spacing).
 """
 
 from __future__ import annotations
@@ -47,8 +50,13 @@ class Remedy:
     why: str
 
 
-def used_up(check: FlyCheck, box_m: float) -> list[str]:
-    """Names of the margins ``check`` uses up: bank, airspeed, cross_track, visits."""
+def used_up(check: FlyCheck, box_m: float, layers: tuple[float, float] | None = None
+            ) -> list[str]:
+    """Names of the margins ``check`` uses up: bank, airspeed, cross_track, visits, separation.
+
+    ``layers``: ``(layer_spacing_m, min_separation_m)`` of a team in several layers (None:
+    one aircraft, no separation to keep).
+    """
     protect = (AutopilotGains.stall_protect - 1.0) * check.stall_mps
     out = []
     if check.max_bank_deg > check.bank_limit_deg - BANK_ROOM_DEG:
@@ -59,6 +67,8 @@ def used_up(check: FlyCheck, box_m: float) -> list[str]:
         out.append("cross_track")
     if check.visits_flown < 1.0:
         out.append("visits")
+    if layers is not None and layers[0] - 2.0 * check.max_altitude_error_m < layers[1]:
+        out.append("separation")
     return out
 
 
@@ -106,11 +116,19 @@ def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) 
         return []
     cell, share = float(spec.cell_size_m), float(spec.tolerance_share)
     box = share * 0.5 * cell
-    found = {m for c in flown for m in used_up(c, box)}
+    layers = ((float(spec.layer_spacing_m), float(spec.min_separation_m))
+              if scenario.team.n_vehicles > 1 else None)
+    found = {m for c in flown for m in used_up(c, box, layers)}
     if not found:
         return []
+    out = []
+    if "separation" in found and layers is not None:
+        out.append(_spacing_remedy(flown, *layers))
+        found.discard("separation")
+        if not found:
+            return out
     names = {r.name for c in flown for r in c.routes if _route_used_up(c, r, box)}
-    out = [_cell_remedy(scenario, names, cell, found)]
+    out.insert(0, _cell_remedy(scenario, names, cell, found))
     if {"bank", "visits", "cross_track"} & found and any(
             not n.startswith("open") for n in names):
         margin = int(scenario.area.margin)
@@ -140,6 +158,19 @@ def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) 
             f"p95 cross-track {p95:.1f} m is over {BOX_SHARE:g} of the {box:.0f} m box"
             + ("" if want <= 1.0 else "; no share up to 1 holds it: change the cell size")))
     return out
+
+
+def _spacing_remedy(flown: list[FlyCheck], spacing: float, least: float) -> Remedy:
+    """Layer spacing that keeps adjacent layers ``least`` apart at the worst altitude error."""
+    c = max(flown, key=lambda f: f.max_altitude_error_m)
+    err = c.max_altitude_error_m
+    want = float(math.ceil(least + 2.0 * err))
+    return Remedy(
+        "flight.layer_spacing_m", spacing, want,
+        f"{c.model} flew up to {err:.1f} m off its layer ({c.worst['max_altitude_error_m']}); "
+        f"adjacent layers {spacing:g} m apart, one aircraft that far up and one that far down, "
+        f"pass {spacing - 2.0 * err:.1f} m apart, under flight.min_separation_m = {least:g} m; "
+        f"{want:g} m layers keep it")
 
 
 def _cell_remedy(scenario: Scenario, names: set[str], cell: float, found: set[str]) -> Remedy:

@@ -9,12 +9,14 @@ left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))
 smallest such cell is reported (:func:`flight.schedule.smallest_cell`). Both read the models as
 :func:`bridge.loop.preflight.preflight` measured them.
 
-:func:`fly_check` then flies it: one aircraft of each model flies a route of the worst turns the
-planner can order (a full circle of 45-degree turns, left-right reversals every cell, a long
-diagonal run, the switch between straight and diagonal steps) through the same generator and
-autopilot as a mission, and reports the realised maximum bank, load factor, turn rate,
-minimum airspeed margin over stall, cross-track error against the reference, and the share of
-cell visits flown, against the limits (the realised bank against the full usable bank).
+:func:`fly_check` then flies it: one aircraft of each model flies the worst manoeuvre
+sequences the planner can order (:func:`manoeuvres`: the geometric families of
+:mod:`bridge.loop.manoeuvres` -- start, edge, reversal, approach, open routes and random walks
+-- and the windows mined from the planner's own grid searches of the scenario at other seeds,
+:mod:`bridge.loop.mined`) through the same generator and autopilot as a mission, and reports
+the realised maximum bank, load factor, turn rate, minimum airspeed margin over stall,
+cross-track error against the reference, and the share of cell visits flown, against the
+limits (the realised bank against the full usable bank).
 """
 
 from __future__ import annotations
@@ -31,12 +33,14 @@ from bridge.config.scenario import Scenario, ScenarioError
 from bridge.frames import GridFrame
 from bridge.loop.manoeuvres import (
     Manoeuvre,
+    approach_routes,
     edge_area,
     edge_routes,
     open_area,
     open_routes,
     start_routes,
 )
+from bridge.loop.mined import mined_routes
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
 from bridge.loop.waypoints import waypoint_centres
@@ -127,7 +131,8 @@ class RouteFlight:
     """Realised figures of one manoeuvre flown (SI units; degrees where named).
 
     ``visits``/``in_box``: scheduled cells flown (the cell under the aircraft at the step's
-    end) and inside their waypoint box, of ``steps``; ``lost``: why and when, or None.
+    end) and inside their waypoint box, of ``steps``; ``lost``: why and when, or None;
+    ``max_altitude_error_m``: the largest distance from the layer's altitude flown.
     """
 
     name: str
@@ -143,6 +148,7 @@ class RouteFlight:
     in_box: int
     fallbacks: int
     lost: str | None
+    max_altitude_error_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -150,7 +156,8 @@ class FlyCheck:
     """Worst realised figures of one model over its manoeuvres (SI units; degrees where named).
 
     ``visits_flown``/``in_box``: shares over every scheduled visit of every route (as a
-    mission's); ``worst``: for each figure, the route that gave it; ``routes``: every route.
+    mission's); ``worst``: for each figure, the route that gave it; ``routes``: every route;
+    ``max_altitude_error_m``: the largest distance from a layer's altitude on any route.
     """
 
     model: str
@@ -171,6 +178,7 @@ class FlyCheck:
     lost: str | None
     worst: dict[str, str]
     routes: tuple[RouteFlight, ...]
+    max_altitude_error_m: float = 0.0
 
     @property
     def within_limits(self) -> bool:
@@ -195,6 +203,8 @@ def manoeuvres(scenario: Scenario) -> list[tuple[Manoeuvre, Area]]:
     edge, free = edge_area(area), open_area(area.margin)
     return ([(r, area) for r in start_routes(area, scenario.start_states)]
             + [(r, edge) for r in edge_routes(edge, WALKS, rng)]
+            + [(r, edge) for r in approach_routes(edge)]
+            + [(r, area) for r in mined_routes(scenario)]
             + [(r, free) for r in open_routes(free)])
 
 
@@ -228,6 +238,7 @@ def fly_check(
         figures = {
             "max_bank_deg": max, "max_load_factor": max, "max_turn_rate_deg_s": max,
             "min_airspeed_margin_mps": min, "cross_track_p95_m": max, "cross_track_max_m": max,
+            "max_altitude_error_m": max,
         }
         worst = {k: _worst_route(flights, k, fn) for k, fn in figures.items()}
         value = {k: float(getattr(next(f for f in flights if f.name == name), k))
@@ -247,6 +258,7 @@ def fly_check(
             in_box=sum(f.in_box for f in flights) / max(steps, 1),
             fallbacks=sum(f.fallbacks for f in flights), lost="; ".join(lost) or None,
             worst=worst, routes=tuple(flights),
+            max_altitude_error_m=value["max_altitude_error_m"],
         ))
     return out
 
@@ -284,6 +296,7 @@ def fly_route(
     reports: list[dict[str, float]] = []
     visits = boxes = fallbacks = steps = 0
     lost = None
+    altitude_error = 0.0
     for k in range(route.steps - horizon + 1):
         sel = slice(k + 1, k + 1 + horizon)
         r = stack.step(StepOrder(0, TimedWaypoints(wps[sel], times[sel], np.full(horizon, tol)),
@@ -295,6 +308,8 @@ def fly_route(
         if r.lost is not None:
             lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
             break
+        if r.flown["up"].size:
+            altitude_error = max(altitude_error, float(np.max(np.abs(r.flown["up"] - up))))
         fe, fn = float(r.flown["east"][-1]), float(r.flown["north"][-1])
         cx, cy = frame.cell_of(fe, fn)
         visits += int(cx == route.x[k + 1] and cy == route.y[k + 1])
@@ -308,6 +323,7 @@ def fly_route(
         cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
         cross_track_max_m=_worst(reports, "cross_track_max_m", max),
         visits=visits, in_box=boxes, fallbacks=fallbacks, lost=lost,
+        max_altitude_error_m=altitude_error,
     )
 
 
@@ -352,6 +368,8 @@ def validate_report(
         },
         "cross_track_m": {"worst_p95": max(c.cross_track_p95_m for c in flown),
                           "worst_max": max(c.cross_track_max_m for c in flown)},
+        "altitude_error_m": {"worst_max": max(c.max_altitude_error_m for c in flown)},
+        "vertical_room_m": vertical_room(spec, flown),
         "visit_share_flown": min(c.visits_flown for c in flown),
         "visit_share_in_box": min(c.in_box for c in flown),
         "fallbacks": {"fallbacks": sum(c.fallbacks for c in flown)},
@@ -361,6 +379,16 @@ def validate_report(
     }
     out["remedies"] = remedies or []
     return out
+
+
+def vertical_room(spec: FlightSpec, flown: list[FlyCheck]) -> float:
+    """Least vertical distance between adjacent layers if both fly their worst altitude error.
+
+    Aircraft in adjacent layers can pass right over one another (the layers are the paper's
+    only separation), so this is what is left of ``layer_spacing_m`` when one flies its worst
+    error up and the other down; below ``min_separation_m`` their passes may breach it.
+    """
+    return float(spec.layer_spacing_m) - 2.0 * max(c.max_altitude_error_m for c in flown)
 
 
 def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
@@ -405,7 +433,8 @@ def format_fly_checks(checks: list[FlyCheck]) -> str:
     """Format the flown figures against the limits as a table, one row per model."""
     lines = [
         f"{'model':<10} {'bank deg':>13} {'load factor':>13} {'turn deg/s':>13} "
-        f"{'v margin':>8} {'xtrack p95/max m':>17} {'visits':>7} {'in box':>7} {'fb':>3}  result",
+        f"{'v margin':>8} {'xtrack p95/max m':>17} {'alt err m':>9} {'visits':>7} "
+        f"{'in box':>7} {'fb':>3}  result",
     ]
     for c in checks:
         lines.append(
@@ -414,6 +443,7 @@ def format_fly_checks(checks: list[FlyCheck]) -> str:
             f"{c.max_turn_rate_deg_s:5.1f} / {c.turn_rate_limit_deg_s:5.1f} "
             f"{c.min_airspeed_margin_mps:8.1f} "
             f"{c.cross_track_p95_m:8.1f}/{c.cross_track_max_m:<8.1f} "
+            f"{c.max_altitude_error_m:9.1f} "
             f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
             f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
             + (f" (lost: {c.lost})" if c.lost else "")

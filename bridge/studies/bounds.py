@@ -14,6 +14,7 @@ bounded per figure (strictly, and within :data:`RESOLUTION`), the table of
 from __future__ import annotations
 
 import json
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -54,50 +55,58 @@ def _flown(summary: dict[str, Any], key: str) -> float:
 
 
 def bound_rows(
-    experiment: Path, runs_dir: Path, select: str | None = None
+    experiment: Path, runs_dir: Path, select: str | None = None, workers: int = 1
 ) -> list[dict[str, Any]]:
     """One row per flown point: validate's and the worst seed's figures and whether bounded.
 
     ``runs_dir``: the experiment's output folder (``runs/<run_id>/summary.json``);
-    ``select``: only points whose variant name contains it.
+    ``select``: only points whose variant name contains it; ``workers``: local processes
+    validating points side by side (rows stay in the experiment's order).
     """
-    rows = []
-    for runs in points(experiment).values():
-        first = runs[0]
-        if select is not None and select not in first.variant:
-            continue
-        summaries = [json.loads((runs_dir / "runs" / r.run_id / SUMMARY_NAME).read_text())
-                     for r in runs]
-        summaries = [s for s in summaries if s.get("status") != "refused" and s.get("flight")]
-        if not summaries:
-            continue
-        scenario = scenario_from_dict(first.scenario, source=first.run_id,
-                                      base_dir=first.base_dir)
-        try:
-            profile = preflight(scenario)
-        except ScenarioError:
-            continue
-        checks = fly_check(scenario, profile)
-        mine = {
-            "max_bank_deg": max(c.max_bank_deg for c in checks),
-            "min_airspeed_margin_mps": min(c.min_airspeed_margin_mps for c in checks),
-            "worst_p95": max(c.cross_track_p95_m for c in checks),
-        }
-        row: dict[str, Any] = {"variant": first.variant, "params": first.params,
-                               "seeds": len(summaries)}
-        for key, (_, sense, _) in FIGURES.items():
-            flown = [_flown(s, key) for s in summaries]
-            worst = max(flown) if sense == "max" else min(flown)
-            row[f"validate:{key}"] = mine[key]
-            row[f"flown:{key}"] = worst
-            short = worst - mine[key] if sense == "max" else mine[key] - worst
-            row[f"bounded:{key}"] = short <= 0.0
-            row[f"near:{key}"] = short <= RESOLUTION[key]
-        row["validate:visit_share_flown"] = min(c.visits_flown for c in checks)
-        row["flown:visit_share_flown"] = min(float(s["flight"]["visit_share_flown"])
-                                             for s in summaries)
-        rows.append(row)
-    return rows
+    todo = [runs for runs in points(experiment).values()
+            if select is None or select in runs[0].variant]
+    if workers <= 1:
+        rows = [point_row(runs, runs_dir) for runs in todo]
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            rows = list(pool.map(point_row, todo, [runs_dir] * len(todo)))
+    return [r for r in rows if r is not None]
+
+
+def point_row(runs: list[RunSpec], runs_dir: Path) -> dict[str, Any] | None:
+    """Validate one point (its seeds' ``runs``) against its flown summaries; None if not flown."""
+    first = runs[0]
+    summaries = [json.loads((runs_dir / "runs" / r.run_id / SUMMARY_NAME).read_text())
+                 for r in runs]
+    summaries = [s for s in summaries if s.get("status") != "refused" and s.get("flight")]
+    if not summaries:
+        return None
+    scenario = scenario_from_dict(first.scenario, source=first.run_id, base_dir=first.base_dir)
+    try:
+        profile = preflight(scenario)
+    except ScenarioError:
+        return None
+    checks = fly_check(scenario, profile)
+    mine = {
+        "max_bank_deg": max(c.max_bank_deg for c in checks),
+        "min_airspeed_margin_mps": min(c.min_airspeed_margin_mps for c in checks),
+        "worst_p95": max(c.cross_track_p95_m for c in checks),
+    }
+    row: dict[str, Any] = {"variant": first.variant, "params": first.params,
+                           "seeds": len(summaries),
+                           "worst_routes": {c.model: c.worst for c in checks}}
+    for key, (_, sense, _) in FIGURES.items():
+        flown = [_flown(s, key) for s in summaries]
+        worst = max(flown) if sense == "max" else min(flown)
+        row[f"validate:{key}"] = mine[key]
+        row[f"flown:{key}"] = worst
+        short = worst - mine[key] if sense == "max" else mine[key] - worst
+        row[f"bounded:{key}"] = short <= 0.0
+        row[f"near:{key}"] = short <= RESOLUTION[key]
+    row["validate:visit_share_flown"] = min(c.visits_flown for c in checks)
+    row["flown:visit_share_flown"] = min(float(s["flight"]["visit_share_flown"])
+                                         for s in summaries)
+    return row
 
 
 def bounded_shares(rows: list[dict[str, Any]], kind: str = "bounded") -> dict[str, float]:
