@@ -154,7 +154,8 @@ def _check(**figures: float) -> FlyCheck:
 
 def test_used_up_names_each_margin_at_its_threshold() -> None:
     assert used_up(_check(), box_m=90.0) == []
-    assert used_up(_check(max_bank_deg=43.5), 90.0) == ["bank"]
+    assert used_up(_check(max_bank_deg=44.9), 90.0) == []  # the cap plus overshoot: held
+    assert used_up(_check(max_bank_deg=45.2), 90.0) == ["bank"]  # beyond the usable bank
     assert used_up(_check(min_airspeed_margin_mps=2.0), 90.0) == ["airspeed"]  # < 0.1 v_min
     assert used_up(_check(cross_track_p95_m=46.0), 90.0) == ["cross_track"]
     assert used_up(_check(visits_flown=0.99), 90.0) == ["visits"]
