@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toml_writer import dump_toml
 
 from bridge.cli.main import main
 
@@ -195,34 +196,6 @@ def cases(draw: st.DrawFn, masks: list[Path]) -> tuple[dict[str, Any], str]:
             data["learning"] = {"mode": draw(st.sampled_from(["cl", "dl", "ocl"])),
                                 "n_train": 2, "n_eval": data.get("steps", 3)}
     return data, draw(st.sampled_from(["toml", "toml", "toml", "json"]))
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        return ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(v)}"
-                               for k, v in value.items()) + "}"
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return str(value)
-
-
-def dump_toml(table: dict[str, Any], where: str = "") -> str:
-    """Write a parsed scenario back as TOML: scalars and arrays first, then each sub-table."""
-    lines = [f"{json.dumps(str(k))} = {_toml_value(v)}" for k, v in table.items()
-             if not isinstance(v, dict)]
-    for key, sub in table.items():
-        if isinstance(sub, dict):
-            name = f"{where}.{json.dumps(str(key))}" if where else json.dumps(str(key))
-            lines += [f"[{name}]", dump_toml(sub, name)]
-    return "\n".join(lines) + "\n"
 
 
 def test_mutated_scenarios_keep_the_exit_contract(tmp_path: Path) -> None:

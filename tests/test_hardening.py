@@ -6,7 +6,6 @@ Grid cases go through ``uavsearch run`` in-process (a few steps), flight cases t
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tomllib
@@ -15,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from toml_writer import dump_toml
 
 from bridge.cli.main import main
 from bridge.config.limits import MEMORY_BUDGET_BYTES, RunSize, run_cost
@@ -22,38 +22,6 @@ from flight.catalog import available_models
 from flight.envelope import SUPPORTED_MODELS, UNTRIMMED_MODELS, measure_trim_range
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
-
-
-def _toml_value(value: Any) -> str:
-    """Write a Python value as TOML (numbers, strings, lists, inline tables)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        return ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return str(value)
-
-
-def dump_toml(data: dict[str, Any]) -> str:
-    """Write a scenario dict as TOML: top-level scalars, then one table per section."""
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for key, section in data.items():
-        if isinstance(section, dict):
-            lines.append(f"[{key}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in section.items()
-                      if not isinstance(v, dict)]
-            for sub, table in section.items():
-                if isinstance(table, dict):
-                    lines.append(f"[{key}.{sub}]")
-                    lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
 
 
 def shipped(name: str, steps: int = 3) -> dict[str, Any]:
@@ -161,7 +129,7 @@ def test_deep_nesting_is_refused_in_one_line(
         path.write_text(text + "[" + ".".join(["a"] * 1000) + "]\n")
     elif depth_of == "array":
         path = tmp_path / "s.toml"
-        path.write_text(text.replace("steps = 3", "steps = " + "[" * 1000 + "]" * 1000))
+        path.write_text(text.replace("\"steps\" = 3", "\"steps\" = " + "[" * 1000 + "]" * 1000))
     else:
         path = tmp_path / "s.json"
         path.write_text('{"steps": ' + "[" * 100_000 + "]" * 100_000 + "}")
