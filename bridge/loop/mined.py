@@ -49,6 +49,9 @@ from the speed and position a reversal six or seven moves earlier left the aircr
 WINDOWS = 24
 """Windows kept (the most severe; a vehicle's windows do not overlap)."""
 
+START_MOVES = LEAD + WINDOW
+"""Moves of each start window (60, tried on the t6texan2 points, bounded nothing more)."""
+
 START_WINDOWS = 4
 """Vehicles (spread over the team) whose start windows are flown, per search."""
 
@@ -126,7 +129,7 @@ def mined_routes(scenario: Scenario, windows: int = WINDOWS) -> list[Manoeuvre]:
         tracks = scheduled_states(scenario.model_copy(update={"seed": seed}), SEARCH_STEPS)
         for i, track in enumerate(tracks):
             if i in starters:
-                starts.append(_window(f"mined-start-s{k}-v{i}", track[: span + 1], i))
+                starts.append(_window(f"mined-start-s{k}-v{i}", track[: START_MOVES + 1], i))
             for t in range(1, track.shape[0] - span):
                 found.append((severity(area, track[t + LEAD : t + span + 1], down), k, i, t,
                               track[t : t + span + 1]))
