@@ -132,6 +132,10 @@ _GUIDANCE_PROPS = (
     "accelerations/Nz",
 )
 
+# What ``Aircraft.tick`` reads after stepping: the guidance read, then what only the loss check
+# needs (the check's other values, time, true airspeed, roll and latitude, are in the read).
+_TICK_PROPS = (*_GUIDANCE_PROPS, "position/h-agl-ft", "aero/alpha-rad")
+
 
 def _node(pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
     """Look up a JSBSim property node once, so reads skip the name lookup."""
@@ -247,6 +251,7 @@ class Aircraft:
         self._alpha_node = nodes["aero/alpha-rad"]
         self._agl_node = nodes["position/h-agl-ft"]
         self._guidance_reads = [_node(pm, name).get_double_value for name in _GUIDANCE_PROPS]
+        self._tick_reads = [_node(pm, name).get_double_value for name in _TICK_PROPS]
         self._aileron = _node(pm, "fcs/aileron-cmd-norm")
         self._elevator = _node(pm, "fcs/elevator-cmd-norm")
         self._rudder = _node(pm, "fcs/rudder-cmd-norm")
@@ -295,10 +300,13 @@ class Aircraft:
 
     def set_controls(self, aileron: float, elevator: float, rudder: float, throttle: float) -> None:
         """Command the control surfaces and all throttles (clipped to their ranges)."""
-        self._aileron.set_double_value(-1.0 if aileron < -1.0 else min(aileron, 1.0))
-        self._elevator.set_double_value(-1.0 if elevator < -1.0 else min(elevator, 1.0))
-        self._rudder.set_double_value(-1.0 if rudder < -1.0 else min(rudder, 1.0))
-        thr = 0.0 if throttle < 0.0 else min(throttle, 1.0)
+        # each clip is exactly ``-1.0 if x < -1.0 else min(x, 1.0)`` (NaN passes through)
+        self._aileron.set_double_value(-1.0 if aileron < -1.0 else
+                                       (1.0 if aileron > 1.0 else aileron))  # fmt: skip
+        self._elevator.set_double_value(-1.0 if elevator < -1.0 else
+                                        (1.0 if elevator > 1.0 else elevator))  # fmt: skip
+        self._rudder.set_double_value(-1.0 if rudder < -1.0 else (1.0 if rudder > 1.0 else rudder))
+        thr = 0.0 if throttle < 0.0 else (1.0 if throttle > 1.0 else throttle)
         for node in self._throttles:
             node.set_double_value(thr)
 
@@ -307,6 +315,38 @@ class Aircraft:
 
         Raises AircraftLost if the aircraft was already lost, RuntimeError before ``trim``.
         """
+        self._advance(n)
+        t = self._time_node.get_double_value()
+        agl = self._agl_node.get_double_value() * FT
+        tas = self._tas_node.get_double_value() * FT
+        alpha = self._alpha_node.get_double_value()
+        roll, lat = self._roll_node.get_double_value(), self._lat_node.get_double_value()
+        self._check(t, agl, tas, alpha, roll, lat, n * self.dt)
+        return self._lost
+
+    def tick(
+        self, aileron: float, elevator: float, rudder: float, throttle: float, n: int
+    ) -> tuple[GuidanceSample, LostStatus | None]:
+        """One guidance tick: ``set_controls``, ``step(n)``, then ``guidance_sample``.
+
+        The same values as those three calls, in one: the loss check takes what it shares
+        with the guidance read from that read. Returns the read and the loss status.
+        """
+        self.set_controls(aileron, elevator, rudder, throttle)
+        self._advance(n)
+        t, lat, lon, alt_ft, ve, vn, gam, phi, phid, psi, vt, beta, nz, agl_ft, alpha = [
+            f() for f in self._tick_reads
+        ]
+        tas = vt * FT
+        self._check(t, agl_ft * FT, tas, alpha, phi, lat, n * self.dt)
+        alt = alt_ft * FT
+        e, n_, u = self._local_enu(lat, lon, alt)
+        return GuidanceSample(
+            t, e, n_, u, ve * FT, vn * FT, gam, phi, phid, psi, tas, beta, nz, lat, lon, alt
+        ), self._lost
+
+    def _advance(self, n: int) -> None:
+        """Run ``n`` JSBSim integration steps (AircraftLost when lost, RuntimeError untrimmed)."""
         if self._lost is not None:
             raise AircraftLost(self._lost)
         if not self._trimmed:
@@ -314,8 +354,6 @@ class Aircraft:
         run = self.fdm.run
         for _ in range(n):
             run()
-        self._check(n * self.dt)
-        return self._lost
 
     def sample(self) -> Sample:
         """Fast raw read of the full state (:class:`Sample`).
@@ -403,13 +441,15 @@ class Aircraft:
             float(x) for row in range(3) for x in (d_lat[row], d_lon[row], d_alt[row])
         )
 
-    def _check(self, elapsed_s: float) -> None:
-        """Flag loss after a step: NaN, ground/floor, stall (sustained)."""
-        t = self._time_node.get_double_value()
-        agl = self._agl_node.get_double_value() * FT
-        tas = self._tas_node.get_double_value() * FT
-        alpha = self._alpha_node.get_double_value()
-        roll, lat = self._roll_node.get_double_value(), self._lat_node.get_double_value()
+    def _check(
+        self, t: float, agl: float, tas: float, alpha: float, roll: float, lat: float,
+        elapsed_s: float,
+    ) -> None:
+        """Flag loss after a step of ``elapsed_s`` s: NaN, ground/floor, stall (sustained).
+
+        From the state read after it: time s, height above ground m, true airspeed m/s, alpha
+        and roll rad, latitude deg.
+        """
         if math.isnan(agl + tas + alpha + roll + lat):
             self._lost = LostStatus("nan", t, "JSBSim returned NaN state values")
             return

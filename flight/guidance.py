@@ -28,8 +28,8 @@ bandwidth ``w``) and from the control authorities measured on the model at cruis
 constant). Guidance runs at ``guidance_hz`` (default 10 Hz: on the tracking benchmark it
 tracks as well as 20 Hz, p95 cross-track within 0.1 % of a cell, at half the Python cost),
 JSBSim at the aircraft's rate (default 120 Hz). The loop body does scalar arithmetic on plain
-lists and reads the aircraft once per tick (``Aircraft.guidance_sample``); loss is checked
-once per tick, after the tick's integration steps.
+lists and makes one call to the aircraft per tick (``Aircraft.tick``: command, step, check
+for loss, read); loss is checked once per tick, after the tick's integration steps.
 """
 
 from __future__ import annotations
@@ -252,11 +252,10 @@ class Autopilot:
         last = len(t_ref) - 2
         window = 20.0  # s: the path projection stays within this much of the schedule
 
-        rec: list[GuidanceSample] = []
-        record = rec.append
-        read = ac.guidance_sample
-        command = ac.set_controls
-        step = ac.step
+        rec: list[float] = []  # the reads' values one after another (GUIDANCE_COLUMN order)
+        record = rec.extend
+        tick = ac.tick
+        s = ac.guidance_sample()
         lost = ac.lost
         j = 0  # path segment cursor
         k = 0  # schedule cursor
@@ -281,15 +280,10 @@ class Autopilot:
         ail0, elev0, rud0, thr0 = c0.aileron, c0.elevator, c0.rudder, c0.throttle
         i_roll, i_n, i_speed = self._i_roll, self._i_n, self._i_speed
         while True:
-            s = read()
             record(s)
-            t = s.t
+            t, e, n, u, ve, vn, gamma, phi, phi_dot, _, vt, beta, nz, _, _, _ = s
             if lost is not None or t >= until_s - 1e-9:
                 break
-            e, n, u, ve, vn = s.east, s.north, s.up, s.v_east, s.v_north
-            gamma, phi, phi_dot, vt, beta, nz = (
-                s.gamma, s.roll, s.roll_rate, s.airspeed, s.beta, s.load_factor
-            )  # fmt: skip
             # schedule point: reference at the current time
             while k < last and t_ref[k + 1] <= t:
                 k += 1
@@ -387,8 +381,7 @@ class Autopilot:
             i_speed += k_speed_i_dt * v_err
             i_speed = 0.6 if i_speed > 0.6 else (-0.6 if i_speed < -0.6 else i_speed)
             throttle = thr0 + k_speed_p * v_err + i_speed
-            command(aileron, elevator, rudder, throttle)
-            lost = step(steps)
+            s, lost = tick(aileron, elevator, rudder, throttle, steps)
         self._i_roll, self._i_n, self._i_speed = i_roll, i_n, i_speed
         return _track(rec, ac.lost, ac.frame)
 
@@ -474,8 +467,8 @@ def _centred_rate_limit(t: list[float], bank: list[float], rate: float) -> list[
     return [0.5 * (a + b) for a, b in zip(fwd, bwd, strict=True)]
 
 
-def _track(rec: list[GuidanceSample], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
-    """Build a FlownTrack from ``Aircraft.guidance_sample`` reads, ENU exact (pymap3d)."""
+def _track(rec: list[float], lost: LostStatus | None, frame: LocalFrame) -> FlownTrack:
+    """Build a FlownTrack from ``Aircraft.guidance_sample`` reads laid end to end (pymap3d ENU)."""
     a = np.asarray(rec, dtype=np.float64).reshape(-1, len(GuidanceSample._fields))
     col = {name: a[:, k] for name, k in GUIDANCE_COLUMN.items()}
     east, north, up = frame.to_enu(col["lat"], col["lon"], col["alt"])

@@ -135,3 +135,30 @@ def test_guidance_read_agrees_with_the_full_sample() -> None:
     assert fast.roll_rate == pytest.approx(euler_rate, rel=1e-9)
     assert fast.gamma == pytest.approx(math.asin(full.v_up / full.airspeed), abs=1e-9)
     assert list(GUIDANCE_COLUMN) == list(GuidanceSample._fields)
+
+
+def test_tick_is_command_step_and_read_in_one_call() -> None:
+    """``tick`` gives exactly what ``set_controls``, ``step`` and ``guidance_sample`` give."""
+    one, two = Aircraft("c172x", FRAME), Aircraft("c172x", FRAME)
+    for aircraft in (one, two):
+        aircraft.trim(0.0, 0.0, 300.0, 0.3, 50.0)
+    c = one.trim_controls
+    for k in range(30):  # rolling, pitching, then throttle and aileron past their ranges
+        cmd = (c.aileron + 0.02 * k, c.elevator - 0.01 * k, c.rudder, c.throttle + 0.05 * k)
+        sample, lost = one.tick(*cmd, 12)
+        two.set_controls(*cmd)
+        assert two.step(12) == lost
+        assert sample == two.guidance_sample()
+        assert isinstance(sample, GuidanceSample)
+    assert one.fdm["fcs/throttle-cmd-norm"] == 1.0
+    lost = None
+    for _ in range(600):  # power off, stick back: the loss check sees the same loss
+        sample, lost = one.tick(c.aileron, -0.6, c.rudder, 0.0, 12)
+        two.set_controls(c.aileron, -0.6, c.rudder, 0.0)
+        assert two.step(12) == lost
+        assert sample == two.guidance_sample()
+        if lost is not None:
+            break
+    assert lost is not None
+    with pytest.raises(AircraftLost):
+        one.tick(c.aileron, -0.6, c.rudder, 0.0, 12)
