@@ -54,15 +54,20 @@ def shared_ocp(spec: OcpSettings) -> Ocp:
     if ocp is None:
         if len(_OCP_CACHE) >= OCP_CACHE_SIZE:
             _OCP_CACHE.pop(next(iter(_OCP_CACHE)))
-        ocp = _OCP_CACHE[spec] = build_ocp(
-            n_seg=spec.n_seg, per_seg=spec.per_seg, substeps=spec.substeps,
-            dense_substeps=spec.dense_substeps, bank_max=spec.bank_max,
-            bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
-            solver_options=_solver_options(spec, warm=False),
-            warm_options=_solver_options(spec, warm=True), solver=spec.solver,
-            compiled_in=cache_dir() if spec.compiled else None,
-        )  # fmt: skip
+        ocp = _OCP_CACHE[spec] = build_problem(spec)
     return ocp
+
+
+def build_problem(spec: OcpSettings) -> Ocp:
+    """Build the problem ``spec`` describes (a new one: :func:`shared_ocp` shares them)."""
+    return build_ocp(
+        n_seg=spec.n_seg, per_seg=spec.per_seg, substeps=spec.substeps,
+        dense_substeps=spec.dense_substeps, bank_max=spec.bank_max,
+        bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
+        solver_options=_solver_options(spec, warm=False),
+        warm_options=_solver_options(spec, warm=True), solver=spec.solver,
+        compiled_in=cache_dir() if spec.compiled else None,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -449,7 +454,7 @@ class TrajectoryGenerator:
                 lam_x=lam_x,
                 lam_g=lam_g,
             )
-            ref = self._reference(xs, us, problem, up)
+            ref = self._reference(w, problem, up)
         self.last = PlanInfo(
             status=status,
             iterations=iters,
@@ -561,11 +566,9 @@ class TrajectoryGenerator:
         """Hard limits at every node and control interval, to 1e-6 relative tolerance."""
         return within_limits(xs, us, self.limits)
 
-    def _reference(
-        self, xs: NDArray[np.float64], us: NDArray[np.float64], pr: _Problem, up: float
-    ) -> Reference:
-        """Dense reference at the RK4 substeps of the solved trajectory."""
-        dense = np.asarray(self.ocp.dense(xs, us, pr.h, self.wind), dtype=np.float64)
+    def _reference(self, w: NDArray[np.float64], pr: _Problem, up: float) -> Reference:
+        """Dense reference at the RK4 substeps of the solved trajectory ``w``."""
+        dense = self.ocp.dense_states(w, pr.h, self.wind)
         sub = self.settings.output_substeps
         t = pr.t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
         return _make_reference(t, dense, up, fallback=False, wind=self.wind)

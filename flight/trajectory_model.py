@@ -34,7 +34,7 @@ limit of a level turn, ``1 / cos(phi) <= n_max``, is a bank bound and is folded 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +74,10 @@ class Ocp:
     cruise speed, wind east, wind north]``. ``dense(X, U, H, W)`` returns the
     (NX, N*dense_substeps + 1) states of a finer RK4 from each node with that interval's control
     in wind ``W`` (2,) (the reference's samples).
+
+    :meth:`solve` and :meth:`dense_states` call the functions through CasADi buffers on numpy
+    memory (:func:`call_buffered`), the same evaluation without the conversions to and from
+    ``DM`` that a Python call makes (a quarter of a warm replan's time).
     """
 
     solver: ca.Function
@@ -88,6 +92,7 @@ class Ocp:
     perm_w: NDArray[np.int64] | None = None
     perm_g: NDArray[np.int64] | None = None
     sign_g: NDArray[np.float64] | None = None
+    _buffers: dict[str, FunctionBuffer] = field(default_factory=dict, init=False, repr=False)
 
     def solve(
         self, *, warm: bool, x0: NDArray[np.float64], p: NDArray[np.float64],
@@ -96,31 +101,51 @@ class Ocp:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], dict[str, Any]]:
         """Solve once; returns ``w``, ``lam_x``, ``lam_g`` in this layout and the solver stats.
 
-        ``warm`` picks the warm-start solver; ``lam_x0``/``lam_g0`` are used when both given.
+        ``warm`` picks the warm-start solver; ``lam_x0``/``lam_g0`` are used when both given
+        (else the multipliers start at 0, the solver's default).
         """
-        solver = self.warm_solver if warm else self.solver
+        buf = self._buffer("warm" if warm else "cold")
         pw, pg, sg = self.perm_w, self.perm_g, self.sign_g
         if pw is None or pg is None or sg is None:
-            args: dict[str, Any] = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": self.lbg,
-                                    "ubg": self.ubg}  # fmt: skip
-            if lam_x0 is not None and lam_g0 is not None:
-                args |= {"lam_x0": lam_x0, "lam_g0": lam_g0}
-            sol = solver(**args)
-            return (np.asarray(sol["x"], dtype=np.float64).ravel(),
-                    np.asarray(sol["lam_x"], dtype=np.float64).ravel(),
-                    np.asarray(sol["lam_g"], dtype=np.float64).ravel(), solver.stats())  # fmt: skip
-        args = {"x0": x0[pw], "p": p, "lbx": lbx[pw], "ubx": ubx[pw], "lbg": self.lbg[pg],
-                "ubg": self.ubg[pg]}  # fmt: skip
-        if lam_x0 is not None and lam_g0 is not None:
-            args |= {"lam_x0": lam_x0[pw], "lam_g0": lam_g0[pg] * sg}
-        sol = solver(**args)
+            if lam_x0 is None or lam_g0 is None:
+                lam_x0, lam_g0 = np.zeros(x0.size), np.zeros(self.lbg.size)
+            w, lam_x, lam_g = buf.call([x0, p, lbx, ubx, self.lbg, self.ubg, lam_x0, lam_g0])
+            return w, lam_x, lam_g, buf.stats()
+        if lam_x0 is None or lam_g0 is None:
+            lx0, lg0 = np.zeros(pw.size), np.zeros(pg.size)
+        else:
+            lx0, lg0 = lam_x0[pw], lam_g0[pg] * sg
+        x, lx, lg = buf.call([x0[pw], p, lbx[pw], ubx[pw], self.lbg[pg], self.ubg[pg], lx0, lg0])
         w = np.empty(pw.size)
         lam_x = np.empty(pw.size)
         lam_g = np.empty(pg.size)
-        w[pw] = np.asarray(sol["x"], dtype=np.float64).ravel()
-        lam_x[pw] = np.asarray(sol["lam_x"], dtype=np.float64).ravel()
-        lam_g[pg] = np.asarray(sol["lam_g"], dtype=np.float64).ravel() * sg
-        return w, lam_x, lam_g, solver.stats()
+        w[pw] = x
+        lam_x[pw] = lx
+        lam_g[pg] = lg * sg
+        return w, lam_x, lam_g, buf.stats()
+
+    def dense_states(
+        self, w: NDArray[np.float64], h: NDArray[np.float64], wind: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``dense`` of the states and controls in ``w``, interval lengths ``h`` (N,) s, ``wind``.
+
+        Returns (NX, N*dense_substeps + 1). (``w`` keeps X and U column-major, as ``dense``
+        takes them.)
+        """
+        nx_all, nu_all = NX * (self.n_int + 1), NU * self.n_int
+        (out,) = self._buffer("dense").call([w[:nx_all], w[nx_all : nx_all + nu_all], h, wind])
+        return out.reshape(-1, NX).T
+
+    def _buffer(self, role: str) -> FunctionBuffer:
+        """Return the buffer of the cold or warm solver or of ``dense`` (made on first use)."""
+        buf = self._buffers.get(role)
+        if buf is None:
+            if role == "dense":
+                buf = FunctionBuffer(self.dense, (0,))
+            else:  # x, lam_x, lam_g
+                buf = FunctionBuffer(self.warm_solver if role == "warm" else self.solver, (0, 3, 4))
+            self._buffers[role] = buf
+        return buf
 
     @property
     def n_int(self) -> int:
@@ -146,6 +171,46 @@ class Ocp:
     def waypoint_nodes(self) -> NDArray[np.int64]:
         """Node index at which each waypoint's box is imposed: (K,)."""
         return (np.arange(1, self.n_seg + 1) * self.per_seg).astype(np.int64)
+
+
+class FunctionBuffer:
+    """A CasADi function evaluated on numpy memory (``Function.buffer``), not through ``DM``.
+
+    The same evaluation as calling the function (its own memory, the same inputs), without
+    converting each input to a ``DM`` and each output back to an array. ``outputs``: the
+    indices of the outputs every call returns (the others are never bound, so not written).
+    """
+
+    def __init__(self, f: ca.Function, outputs: tuple[int, ...]) -> None:
+        self.f = f
+        self.outputs = outputs
+        self._buf, self._eval = f.buffer()
+        self._n_in = [int(f.nnz_in(i)) for i in range(f.n_in())]
+        self._n_out = [int(f.nnz_out(i)) for i in outputs]
+
+    def call(self, args: list[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
+        """Evaluate on ``args`` (every input, dense, column-major).
+
+        Returns the :attr:`outputs`, in that order, each as a new flat array.
+        """
+        if len(args) != len(self._n_in):
+            raise ValueError(f"{self.f.name()} takes {len(self._n_in)} inputs, got {len(args)}")
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in args]  # alive until _eval
+        for i, a in enumerate(ins):
+            if a.size != self._n_in[i]:
+                raise ValueError(f"{self.f.name()} input {i} ({self.f.name_in(i)}) takes "
+                                 f"{self._n_in[i]} values, got {a.size}")  # fmt: skip
+            # (CasADi's stub asks for a size too; the binding takes it from the buffer)
+            self._buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        res = [np.empty(n) for n in self._n_out]
+        for i, out in zip(self.outputs, res, strict=True):
+            self._buf.set_res(i, memoryview(out))  # type: ignore[call-arg, arg-type]
+        self._eval()
+        return res
+
+    def stats(self) -> dict[str, Any]:
+        """Return the statistics of the last evaluation (``Function.stats``)."""
+        return dict(self._buf.stats())
 
 
 def _rk4_substeps(x: ca.SX, u: ca.SX, h: ca.SX, wind: ca.SX, substeps: int) -> list[ca.SX]:

@@ -18,6 +18,7 @@ from flight.trajectory import (
     OcpSettings,
     TrajectoryGenerator,
     TrajectorySettings,
+    build_problem,
     shared_ocp,
 )
 
@@ -335,3 +336,55 @@ def test_generators_share_the_problem_their_frozen_settings_describe() -> None:
         spec.tol = 1.0  # type: ignore[misc]
     narrower = TrajectoryGenerator(ENV, dataclasses.replace(SETTINGS, bank_share=0.9))
     assert narrower.ocp is not a.ocp  # its cost is scaled by another bank limit
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "ipopt"])
+def test_buffered_solve_and_dense_equal_the_python_calls(solver: str) -> None:
+    """``Ocp.solve`` and ``Ocp.dense_states`` (CasADi buffers) give what calling through DM does."""
+    import casadi
+
+    from flight.trajectory_model import FunctionBuffer
+
+    if not casadi.has_nlpsol(solver):
+        pytest.skip(f"no {solver} in this casadi build")
+    gen = TrajectoryGenerator(ENV, dataclasses.replace(SETTINGS, solver=solver))
+    x0, wps = flyable_request(np.random.default_rng(3), gen.limits, 3)
+    gen.plan(0.0, *x0, wps)  # a solution to start the next solve from, multipliers included
+    prev = gen._prev
+    assert prev is not None
+    # a problem of its own: a fatrop memory's later solves depend on which bounds its first
+    # solve had (measured), so both ways of calling start from unused memory
+    ocp = build_problem(OcpSettings.of(gen.settings, gen.limits, solver))
+    lbx, ubx = gen._lbx.copy(), gen._ubx.copy()
+    lbx[:5] = ubx[:5] = x0
+    p = np.concatenate([np.diff(np.concatenate([[0.0], wps.time])), wps.position.ravel(),
+                        wps.tolerance, np.ones(3), [gen.v_ref], gen.wind])  # fmt: skip
+    pw, pg, sg = ocp.perm_w, ocp.perm_g, ocp.sign_g
+    for warm in (False, True):
+        lam = (prev.lam_x, prev.lam_g) if warm else (None, None)
+        w, lam_x, lam_g, st = ocp.solve(warm=warm, x0=prev.w, p=p, lbx=lbx, ubx=ubx,
+                                        lam_x0=lam[0], lam_g0=lam[1])  # fmt: skip
+        f = ocp.warm_solver if warm else ocp.solver
+        args = {"x0": prev.w, "p": p, "lbx": lbx, "ubx": ubx, "lbg": ocp.lbg, "ubg": ocp.ubg}
+        if warm:
+            args |= {"lam_x0": prev.lam_x, "lam_g0": prev.lam_g}
+        if pw is not None and pg is not None and sg is not None:
+            args = {k: v[pw] if k in ("x0", "lbx", "ubx", "lam_x0") else v for k, v in args.items()}
+            args |= {k: args[k][pg] for k in ("lbg", "ubg")}
+            if warm:
+                args["lam_g0"] = prev.lam_g[pg] * sg
+        sol = f(**args)
+        out = [np.asarray(sol[k]).ravel() for k in ("x", "lam_x", "lam_g")]
+        if pw is not None and pg is not None and sg is not None:
+            back = [np.empty_like(o) for o in out]
+            back[0][pw], back[1][pw], back[2][pg] = out[0], out[1], out[2] * sg
+            out = back
+        for a, b in zip((w, lam_x, lam_g), out, strict=True):
+            assert np.array_equal(a, b)
+        assert st["iter_count"] == f.stats()["iter_count"]
+    xs, us, _ = ocp.split(w)
+    h = np.repeat(np.diff(np.concatenate([[0.0], wps.time])) / ocp.per_seg, ocp.per_seg)
+    dense = np.asarray(ocp.dense(xs, us, h, gen.wind))
+    assert np.array_equal(ocp.dense_states(w, h, gen.wind), dense)
+    with pytest.raises(ValueError, match=r"input 0 .* takes 65 values, got 64"):
+        FunctionBuffer(ocp.dense, (0,)).call([np.zeros(64), us.T.ravel(), h, gen.wind])
