@@ -93,10 +93,10 @@ def track_report(flown: FlownTrack, reference: Reference | None, envelope: Envel
     if reference is not None:
         dist, timing = cross_track(flown, reference)
         if dist.size:
-            p50, p95 = (float(x) for x in np.percentile(dist, [50, 95]))
-            dmax = float(dist.max())
-            tp95 = float(np.percentile(np.abs(timing), 95))
-            tmax = float(np.abs(timing).max())
+            # both rows in one call: each row's percentiles are those of a call of its own
+            err = np.stack([dist, np.abs(timing)])
+            (p50, _), (p95, tp95) = np.percentile(err, [50, 95], axis=1).tolist()
+            dmax, tmax = err.max(axis=1).tolist()
     return TrackReport(
         max_bank_rad=float(np.abs(flown.bank).max()),
         bank_limit_rad=envelope.usable_bank_rad,

@@ -209,12 +209,9 @@ class VehicleStack:
 
 def _track_report(track: FlownTrack, ref: Reference, envelope: Envelope) -> dict[str, float]:
     """``flight.checks.track_report`` of a flown step as a plain dict of its numeric fields."""
-    import dataclasses
-
     from flight.checks import track_report
 
-    report = track_report(track, ref, envelope)
-    return {f.name: float(getattr(report, f.name)) for f in dataclasses.fields(report)}
+    return {k: float(v) for k, v in vars(track_report(track, ref, envelope)).items()}
 
 
 def _cut(ref: Reference, t0: float, t1: float) -> dict[str, NDArray[np.float64]]:

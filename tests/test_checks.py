@@ -65,3 +65,24 @@ def test_too_short_track_is_rejected() -> None:
     one = np.zeros(1)
     with pytest.raises(ValueError, match="at least 2"):
         track_report(_track(one, one, one, one, one, one, one), None, ENV)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_report_percentiles_are_those_of_each_error_alone(seed: int) -> None:
+    """The report's cross-track and timing figures equal numpy's on each error series alone."""
+    rng = np.random.default_rng(seed)
+    ref = _straight_reference()
+    n = int(rng.integers(2, 300))
+    t = np.sort(rng.uniform(-1.0, 11.0, n))
+    flown = _track(t, rng.normal(0.0, 5.0, n), 50.0 * t + rng.normal(0.0, 30.0, n),
+                   np.zeros(n), np.zeros(n), np.full(n, 50.0), np.ones(n))  # fmt: skip
+    dist, timing = cross_track(flown, ref)
+    report = track_report(flown, ref, ENV)
+    if not dist.size:
+        assert math.isnan(report.cross_track_p50_m)
+        return
+    p50, p95 = np.percentile(dist, [50, 95])
+    assert (report.cross_track_p50_m, report.cross_track_p95_m) == (p50, p95)
+    assert report.cross_track_max_m == dist.max()
+    assert report.timing_p95_s == np.percentile(np.abs(timing), 95)
+    assert report.timing_max_s == np.abs(timing).max()
