@@ -404,27 +404,21 @@ class _Segments:
                                   rate_lim)  # fmt: skip
         extra = max(until_s - float(t[-1]), 0.0) + 60.0
         go = _end_ground_speed(reference) * extra
-        e = np.append(reference.east, reference.east[-1] + go * math.sin(psi[-1]))
-        n = np.append(reference.north, reference.north[-1] + go * math.cos(psi[-1]))
-        u = np.append(reference.up, reference.up[-1])
-        t = np.append(t, t[-1] + extra)
-        psi = np.append(psi, psi[-1])
-        v = np.append(v, v[-1])
-        tb = np.tan(np.append(phi, 0.0))
-        de, dn, dt = np.diff(e), np.diff(n), np.diff(t)
+        k = t.size
+        # rows t, e, n, u, psi, v, tb, each with the extra sample; differences in one call
+        rows = np.empty((7, k + 1))
+        rows[:6, :k] = t, reference.east, reference.north, reference.up, psi, v
+        rows[:6, k] = (t[-1] + extra, reference.east[-1] + go * math.sin(psi[-1]),
+                       reference.north[-1] + go * math.cos(psi[-1]), reference.up[-1], psi[-1],
+                       v[-1])  # fmt: skip
+        rows[6] = np.tan(np.append(phi, 0.0))
+        d = np.diff(rows, axis=1)
+        de, dn, dt = d[1], d[2], d[0]
         seg2 = de * de + dn * dn
-        with np.errstate(divide="ignore"):
-            inv_dt = np.where(dt > 0.0, 1.0 / dt, 0.0)
-            inv_seg2 = np.where(seg2 > 0.0, 1.0 / seg2, 0.0)
-        self.t, self.e, self.n, self.u = t.tolist(), e.tolist(), n.tolist(), u.tolist()
-        self.psi, self.v, self.tb = psi.tolist(), v.tolist(), tb.tolist()
-        self.de, self.dn, self.dt, self.dpsi = (
-            de.tolist(),
-            dn.tolist(),
-            dt.tolist(),
-            np.diff(psi).tolist(),
-        )
-        self.dtb, self.du, self.dv = np.diff(tb).tolist(), np.diff(u).tolist(), np.diff(v).tolist()
+        inv_dt = np.divide(1.0, dt, out=np.zeros_like(dt), where=dt > 0.0)
+        inv_seg2 = np.divide(1.0, seg2, out=np.zeros_like(seg2), where=seg2 > 0.0)
+        self.t, self.e, self.n, self.u, self.psi, self.v, self.tb = rows.tolist()
+        self.dt, self.de, self.dn, self.du, self.dpsi, self.dv, self.dtb = d.tolist()
         self.inv_dt, self.inv_seg2 = inv_dt.tolist(), inv_seg2.tolist()
 
 
