@@ -359,9 +359,11 @@ class TrajectoryGenerator:
     def clip_state(self, bank: float, airspeed: float) -> tuple[float, float]:
         """Clip an initial bank (rad) and airspeed (m/s) into the envelope the optimiser uses."""
         lim = self.limits
+        b_hi, v_lo, v_hi = lim.bank_max_rad, lim.v_lo_mps, lim.v_hi_mps
+        # each exactly np.clip(x, lo, hi) for these nonzero bounds, NaN passing through
         return (
-            float(np.clip(bank, -lim.bank_max_rad, lim.bank_max_rad)),
-            float(np.clip(airspeed, lim.v_lo_mps, lim.v_hi_mps)),
+            float(-b_hi if bank < -b_hi else (b_hi if bank > b_hi else bank)),
+            float(v_lo if airspeed < v_lo else (v_hi if airspeed > v_hi else airspeed)),
         )
 
     def plan(
@@ -662,8 +664,9 @@ def _interp_rows(
     """Each row of ``vals`` (r, len(t_old)) interpolated at ``t_new``; 0 past ``t_old[-1]``."""
     out = np.zeros((vals.shape[0], t_new.size))
     inside = np.asarray(t_new <= t_old[-1] + 1e-9)
+    t_in = t_new[inside]
     for i in range(vals.shape[0]):
-        out[i, inside] = np.interp(t_new[inside], t_old, vals[i])
+        out[i, inside] = np.interp(t_in, t_old, vals[i])
     return out
 
 
@@ -704,13 +707,13 @@ def within_limits(
     lim = limits
     k = 1.0 + rel_tol
     return bool(
-        np.all(np.isfinite(xs))
-        and np.all(np.isfinite(us))
-        and np.all(np.abs(xs[3]) <= lim.bank_max_rad * k)
-        and np.all(xs[4] >= lim.v_lo_mps / k)
-        and np.all(xs[4] <= lim.v_hi_mps * k)
-        and np.all(np.abs(us[0]) <= lim.bank_rate_max_rad_s * k)
-        and np.all(np.abs(us[1]) <= lim.accel_max_mps2 * k)
+        np.isfinite(xs).all()
+        and np.isfinite(us).all()
+        and (np.abs(xs[3]) <= lim.bank_max_rad * k).all()
+        and (xs[4] >= lim.v_lo_mps / k).all()
+        and (xs[4] <= lim.v_hi_mps * k).all()
+        and (np.abs(us[0]) <= lim.bank_rate_max_rad_s * k).all()
+        and (np.abs(us[1]) <= lim.accel_max_mps2 * k).all()
     )
 
 
