@@ -27,3 +27,11 @@ def available_models(aircraft_dir: str | os.PathLike[str] | None = None) -> list
     if not root.is_dir():
         return []
     return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").is_file())
+
+
+def has_model(model: str, aircraft_dir: str | os.PathLike[str] | None = None) -> bool:
+    """Whether ``model`` is one of :func:`available_models` (one file check, not a listing)."""
+    if model in ("", ".", "..") or "/" in model or os.sep in model:
+        return False  # never the name of a folder entry
+    root = Path(aircraft_dir) if aircraft_dir is not None else bundled_aircraft_dir()
+    return (root / model / f"{model}.xml").is_file()

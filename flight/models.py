@@ -20,7 +20,7 @@ from pathlib import Path
 
 import jsbsim
 
-from flight.catalog import available_models
+from flight.catalog import available_models, has_model
 
 FT = 0.3048
 """Metres per foot."""
@@ -81,12 +81,10 @@ def make_fdm(
 
     Raises UnknownModelError (listing the available models) for an unknown name.
     """
-    names = available_models(aircraft_dir)
     where = str(aircraft_dir) if aircraft_dir is not None else "the jsbsim package"
-    if model not in names:
-        raise UnknownModelError(
-            f"unknown aircraft model {model!r} in {where}; available: {', '.join(names)}"
-        )
+    if not has_model(model, aircraft_dir):
+        raise UnknownModelError(f"unknown aircraft model {model!r} in {where}; available: "
+                                f"{', '.join(available_models(aircraft_dir))}")  # fmt: skip
     if not rate_hz > 0:
         raise ValueError(f"rate_hz must be positive, got {rate_hz}")
     with silenced():

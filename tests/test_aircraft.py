@@ -1,5 +1,6 @@
 import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -162,3 +163,19 @@ def test_tick_is_command_step_and_read_in_one_call() -> None:
     assert lost is not None
     with pytest.raises(AircraftLost):
         one.tick(c.aileron, -0.6, c.rudder, 0.0, 12)
+
+
+def test_has_model_agrees_with_the_listing(tmp_path: Path) -> None:
+    """One file check says what the folder listing says, bundled models and a folder of ours."""
+    from flight.catalog import available_models, has_model
+
+    names = available_models()
+    assert "c172x" in names and all(has_model(m) for m in names)
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "mine.xml").write_text("<fdm_config/>")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "loose.xml").write_text("<fdm_config/>")
+    assert available_models(tmp_path) == ["mine"]
+    for name in ("mine", "empty", "loose", "", ".", "..", "mine/../mine", "c172x"):
+        assert has_model(name, tmp_path) == (name in available_models(tmp_path)), name
+    assert not has_model("c172x", tmp_path / "missing")
