@@ -136,6 +136,10 @@ class Ocp:
         (out,) = self._buffer("dense").call([w[:nx_all], w[nx_all : nx_all + nu_all], h, wind])
         return out.reshape(-1, NX).T
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle without the buffers (bound to this process's memory; made again on use)."""
+        return {k: v for k, v in self.__dict__.items() if k != "_buffers"} | {"_buffers": {}}
+
     def _buffer(self, role: str) -> FunctionBuffer:
         """Return the buffer of the cold or warm solver or of ``dense`` (made on first use)."""
         buf = self._buffers.get(role)

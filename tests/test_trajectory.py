@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -386,5 +387,7 @@ def test_buffered_solve_and_dense_equal_the_python_calls(solver: str) -> None:
     h = np.repeat(np.diff(np.concatenate([[0.0], wps.time])) / ocp.per_seg, ocp.per_seg)
     dense = np.asarray(ocp.dense(xs, us, h, gen.wind))
     assert np.array_equal(ocp.dense_states(w, h, gen.wind), dense)
+    back = pickle.loads(pickle.dumps(ocp))  # its buffers stay behind; the copy makes its own
+    assert np.array_equal(back.dense_states(w, h, gen.wind), dense)
     with pytest.raises(ValueError, match=r"input 0 .* takes 65 values, got 64"):
         FunctionBuffer(ocp.dense, (0,)).call([np.zeros(64), us.T.ravel(), h, gen.wind])
