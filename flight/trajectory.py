@@ -54,15 +54,20 @@ def shared_ocp(spec: OcpSettings) -> Ocp:
     if ocp is None:
         if len(_OCP_CACHE) >= OCP_CACHE_SIZE:
             _OCP_CACHE.pop(next(iter(_OCP_CACHE)))
-        ocp = _OCP_CACHE[spec] = build_ocp(
-            n_seg=spec.n_seg, per_seg=spec.per_seg, substeps=spec.substeps,
-            dense_substeps=spec.dense_substeps, bank_max=spec.bank_max,
-            bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
-            solver_options=_solver_options(spec, warm=False),
-            warm_options=_solver_options(spec, warm=True), solver=spec.solver,
-            compiled_in=cache_dir() if spec.compiled else None,
-        )  # fmt: skip
+        ocp = _OCP_CACHE[spec] = build_problem(spec)
     return ocp
+
+
+def build_problem(spec: OcpSettings) -> Ocp:
+    """Build the problem ``spec`` describes (a new one: :func:`shared_ocp` shares them)."""
+    return build_ocp(
+        n_seg=spec.n_seg, per_seg=spec.per_seg, substeps=spec.substeps,
+        dense_substeps=spec.dense_substeps, bank_max=spec.bank_max,
+        bank_rate_max=spec.bank_rate_max, accel_max=spec.accel_max, weights=spec.weights,
+        solver_options=_solver_options(spec, warm=False),
+        warm_options=_solver_options(spec, warm=True), solver=spec.solver,
+        compiled_in=cache_dir() if spec.compiled else None,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -354,9 +359,11 @@ class TrajectoryGenerator:
     def clip_state(self, bank: float, airspeed: float) -> tuple[float, float]:
         """Clip an initial bank (rad) and airspeed (m/s) into the envelope the optimiser uses."""
         lim = self.limits
+        b_hi, v_lo, v_hi = lim.bank_max_rad, lim.v_lo_mps, lim.v_hi_mps
+        # each exactly np.clip(x, lo, hi) for these nonzero bounds, NaN passing through
         return (
-            float(np.clip(bank, -lim.bank_max_rad, lim.bank_max_rad)),
-            float(np.clip(airspeed, lim.v_lo_mps, lim.v_hi_mps)),
+            float(-b_hi if bank < -b_hi else (b_hi if bank > b_hi else bank)),
+            float(v_lo if airspeed < v_lo else (v_hi if airspeed > v_hi else airspeed)),
         )
 
     def plan(
@@ -449,7 +456,7 @@ class TrajectoryGenerator:
                 lam_x=lam_x,
                 lam_g=lam_g,
             )
-            ref = self._reference(xs, us, problem, up)
+            ref = self._reference(w, problem, up)
         self.last = PlanInfo(
             status=status,
             iterations=iters,
@@ -561,11 +568,9 @@ class TrajectoryGenerator:
         """Hard limits at every node and control interval, to 1e-6 relative tolerance."""
         return within_limits(xs, us, self.limits)
 
-    def _reference(
-        self, xs: NDArray[np.float64], us: NDArray[np.float64], pr: _Problem, up: float
-    ) -> Reference:
-        """Dense reference at the RK4 substeps of the solved trajectory."""
-        dense = np.asarray(self.ocp.dense(xs, us, pr.h, self.wind), dtype=np.float64)
+    def _reference(self, w: NDArray[np.float64], pr: _Problem, up: float) -> Reference:
+        """Dense reference at the RK4 substeps of the solved trajectory ``w``."""
+        dense = self.ocp.dense_states(w, pr.h, self.wind)
         sub = self.settings.output_substeps
         t = pr.t0 + np.concatenate([[0.0], np.cumsum(np.repeat(pr.h / sub, sub))])
         return _make_reference(t, dense, up, fallback=False, wind=self.wind)
@@ -659,8 +664,9 @@ def _interp_rows(
     """Each row of ``vals`` (r, len(t_old)) interpolated at ``t_new``; 0 past ``t_old[-1]``."""
     out = np.zeros((vals.shape[0], t_new.size))
     inside = np.asarray(t_new <= t_old[-1] + 1e-9)
+    t_in = t_new[inside]
     for i in range(vals.shape[0]):
-        out[i, inside] = np.interp(t_new[inside], t_old, vals[i])
+        out[i, inside] = np.interp(t_in, t_old, vals[i])
     return out
 
 
@@ -701,13 +707,13 @@ def within_limits(
     lim = limits
     k = 1.0 + rel_tol
     return bool(
-        np.all(np.isfinite(xs))
-        and np.all(np.isfinite(us))
-        and np.all(np.abs(xs[3]) <= lim.bank_max_rad * k)
-        and np.all(xs[4] >= lim.v_lo_mps / k)
-        and np.all(xs[4] <= lim.v_hi_mps * k)
-        and np.all(np.abs(us[0]) <= lim.bank_rate_max_rad_s * k)
-        and np.all(np.abs(us[1]) <= lim.accel_max_mps2 * k)
+        np.isfinite(xs).all()
+        and np.isfinite(us).all()
+        and (np.abs(xs[3]) <= lim.bank_max_rad * k).all()
+        and (xs[4] >= lim.v_lo_mps / k).all()
+        and (xs[4] <= lim.v_hi_mps * k).all()
+        and (np.abs(us[0]) <= lim.bank_rate_max_rad_s * k).all()
+        and (np.abs(us[1]) <= lim.accel_max_mps2 * k).all()
     )
 
 
