@@ -209,7 +209,15 @@ class FunctionBuffer:
         res = [np.empty(n) for n in self._n_out]
         for i, out in zip(self.outputs, res, strict=True):
             self._buf.set_res(i, memoryview(out))  # type: ignore[call-arg, arg-type]
-        self._eval()
+        try:
+            self._eval()
+        except SystemError as err:
+            # a signal handler raised (Ctrl-C, or SIGTERM handled as it) while the solver ran:
+            # the binding returns with that exception pending and Python wraps it; raise it
+            cause = err.__cause__ or err.__context__
+            if cause is None:
+                raise
+            raise cause from None
         return res
 
     def stats(self) -> dict[str, Any]:
