@@ -10,6 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from flight import trajectory
 from flight.envelope import Envelope
 from flight.routes import turn_route
 from flight.solver_cache import cache_dir, compiled_nlpsol, solver_key
@@ -80,6 +81,10 @@ def test_cache_dir_follows_the_environment(monkeypatch: pytest.MonkeyPatch, tmp_
 
 
 def test_compiled_generator_plans_the_same_references() -> None:
+    # both generators start from solvers never used before: a fatrop solver's later solves
+    # depend on the bound pattern of its first, and the per-process cache of built problems
+    # would otherwise hand this test a solver other tests (test_trajectory.py) have used
+    trajectory._OCP_CACHE.clear()
     settings = TrajectorySettings(time_budget_s=2.0, bank_share=1.0)
     route = turn_route(np.asarray([0, 1, 0, -1, -1, 0, 1]), 250.0, 250.0 / 35.0)
     refs = []
