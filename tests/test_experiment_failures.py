@@ -78,6 +78,17 @@ def stamps(out: Path) -> dict[str, int]:
     return {p.parent.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*/summary.json")}
 
 
+def policy_module(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, name: str, source: str) -> None:
+    """Write module ``name`` with ``source`` under ``tmp_path`` and make it importable.
+
+    Forked pool workers inherit the path.
+    """
+    modules = tmp_path / "modules"
+    modules.mkdir(exist_ok=True)
+    (modules / f"{name}.py").write_text(source, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(modules))
+
+
 @pytest.mark.parametrize("workers", [2, 1])
 def test_a_failed_run_is_recorded_and_the_others_go_on(tmp_path: Path, workers: int) -> None:
     path = experiment(tmp_path / "exp", {"greedy": "", "broken": FAILS_AT_FIRST_DECISION,
@@ -145,12 +156,9 @@ def test_a_transient_failure_is_retried_and_then_complete(
     assert failed["status"] == "failed" and failed["error_type"] == "ScenarioError"
     assert f"ModuleNotFoundError: No module named '{FLAKY_MODULE}'" in failed["error"]
     assert [r["status"] for r in rows(out / "runs.csv")] == ["complete"] * 2 + ["failed"] * 2
-    modules = tmp_path / "modules"
-    modules.mkdir()
-    (modules / f"{FLAKY_MODULE}.py").write_text(
-        "import numpy as np\n\n\ndef first_allowed(obs, agent, rng):\n"
-        '    return int(np.flatnonzero(obs["action_mask"])[0])\n', encoding="utf-8")
-    monkeypatch.syspath_prepend(str(modules))  # the module is importable now
+    policy_module(tmp_path, monkeypatch, FLAKY_MODULE,  # the module is importable now
+                  "import numpy as np\n\n\ndef first_allowed(obs, agent, rng):\n"
+                  '    return int(np.flatnonzero(obs["action_mask"])[0])\n')
     before = stamps(out)
     run_experiment(path, out=out, progress_bar=False)
     after = stamps(out)
@@ -164,11 +172,8 @@ def test_a_transient_failure_is_retried_and_then_complete(
 
 def test_a_worker_that_dies_fails_only_its_run(tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
-    modules = tmp_path / "modules"
-    modules.mkdir()
-    (modules / "uavsearch_test_dying_policy.py").write_text(
-        "import os\n\n\ndef die(obs, agent, rng):\n    os._exit(3)\n", encoding="utf-8")
-    monkeypatch.syspath_prepend(str(modules))  # forked workers inherit it
+    policy_module(tmp_path, monkeypatch, "uavsearch_test_dying_policy",
+                  "import os\n\n\ndef die(obs, agent, rng):\n    os._exit(3)\n")
     path = experiment(tmp_path / "exp", {
         "greedy": "", "dies": BROKEN % "uavsearch_test_dying_policy:die",
         "again": '{ "team.count" = 2 }'}, workers=2)
@@ -207,11 +212,8 @@ def test_run_statuses_are_in_the_table_and_counted(tmp_path: Path) -> None:
 
 def test_ctrl_c_in_a_run_still_stops_the_experiment(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    modules = tmp_path / "modules"
-    modules.mkdir()
-    (modules / "uavsearch_test_ctrl_c_policy.py").write_text(
-        "def press(obs, agent, rng):\n    raise KeyboardInterrupt\n", encoding="utf-8")
-    monkeypatch.syspath_prepend(str(modules))
+    policy_module(tmp_path, monkeypatch, "uavsearch_test_ctrl_c_policy",
+                  "def press(obs, agent, rng):\n    raise KeyboardInterrupt\n")
     path = experiment(tmp_path / "exp", {
         "greedy": "", "stop": BROKEN % "uavsearch_test_ctrl_c_policy:press"}, workers=1)
     with pytest.raises(KeyboardInterrupt):
