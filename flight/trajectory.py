@@ -36,6 +36,8 @@ from flight.solver_cache import cache_dir
 from flight.trajectory_model import NU, NX, Ocp, OcpWeights, build_ocp
 
 TWO_PI = 2.0 * math.pi
+PAD_MIN_LEG_M = 1.0
+"""A first leg shorter than this (m) is padded along the current heading instead."""
 
 
 _OCP_CACHE: dict[OcpSettings, Ocp] = {}
@@ -88,9 +90,10 @@ class TrajectorySettings:
     barrier parameter of a warm-started ipopt solve (adaptive barrier thereafter).
     ``pad_weight``: weight (relative to a real waypoint's 1) of the boxes that pad a horizon
     when fewer than ``horizon_waypoints`` waypoints are known: each continues the last known leg
-    straight, one more leg at the same pace, with the last known tolerance, so the last known
-    box is reached heading on and turn-ready instead of in whatever state ends the horizon
-    cheapest (the flown loop at q = 1 knows only two cells ahead). ``bank_share``: share of the
+    (with one waypoint, the leg from the aircraft) straight, one more leg at the same pace, with
+    the last known tolerance, so the last known box is reached heading on and turn-ready instead
+    of in whatever state ends the horizon cheapest (the flown loop at q = 1 knows only two cells
+    ahead). ``bank_share``: share of the
     envelope's usable bank the reference may use (default 0.85); the rest is left to the
     tracking guidance, whose bank command saturates at ``AutopilotGains.bank_share`` (0.95) of
     the usable bank, so that the flown bank stays within the envelope. Size cells for the
@@ -482,13 +485,15 @@ class TrajectoryGenerator:
         wgt = np.ones(k)
         n_real = sel.size
         if n_real < k:
-            # Pad with low-weight boxes continuing the last leg straight (or the current heading):
-            # a terminal guide, so the last known box is reached heading on, not at any state.
+            # Pad with low-weight boxes continuing the last leg straight, at its pace: a terminal
+            # guide, so the last known box is reached heading on, not at any state. With one
+            # waypoint the leg starts at the aircraft; a pad along the current heading at v_ref
+            # pace instead asked a fast aircraft to slow down, and the pads' quadratic slack then
+            # outweighed the real box (a plan 4 m outside a box it could reach).
             last_t = times[-1]
             step = float(times[-1] - (times[-2] if n_real > 1 else t0))
-            if n_real > 1:
-                vec = pos[-1] - pos[-2]
-            else:
+            vec = pos[-1] - (pos[-2] if n_real > 1 else x0[:2])
+            if n_real == 1 and float(np.hypot(*vec)) < PAD_MIN_LEG_M:
                 vec = self.v_ref * step * np.array([math.sin(x0[2]), math.cos(x0[2])])
             extra = np.arange(1, k - n_real + 1)
             times = np.concatenate([times, last_t + step * extra])

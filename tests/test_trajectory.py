@@ -121,10 +121,11 @@ def test_random_flyable_requests_respect_envelope_and_boxes(
     assert ref.t[0] == 0.0 and ref.east[0] == x0[0] and ref.north[0] == x0[1]
 
 
-@pytest.mark.xfail(strict=True, reason="known miss, not yet fixed: the plan (no fallback) passes "
-                   "24.0 m from the waypoint of a 20.0 m box at t = 6.26 s; found by the property "
-                   "test above at random")
-def test_a_known_request_whose_plan_misses_its_box(gen: TrajectoryGenerator) -> None:
+def test_a_lone_waypoint_ahead_of_a_fast_aircraft_is_reached(gen: TrajectoryGenerator) -> None:
+    """A plan reaches a lone box ahead of an aircraft faster than v_ref (seed from hypothesis).
+
+    The pads once ran along the start heading at v_ref pace: the plan passed 4 m outside the box.
+    """
     gen.reset()
     x0, wps = flyable_request(np.random.default_rng(1_101_184_730), gen.limits, 1)
     ref = gen.plan(0.0, *x0, wps)
