@@ -22,6 +22,7 @@ import resource
 import shutil
 import signal
 import tempfile
+import time
 import tomllib
 from collections import Counter
 from collections.abc import Iterator
@@ -30,10 +31,12 @@ from types import FrameType
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from toml_writer import dump_toml
 
+import bridge.config.scenario as scenario_module
 from bridge.cli.main import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -44,6 +47,10 @@ CASES = 400
 """Cases generated per run (at least 300, the issue's figure)."""
 CASE_SECONDS = 30
 """Time limit of one case (a refusal takes milliseconds, a grid run of 5 steps well under 3 s)."""
+FUZZ_WORK_BUDGET = 3e10
+"""The work budget the cases are checked against (about 3 s, :data:`~bridge.config.limits.
+OPS_PER_SECOND`): the real one admits runs of many minutes (10**6 steps of a small grid), which
+a fuzz case must not be; a case over it is refused, naming the field, as any other."""
 PEAK_BYTES = 3 * 2**30
 """Largest peak resident memory of the test process (the run budget is 2 GiB)."""
 
@@ -198,8 +205,12 @@ def cases(draw: st.DrawFn, masks: list[Path]) -> tuple[dict[str, Any], str]:
     return data, draw(st.sampled_from(["toml", "toml", "toml", "json"]))
 
 
-def test_mutated_scenarios_keep_the_exit_contract(tmp_path: Path) -> None:
+def test_mutated_scenarios_keep_the_exit_contract(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(scenario_module, "WORK_BUDGET", FUZZ_WORK_BUDGET)
     figures: Counter[str] = Counter()
+    slowest: list[tuple[float, str, str]] = []  # (seconds, command, scenario), slowest first
     masks = _masks(tmp_path / "masks")
 
     @settings(max_examples=CASES, deadline=None, database=None, derandomize=True,
@@ -215,13 +226,20 @@ def test_mutated_scenarios_keep_the_exit_contract(tmp_path: Path) -> None:
                 ["run", str(path), "--out", str(work / "out"), "--quiet"]
                 + ([] if plots == 0 else ["--no-plots"]))
         out, err = io.StringIO(), io.StringIO()
+        started = time.monotonic()
         try:
             with time_limit(CASE_SECONDS), contextlib.redirect_stdout(out), \
                     contextlib.redirect_stderr(err):
                 status = main(argv)
         finally:
             shutil.rmtree(work, ignore_errors=True)
+        took = time.monotonic() - started
+        slowest.append((took, argv[0], json.dumps(data)[:400]))
+        slowest.sort(reverse=True)
+        del slowest[3:]
         text = err.getvalue()
+        # A timeout raised inside a C call (a CasADi solve) can come back as an ordinary error.
+        assert took < CASE_SECONDS, f"case ran over {CASE_SECONDS} s ({took:.1f} s): {argv} {text}"
         lines = text.strip().splitlines()
         figures["cases"] += 1
         figures["flight cases (validate)" if flown else "grid cases (run)"] += 1
@@ -241,6 +259,7 @@ def test_mutated_scenarios_keep_the_exit_contract(tmp_path: Path) -> None:
 
     one()
     print("\nfuzz figures:", dict(figures))
+    print("slowest cases:", *(f"{t:.1f} s {cmd} {text}" for t, cmd, text in slowest), sep="\n  ")
     assert figures["cases"] >= 300
     assert figures["refused (2)"] > 0 and figures["ran"] > 0
     assert figures["failed (1)"] == 0, dict(figures)

@@ -17,7 +17,13 @@ import pytest
 from toml_writer import dump_toml
 
 from bridge.cli.main import main
-from bridge.config.limits import MEMORY_BUDGET_BYTES, RunSize, run_cost
+from bridge.config.limits import (
+    MEMORY_BUDGET_BYTES,
+    OPS_PER_SECOND,
+    WORK_BUDGET,
+    RunSize,
+    run_cost,
+)
 from flight.catalog import available_models
 from flight.envelope import SUPPORTED_MODELS, UNTRIMMED_MODELS, measure_trim_range
 
@@ -109,6 +115,25 @@ def test_a_run_too_big_for_memory_names_the_field_that_dominates(
     path.write_text(dump_toml(data))
     line = refusal(capsys, ["run", str(path), "--quiet"])
     assert re.search(r"learning\.lm\.window = 1000: expected a run that fits in 2\.0 GiB", line)
+
+
+@pytest.mark.parametrize(("base", "steps"), [("quickstart", 100_000), ("paper-flight", 20_000)])
+def test_a_flown_run_of_days_is_refused_naming_its_steps(
+    base: str, steps: int, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A flown step is seconds of JSBSim per aircraft: 10**5 of them are days, not a run."""
+    path = tmp_path / "long.toml"
+    path.write_text(dump_toml(shipped(base, steps)))
+    line = refusal(capsys, ["validate", str(path)])
+    assert re.search(rf"steps = {steps}: expected a run of at most 1e\+13 operations, about "
+                     r"17 min \(estimated .*, flight ", line), line
+
+
+def test_the_work_estimate_counts_the_cost_of_a_step_whatever_the_size() -> None:
+    """A million steps of a small grid take minutes (0.2-0.3 ms each), not seconds."""
+    small = RunSize(flyable_cells=468, searched_cells=384, vehicles=10, steps=10**6)
+    seconds = run_cost(small).operations / OPS_PER_SECOND
+    assert 200 < seconds < WORK_BUDGET / OPS_PER_SECOND
 
 
 def test_the_estimate_admits_the_paper_setting_and_refuses_what_cannot_fit() -> None:

@@ -66,8 +66,15 @@ MAX_DEPTH = 8
 MEMORY_BUDGET_BYTES = 2 * 2**30
 """Estimated memory a run may use (this machine has 2 cores, shared, and about 20 GB free)."""
 
+OPS_PER_SECOND = 1e10
+"""The rate (operations per second, one core of this machine) the work estimate counts in."""
+
 WORK_BUDGET = 1e13
-"""Estimated elementary operations a run may take (about 10-20 minutes on this machine)."""
+"""Estimated elementary operations a run may take (about 17 minutes on this machine)."""
+
+AIRSPEED_GUESS_MPS = 30.0
+"""Airspeed a flown run's work is estimated at when the scenario leaves it to the aircraft (a
+slow light aircraft's: faster ones fly their cells in less time, so the estimate is high)."""
 
 VIABILITY_BYTES_PER_CELL = 1500
 """Memory of the viable-set iteration per flyable cell (1.4 kB measured, rounded up)."""
@@ -87,6 +94,7 @@ class RunSize:
     learner_samples: int = 0
     hidden: int = 0
     iterations: int = 0
+    aircraft_seconds: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -113,8 +121,12 @@ def run_cost(size: RunSize) -> RunCost:
     Memory: the viable set (1.5 kB per flyable cell), maps (100 B per cell), the team (1 kB per
     vehicle), a flown run's per-vehicle look table ``(n, lx, ly)`` and footprint offsets, the
     learner's windows and Levenberg-Marquardt Jacobians ``(G, W, P)`` and ``P x P`` systems.
-    Work per step: about 20 operations per cell, 2000 per vehicle, and the learner's
-    ``iterations * G * (2 W P**2 + P**3)`` flops.
+    Work, in operations at :data:`OPS_PER_SECOND`, rounded up from grid runs timed on this
+    machine: per step 3e6 (0.2-0.3 ms of Python whatever the size), 50 per flyable cell (5 ns:
+    a 200 x 200 area adds 0.2 ms), 5e4 per vehicle (4 us: 150 vehicles add 0.5 ms), the
+    learner's ``iterations * G * (2 W P**2 + P**3)`` flops (a DL step of the paper setting
+    measured 8.6 ms against 5.7 estimated); a flown run adds 2e7 per aircraft-second (bare
+    JSBSim at 120 Hz plus the closed loop's 1.35: about 1.7 ms of CPU per aircraft-second).
     """
     p = 8 * size.hidden + 1 if size.hidden else 0
     nets = 3 * size.learner_sets
@@ -128,10 +140,12 @@ def run_cost(size: RunSize) -> RunCost:
         "learner": 8.0 * (40 * size.learner_samples + 4 * nets * per_net * p + 3 * nets * p * p),
     }
     work = {
-        "map": 20.0 * size.flyable_cells * size.steps,
-        "team": 2000.0 * size.vehicles * size.steps,
+        "step": 3e6 * size.steps,
+        "map": 50.0 * size.flyable_cells * size.steps,
+        "team": 5e4 * size.vehicles * size.steps,
         "learner": float(size.iterations) * nets * (2 * per_net * p * p + p**3) * size.steps,
         "sensing": 10.0 * size.vehicles * size.footprint_cells * size.steps if size.flown else 0,
+        "flight": 2e7 * size.aircraft_seconds,
     }
     return RunCost(memory, work)
 

@@ -50,6 +50,7 @@ from bridge.config.errors import (
 from bridge.config.files import check_regular, one_line, read_document, shorten
 from bridge.config.flight import MAX_ALTITUDE_M, FlightSpec, Number
 from bridge.config.limits import (
+    AIRSPEED_GUESS_MPS,
     MAX_DAMPING,
     MAX_DEPTH,
     MAX_FLYABLE_CELLS,
@@ -64,6 +65,7 @@ from bridge.config.limits import (
     MAX_WINDOW,
     MEMORY_BUDGET_BYTES,
     MIN_THRESHOLD,
+    OPS_PER_SECOND,
     WORK_BUDGET,
     RunSize,
     footprint_cells,
@@ -927,6 +929,7 @@ class Scenario(_Model):
             searched_cells=a.lx * a.ly, vehicles=n, steps=steps, flown=flight is not None,
             footprint_cells=0 if flight is None else footprint_cells(
                 flight.footprint_radius_m, float(flight.cell_size_m)),
+            aircraft_seconds=0.0 if flight is None else n * steps * _step_seconds(flight),
             **learner,
         )
         cost = run_cost(size)
@@ -946,9 +949,9 @@ class Scenario(_Model):
                 path, value = _COST_FIELDS["learner"](self)
             raise FieldProblem(
                 path, value,
-                f"a run of at most {WORK_BUDGET:.0e} operations (estimated "
-                f"{cost.operations:.1e}, {part} {cost.work[part]:.1e}): fewer steps, cells or "
-                "vehicles",
+                f"a run of at most {WORK_BUDGET:.0e} operations, about "
+                f"{WORK_BUDGET / OPS_PER_SECOND / 60:.0f} min (estimated {cost.operations:.1e}, "
+                f"{part} {cost.work[part]:.1e}): fewer steps, cells or vehicles",
             )
         return self
 
@@ -1263,6 +1266,13 @@ def _sensing_field(s: Scenario) -> tuple[str, Any]:
     ):
         return "flight.footprint_radius_m", f.footprint_radius_m
     return "team.count", s.team.n_vehicles
+
+
+def _step_seconds(flight: FlightSpec) -> float:
+    """Seconds of flight per step: ``dt_step_s``, else a cell at the airspeed (or a guess)."""
+    if flight.dt_step_s is not None:
+        return float(flight.dt_step_s)
+    return float(flight.cell_size_m) / float(flight.airspeed_mps or AIRSPEED_GUESS_MPS)
 
 
 _COST_FIELDS: dict[str, Callable[[Scenario], tuple[str, Any]]] = {
