@@ -364,3 +364,36 @@ def test_a_stop_whose_interrupt_was_swallowed_still_stops_at_the_next_step(
             run_grid(scenario, out, progress=False, plots=False)
     s = _summary(out)
     assert s["status"] == "interrupted" and s["signal"] == "SIGTERM" and s["steps_run"] == 0
+
+
+WRAPPING_POLICY = """\
+import os, signal, time
+
+
+def wrap(obs, agent, rng):
+    try:  # SIGTERM lands inside a call that turns its KeyboardInterrupt into another error
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5.0)
+    except KeyboardInterrupt as err:
+        raise RuntimeError("a native call failed: interrupted") from err
+    return 1
+"""
+
+
+def test_a_stop_that_comes_back_as_another_error_ends_the_run_interrupted(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A binding may wrap the KeyboardInterrupt (CasADi's did): the run is still a stop."""
+    modules = tmp_path / "modules"
+    modules.mkdir()
+    (modules / "uavsearch_test_wrapping_policy.py").write_text(WRAPPING_POLICY, encoding="utf-8")
+    monkeypatch.syspath_prepend(str(modules))
+    path = _scenario(tmp_path, steps=20)
+    path.write_text(path.read_text(encoding="utf-8").replace(
+        'kind = "greedy"', 'kind = "plugin"\nplugin = "bridge.env:PolicyStrategy"\n'
+        'settings = { policy = "uavsearch_test_wrapping_policy:wrap" }'), encoding="utf-8")
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 143
+    assert "error" not in capsys.readouterr().err.lower()
+    s = _summary(out)
+    assert s["status"] == "interrupted" and s["signal"] == "SIGTERM" and "error" not in s

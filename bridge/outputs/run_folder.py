@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from bridge.outputs.atomic import replacing, write_text
 from bridge.outputs.claim import Claim, claim_folder
-from bridge.outputs.signals import deferred_signals, stop_signal
+from bridge.outputs.signals import deferred_signals, stop_signal, stopped_by_signal
 from planner.certainty import CERTAINTY_LEVELS, reaches
 
 METRICS_COLUMNS = (
@@ -214,8 +214,8 @@ class RunFolder:
         return out
 
     def stop(self, err: BaseException, outputs: Sequence[Output] = ()) -> dict[str, Any]:
-        """Close a run stopped by ``err``: ``"interrupted"`` (KeyboardInterrupt) or ``"failed"``."""
-        if isinstance(err, KeyboardInterrupt):
+        """Close a run stopped by ``err``: ``"interrupted"`` (by a stop signal) or ``"failed"``."""
+        if stopped_by_signal(err):
             return self.close("interrupted", outputs=outputs)
         return self.close("failed", f"{type(err).__name__}: {err}", outputs=outputs)
 

@@ -71,6 +71,15 @@ def raise_if_stopping() -> None:
         raise KeyboardInterrupt
 
 
+def stopped_by_signal(err: BaseException) -> bool:
+    """Whether ``err`` ended a run because a stop signal came.
+
+    Its KeyboardInterrupt, or any error once a signal came: a native call may have turned the
+    interrupt into another (a binding that wraps it, a solve it made fail).
+    """
+    return isinstance(err, KeyboardInterrupt) or stop_signal() is not None
+
+
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[None]:
     """Hold SIGINT and SIGTERM while the block writes outputs, then deliver those that came."""

@@ -40,7 +40,7 @@ from bridge.outputs.flight_records import (
 )
 from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
-from bridge.outputs.signals import raise_if_stopping
+from bridge.outputs.signals import raise_if_stopping, stopped_by_signal
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.runners.export import mission_of_record
 from bridge.runners.grid import PLOT_FILES, begin_run, plot_run
@@ -156,6 +156,8 @@ def run_flight(
                     bar.close()
                 # write what finished, then let the exception carry on
                 folder.stop(err, outputs(log.record() if log.started else None, None, True))
+                if not isinstance(err, KeyboardInterrupt) and stopped_by_signal(err):
+                    raise KeyboardInterrupt from err  # the stop, as a native call passed it on
                 raise
             if bar is not None:
                 bar.close()

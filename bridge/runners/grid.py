@@ -16,7 +16,7 @@ from bridge.config.scenario import Scenario
 from bridge.outputs.claim import Claim
 from bridge.outputs.communication import CommLog
 from bridge.outputs.run_folder import Output, RunFolder
-from bridge.outputs.signals import raise_if_stopping
+from bridge.outputs.signals import raise_if_stopping, stopped_by_signal
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
 from planner.simulation import run_search
@@ -125,6 +125,8 @@ def run_grid(
         except BaseException as err:
             bar.close()
             folder.stop(err, outputs)
+            if not isinstance(err, KeyboardInterrupt) and stopped_by_signal(err):
+                raise KeyboardInterrupt from err  # the stop, as a native call passed it on
             raise
         summary = folder.close(folder.end_status, outputs=outputs)
     return GridRunResult(folder.path, summary)
