@@ -1,10 +1,12 @@
 """validate --fly bounds the mission: its manoeuvres are the planner's, its figures no better."""
 
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from bridge.cli.main import main
 from bridge.config.scenario import load_scenario
 from bridge.loop.manoeuvres import (
     approach_routes,
@@ -163,6 +165,32 @@ def test_used_up_names_each_margin_at_its_threshold() -> None:
     assert used_up(_check(max_altitude_error_m=0.5), 90.0, (30.0, 30.0)) == ["separation"]
     assert used_up(_check(max_altitude_error_m=0.5), 90.0, (31.0, 30.0)) == []
     assert used_up(_check(max_altitude_error_m=9.0), 90.0) == []  # one layer: nothing to keep
+    assert used_up(_check(lost="edge-h0-right: stall at 20.1 s"), 90.0) == ["lost"]
+
+
+QUICKSTART = ROOT / "scenarios/quickstart.toml"
+
+
+def test_a_model_the_autopilot_cannot_keep_level_is_told_to_change_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """MD11 (untested, generic gains) passes the geometric checks, then stalls in level flight."""
+    text = QUICKSTART.read_text(encoding="utf-8").replace('aircraft = "c172x"', 'aircraft = "MD11"')
+    text = text.replace("cell_size_m = 300.0", "cell_size_m = 3620.0").replace("steps = 140",
+                                                                               "steps = 8")
+    path = tmp_path / "md11.toml"
+    path.write_text(text, encoding="utf-8")
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "note: MD11 is not among the models tuned and tested in flight" in out
+    assert main(["validate", "--fly", str(path)]) == 1
+    out = capsys.readouterr().out
+    lost = re.search(r"lost on (\d+) of (\d+) routes \(stall\)", out)
+    assert lost is not None and lost.group(1) == lost.group(2), out
+    assert "margin used up: flight.aircraft = MD11: fly another model (MD11 was lost flying " \
+           "straight and level" in out
+    assert "flight.airspeed_mps" not in out and "flight.cell_size_m" not in out.split("flown:")[1]
+    assert out.rstrip().endswith("verdict: NOT flyable as configured")
 
 
 def test_spacing_remedy_keeps_adjacent_layers_apart_at_the_worst_error() -> None:

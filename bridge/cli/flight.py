@@ -125,8 +125,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
               "at other seeds)")
         print(format_fly_checks(flown))
     for f in fixes:
-        to = "no value tried passes" if f.suggested is None else f"set {f.suggested:g}"
-        print(f"margin used up: {f.setting} = {f.current:g}: {to} ({f.why})")
+        to = ("fly another model" if f.setting == "flight.aircraft" else
+              "no value tried passes" if f.suggested is None else f"set {f.suggested:g}")
+        now = f"{f.current:g}" if isinstance(f.current, float) else f.current
+        print(f"margin used up: {f.setting} = {now}: {to} ({f.why})")
     print("verdict:", "flyable" if ok else "NOT flyable as configured")
     return 0 if ok else 1
 

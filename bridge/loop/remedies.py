@@ -22,6 +22,7 @@ from typing import Any
 from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.loop.validate import FlyCheck, RouteFlight, fly_check, manoeuvres
+from flight.envelope import SUPPORTED_MODELS
 from flight.guidance import AutopilotGains
 
 BANK_ROOM_DEG = 0.0
@@ -46,18 +47,19 @@ CELL_TRIES = 6
 class Remedy:
     """A setting to change: its dotted scenario key, value now, suggested value and why.
 
-    ``suggested`` is None when no value tried passes (``why`` says what was tried).
+    ``suggested`` is None when no value tried passes (``why`` says what was tried, or, for
+    ``flight.aircraft``, why no setting of this model can).
     """
 
     setting: str
-    current: float
+    current: float | str
     suggested: float | None
     why: str
 
 
 def used_up(check: FlyCheck, box_m: float, layers: tuple[float, float] | None = None
             ) -> list[str]:
-    """Names of the margins ``check`` uses up: bank, airspeed, cross_track, visits, separation.
+    """Name the margins ``check`` uses up: bank, airspeed, cross_track, visits, separation, lost.
 
     ``layers``: ``(layer_spacing_m, min_separation_m)`` of a team in several layers (None:
     one aircraft, no separation to keep).
@@ -66,8 +68,10 @@ def used_up(check: FlyCheck, box_m: float, layers: tuple[float, float] | None = 
     out = []
     if check.max_bank_deg > check.bank_limit_deg - BANK_ROOM_DEG:
         out.append("bank")
-    if check.min_airspeed_margin_mps < protect or check.lost:
+    if check.min_airspeed_margin_mps < protect:
         out.append("airspeed")
+    if check.lost:
+        out.append("lost")
     if check.cross_track_p95_m > BOX_SHARE * box_m:
         out.append("cross_track")
     if check.visits_flown < 1.0:
@@ -126,6 +130,8 @@ def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) 
     found = {m for c in flown for m in used_up(c, box, layers)}
     if not found:
         return []
+    if (straight := _lost_flying_straight(scenario, flown)) is not None:
+        return [straight]  # no cell, margin or speed helps an aircraft lost in level flight
     out = []
     if "separation" in found and layers is not None:
         out.append(_spacing_remedy(flown, *layers))
@@ -163,6 +169,27 @@ def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) 
             f"p95 cross-track {p95:.1f} m is over {BOX_SHARE:g} of the {box:.0f} m box"
             + ("" if want <= 1.0 else "; no share up to 1 holds it: change the cell size")))
     return out
+
+
+def _lost_flying_straight(scenario: Scenario, flown: list[FlyCheck]) -> Remedy | None:
+    """Say what to change when a model is lost before any turn of a route (in level flight)."""
+    for c in flown:
+        straight = [r for r in c.routes if r.lost and r.lost_straight]
+        if not straight:
+            continue
+        first = min(straight, key=lambda r: r.lost_at_s or 0.0)
+        spec = scenario.flight
+        untested = (spec is not None and spec.aircraft_dir is not None) or (
+            c.model not in SUPPORTED_MODELS)
+        lost = sum(1 for r in c.routes if r.lost)
+        return Remedy(
+            "flight.aircraft", c.model, None,
+            f"{c.model} was lost flying straight and level ({first.name}: {first.lost}, "
+            f"before its first turn; lost on {lost} of {len(c.routes)} routes): no cell size, "
+            "margin or airspeed holds an aircraft the tracking autopilot cannot keep level"
+            + (f"; {c.model} is not among the models tuned and tested in flight "
+               f"({', '.join(SUPPORTED_MODELS)})" if untested else ""))
+    return None
 
 
 def _spacing_remedy(flown: list[FlyCheck], spacing: float, least: float) -> Remedy:

@@ -44,7 +44,7 @@ from bridge.loop.mined import mined_routes
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
 from bridge.loop.waypoints import waypoint_centres
-from flight.envelope import G0, turn_radius
+from flight.envelope import G0, SUPPORTED_MODELS, turn_radius
 from flight.fleet import StepOrder, VehicleSetup, VehicleStack
 from flight.reference import TimedWaypoints
 from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
@@ -77,6 +77,7 @@ class ModelCheck:
     min_cell_m: float
     cell_m: float
     wind_mps: float = 0.0
+    tested: bool = True
 
     @property
     def flyable(self) -> bool:
@@ -122,6 +123,7 @@ def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> 
             box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
             min_cell_m=m.smallest_cell_m, cell_m=float(spec.cell_size_m),
             wind_mps=profile.wind_mps,
+            tested=model in SUPPORTED_MODELS and spec.aircraft_dir is None,
         ))
     return out
 
@@ -132,7 +134,8 @@ class RouteFlight:
 
     ``visits``/``in_box``: scheduled cells flown (the cell under the aircraft at the step's
     end) and inside their waypoint box, of ``steps``; ``lost``: why and when, or None;
-    ``max_altitude_error_m``: the largest distance from the layer's altitude flown.
+    ``lost_at_s``: when (None if not lost); ``lost_straight``: lost before the route's first
+    turn; ``max_altitude_error_m``: the largest distance from the layer's altitude flown.
     """
 
     name: str
@@ -149,6 +152,8 @@ class RouteFlight:
     fallbacks: int
     lost: str | None
     max_altitude_error_m: float = 0.0
+    lost_at_s: float | None = None
+    lost_straight: bool = False
 
 
 @dataclass(frozen=True)
@@ -296,6 +301,8 @@ def fly_route(
     reports: list[dict[str, float]] = []
     visits = boxes = fallbacks = steps = 0
     lost = None
+    lost_at: float | None = None
+    lost_straight = False
     altitude_error = 0.0
     for k in range(route.steps - horizon + 1):
         sel = slice(k + 1, k + 1 + horizon)
@@ -307,6 +314,7 @@ def fly_route(
             reports.append(r.report)
         if r.lost is not None:
             lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
+            lost_at, lost_straight = float(r.lost[1]), bool(np.all(route.o[: k + 2] == route.o[0]))
             break
         if r.flown["up"].size:
             altitude_error = max(altitude_error, float(np.max(np.abs(r.flown["up"] - up))))
@@ -323,7 +331,7 @@ def fly_route(
         cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
         cross_track_max_m=_worst(reports, "cross_track_max_m", max),
         visits=visits, in_box=boxes, fallbacks=fallbacks, lost=lost,
-        max_altitude_error_m=altitude_error,
+        max_altitude_error_m=altitude_error, lost_at_s=lost_at, lost_straight=lost_straight,
     )
 
 
@@ -426,7 +434,32 @@ def format_checks(checks: list[ModelCheck]) -> str:
         "turn per cell at the planning bank, and the straight-to-diagonal speed-up lag inside "
         "the waypoint box)"
     )
+    if note := untested_note(checks):
+        lines.append(note)
     return "\n".join(lines)
+
+
+def untested_note(checks: list[ModelCheck]) -> str | None:
+    """Say which models fly on generic limits and untested autopilot gains, if any."""
+    untested = [c.model for c in checks if not c.tested]
+    if not untested:
+        return None
+    return (f"note: {', '.join(untested)} {'is' if len(untested) == 1 else 'are'} not among the "
+            f"models tuned and tested in flight ({', '.join(SUPPORTED_MODELS)}): generic limits "
+            "(30 deg, 15 deg/s, 2.5 g) and autopilot gains untried on it; these checks are "
+            "geometric, `uavsearch validate --fly` flies it")
+
+
+def lost_summary(check: FlyCheck) -> str | None:
+    """One line on the routes ``check`` lost its aircraft on: how many, why, the earliest."""
+    lost = [r for r in check.routes if r.lost]
+    if not lost:
+        return None
+    reasons = sorted({r.lost.split(" at ")[0] for r in lost if r.lost})
+    first = min(lost, key=lambda r: r.lost_at_s or 0.0)
+    return (f"lost on {len(lost)} of {len(check.routes)} routes ({', '.join(reasons)}); "
+            f"the earliest: {first.name}, {first.lost}"
+            + (", before its first turn" if first.lost_straight else ""))
 
 
 def format_fly_checks(checks: list[FlyCheck]) -> str:
@@ -446,7 +479,7 @@ def format_fly_checks(checks: list[FlyCheck]) -> str:
             f"{c.max_altitude_error_m:9.1f} "
             f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
             f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
-            + (f" (lost: {c.lost})" if c.lost else "")
+            + (f" ({note})" if (note := lost_summary(c)) else "")
         )
         lines.append(
             f"{'':<10} worst: bank {c.worst['max_bank_deg']}, airspeed "
