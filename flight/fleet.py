@@ -108,7 +108,8 @@ class StepResult:
     ``flown``: samples ``t, east, north, up, heading, bank, airspeed, load_factor`` (k,) of the
     step (first sample at the step's start). ``reference``: the reference used, cut to the step.
     ``report``: the step's ``flight.checks.track_report`` fields (empty for a one-sample step).
-    ``lost``: ``(reason, time_s)`` or None.
+    ``lost``: ``(reason, time_s)`` or None; ``lost_detail``: the loss check's figures (e.g. the
+    angle of attack against the stall limit), empty if not lost.
     """
 
     vehicle_id: int
@@ -120,6 +121,7 @@ class StepResult:
     fly_time_s: float
     report: dict[str, float]
     lost: tuple[str, float] | None
+    lost_detail: str = ""
 
 
 class VehicleStack:
@@ -153,6 +155,7 @@ class VehicleStack:
         )
         self.faults: set[str] = set()
         self.lost: tuple[str, float] | None = None
+        self.lost_detail = ""
         self._last = self.aircraft.state
 
     def step(self, order: StepOrder) -> StepResult:
@@ -185,6 +188,7 @@ class VehicleStack:
         status = self.aircraft.lost
         if status is not None:
             self.lost = (status.reason, float(status.time_s))
+            self.lost_detail = status.detail
         else:
             self._last = self.aircraft.state
         flown = {k: np.asarray(getattr(track, k), dtype=np.float64)
@@ -201,6 +205,7 @@ class VehicleStack:
             fly_time_s=fly_s,
             report=report,
             lost=self.lost,
+            lost_detail=self.lost_detail,
         )
 
     def solver_stats(self) -> dict[str, float]:

@@ -1,5 +1,6 @@
 """validate --fly bounds the mission: its manoeuvres are the planner's, its figures no better."""
 
+import json
 import re
 from pathlib import Path
 
@@ -191,6 +192,14 @@ def test_a_model_the_autopilot_cannot_keep_level_is_told_to_change_model(
            "straight and level" in out
     assert "flight.airspeed_mps" not in out and "flight.cell_size_m" not in out.split("flown:")[1]
     assert out.rstrip().endswith("verdict: NOT flyable as configured")
+    # and the mission says so too, with the loss check's figures
+    assert main(["run", str(path), "--quiet", "--no-plots", "--out", str(tmp_path / "run")]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["status"] == "all-lost"
+    for loss in summary["flight"]["lost"]:
+        assert loss["reason"] == "stall" and re.match(
+            r"alpha [\d.]+ deg \(limit [\d.]+\), airspeed [\d.]+ m/s \(limit [\d.]+\) for "
+            r"1\.0 s", loss["detail"]), loss
 
 
 def test_spacing_remedy_keeps_adjacent_layers_apart_at_the_worst_error() -> None:

@@ -147,7 +147,8 @@ def sense_step(
             out.alive[i] = False
             f = r.flown
             out.flown.lost[vid] = LossRecord(vid, t + 1, when, reason, float(f["east"][-1]),
-                                             float(f["north"][-1]), float(f["up"][-1]))
+                                             float(f["north"][-1]), float(f["up"][-1]),
+                                             r.lost_detail)
     return out
 
 

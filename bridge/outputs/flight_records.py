@@ -44,7 +44,11 @@ FLIGHT_FILES = {
 
 @dataclass(frozen=True)
 class LossRecord:
-    """An aircraft that left the team: id, the step it was lost in, time (s), reason, place (m)."""
+    """An aircraft that left the team: id, the step it was lost in, time (s), reason, place (m).
+
+    ``detail``: the loss check's figures (the angle of attack against the stall limit, say);
+    empty when it has none.
+    """
 
     vehicle_id: int
     step: int
@@ -53,6 +57,7 @@ class LossRecord:
     east: float
     north: float
     up: float
+    detail: str = ""
 
 
 RAW_COLUMNS = ("time", "vehicle_id", "east", "north", "up", "heading", "bank", "airspeed")
@@ -275,7 +280,7 @@ def flight_summary(
         "separation": record.separation,
         "lost": [
             {"vehicle_id": x.vehicle_id, "step": x.step, "time_s": round(x.time_s, 3),
-             "reason": x.reason}
+             "reason": x.reason} | ({"detail": x.detail} if x.detail else {})
             for x in record.losses
         ],
         "steps_to_98_flown": flown98,
