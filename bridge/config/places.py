@@ -19,9 +19,12 @@ keep-out zone (grown by ``keep_out_buffer_m``), margin cells included.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -129,6 +132,9 @@ def geojson_features(path: Path, field: str) -> list[tuple[Any, dict[str, Any]]]
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise FieldProblem(field, str(path), f"a readable GeoJSON file ({err})") from None
+    except RecursionError:
+        raise FieldProblem(field, str(path), "a readable GeoJSON file (nested too deep to "
+                           "read)") from None
     if not isinstance(data, dict) or "type" not in data:
         raise FieldProblem(field, str(path), "a GeoJSON object with a \"type\"")
     if data["type"] == "FeatureCollection":
@@ -140,8 +146,11 @@ def geojson_features(path: Path, field: str) -> list[tuple[Any, dict[str, Any]]]
     out = []
     for k, f in enumerate(feats):
         try:
-            geom = shapely.force_2d(shape(f["geometry"]))
-        except (KeyError, TypeError, ValueError, AttributeError, shapely.errors.GEOSException):
+            with warnings.catch_warnings():  # NaN coordinates: refused by check_valid, quietly
+                warnings.simplefilter("ignore", RuntimeWarning)
+                geom = shapely.force_2d(shape(f["geometry"]))
+        except (KeyError, TypeError, ValueError, AttributeError, RecursionError,
+                shapely.errors.GEOSException):
             raise FieldProblem(
                 field, f"{path} feature {k}", "features with a GeoJSON geometry"
             ) from None
@@ -153,10 +162,12 @@ def kml_polygons(path: Path, field: str) -> list[Any]:
     """Every Placemark geometry of a KML file (fastkml), as 2-d shapely geometries."""
     from fastkml import kml
 
-    try:
-        doc = kml.KML.parse(str(path))
-    except Exception as err:  # fastkml/lxml raise many kinds for a malformed file
-        raise FieldProblem(field, str(path), f"a readable KML file ({err})") from None
+    with _logged("fastkml") as logged:
+        try:
+            doc = kml.KML.parse(str(path))
+        except Exception as err:  # fastkml/lxml raise many kinds for a malformed file
+            why = logged[0] if logged else str(err)
+            raise FieldProblem(field, str(path), f"a readable KML file ({why})") from None
 
     def walk(node: Any) -> list[Any]:
         found = []
@@ -167,7 +178,35 @@ def kml_polygons(path: Path, field: str) -> list[Any]:
             found += walk(feature)
         return found
 
-    return walk(doc)
+    with warnings.catch_warnings():  # NaN coordinates: refused by check_valid, quietly
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return walk(doc)
+
+
+@contextlib.contextmanager
+def _logged(name: str) -> Iterator[list[str]]:
+    """Collect logger ``name``'s messages in the block instead of printing them on stderr.
+
+    fastkml logs a schema validation error (with the whole XML) before it raises; the refusal
+    names the first message in its one line instead.
+    """
+    logger = logging.getLogger(name)
+    messages: list[str] = []
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            args = record.args  # a validation error is the first (the XML is the second)
+            text = str(args[0]) if isinstance(args, tuple) and args else record.getMessage()
+            messages.append(" ".join(text.split())[:200])
+
+    handler, propagate = Collect(), logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield messages
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = propagate
 
 
 def ring_polygon(ring: Sequence[Sequence[float]], field: str) -> Polygon:
