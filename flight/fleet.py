@@ -15,7 +15,6 @@ from __future__ import annotations
 import contextlib
 import enum
 import math
-import multiprocessing as mp
 import pickle
 import signal
 import threading
@@ -23,7 +22,7 @@ import time
 import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass
-from multiprocessing.connection import Connection
+from multiprocessing.connection import Connection, Pipe
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, NoReturn, Protocol, TypeVar, get_args
 
 import numpy as np
@@ -463,7 +462,7 @@ def _serve(conn: Connection, setups: list[VehicleSetup]) -> None:
 
 
 Executor = Literal["local", "ray"]
-"""Where a fleet's workers fly their shares: local spawn processes, or Ray actors."""
+"""Where a fleet's workers fly their shares: local processes, or Ray actors."""
 EXECUTORS: tuple[Executor, ...] = get_args(Executor)
 
 
@@ -491,7 +490,7 @@ class Fleet:
     their results, so its planning between steps fills the time the larger worker shares take
     (15 vehicles on 2: the parent flies 7 and plans, one worker flies 8), and one fewer process
     pays the start-up (imports, models, solver build). ``executor``: the other workers are
-    local spawn processes (``"local"``) or Ray actors (``"ray"``, one CPU each, in the Ray
+    local processes (``"local"``) or Ray actors (``"ray"``, one CPU each, in the Ray
     session the caller has started); the shares, and so the flights, are the same.
     """
 
@@ -575,20 +574,23 @@ def _start_crew(groups: list[list[VehicleSetup]], executor: Executor) -> Crew:
 
 
 class ProcessCrew:
-    """Workers in local spawn processes, each serving a :class:`WorkerShare` over a pipe."""
+    """Workers in local processes, each serving a :class:`WorkerShare` over a pipe.
+
+    Each is a fresh interpreter importing only the flight package
+    (:mod:`flight.worker_process`), sent its vehicles' setups as its first message.
+    """
 
     def __init__(self, groups: list[list[VehicleSetup]]) -> None:
-        ctx = mp.get_context("spawn")
+        from flight.worker_process import WorkerProcess
+
         self._conns: list[Connection] = []
-        self._procs: list[Any] = []
+        self._procs: list[WorkerProcess] = []
         with _sigint_ignored():  # children inherit SIG_IGN from their start on
             for group in groups:
-                parent, child = ctx.Pipe()
-                proc = ctx.Process(target=_worker, args=(child, group), daemon=True)
-                proc.start()
-                child.close()  # the parent keeps only its end, so a dead worker reads as EOF
+                parent, child = Pipe()
+                self._procs.append(WorkerProcess(child))
                 self._conns.append(parent)
-                self._procs.append(proc)
+                parent.send(group)
 
     def ready(self) -> None:
         """Wait for every worker's :class:`Ready`; a dead worker is a ``RuntimeError``."""
@@ -615,7 +617,7 @@ class ProcessCrew:
         """Send :class:`Stop`, drain step answers until the :class:`Stats`, end the processes.
 
         A worker still flying a step answers that step first; after :data:`STOP_TIMEOUT_S`
-        it is terminated.
+        it is killed.
         """
         stats: dict[int, dict[str, float]] = {}
         for conn in self._conns:
@@ -637,7 +639,7 @@ class ProcessCrew:
         for proc in self._procs:
             proc.join(timeout=max(0.1, deadline - time.monotonic()))
             if proc.is_alive():
-                proc.terminate()
+                proc.kill()
                 proc.join(timeout=5)
         self._conns, self._procs = [], []
         return stats

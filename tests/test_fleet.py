@@ -2,8 +2,11 @@
 
 import dataclasses
 import pickle
+import subprocess
+import sys
 import threading
 from multiprocessing import Pipe
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,3 +111,31 @@ def test_a_worker_process_that_cannot_trim_stops_the_fleet_with_a_trim_error() -
     with pytest.raises(TrimError, match="could not trim 'c172x'") as info:
         Fleet([_setup(0, 5.0), _setup(1, 50.0)], workers=2)
     assert info.value.__notes__ == ["raised in a flight worker during its start"]
+
+
+SCRIPT = '''\
+import sys
+
+print("script body run", flush=True)
+
+if __name__ == "__main__":
+    sys.path.insert(0, {tests!r})
+    from test_fleet import _setup
+
+    from flight.fleet import Fleet
+
+    fleet = Fleet([_setup(0, 50.0), _setup(1, 50.0)], workers=2)
+    fleet.close()
+    print("fleet of shares", fleet.shares, flush=True)
+'''
+
+
+def test_a_worker_process_starts_without_re_running_the_parents_main_script(
+    tmp_path: Path,
+) -> None:
+    """A spawned worker would run the script's body again (as ``__mp_main__``): once only."""
+    script = tmp_path / "parent.py"
+    script.write_text(SCRIPT.format(tests=str(Path(__file__).parent)), encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120, check=True)  # fmt: skip
+    assert done.stdout.splitlines() == ["script body run", "fleet of shares (1, 1)"]
