@@ -14,9 +14,11 @@ parent has it (:class:`flight.fleet.ProcessCrew` starts it with SIGINT ignored).
 from __future__ import annotations
 
 import contextlib
+import os
 import subprocess
 import sys
 from multiprocessing.connection import Connection
+from typing import NoReturn
 
 _BOOT = (
     "import sys; sys.path[:] = sys.argv[2:]; "
@@ -61,9 +63,17 @@ class WorkerProcess:
             self._popen.kill()
 
 
-def serve_fd(fd: int) -> None:
-    """Child side: receive the worker's vehicle setups on pipe end ``fd``, then serve them."""
+def serve_fd(fd: int) -> NoReturn:
+    """Child side: receive the worker's vehicle setups on pipe end ``fd``, then serve them.
+
+    A worker whose service ended exits at once, skipping the interpreter's teardown (tens of
+    ms of freeing JSBSim and CasADi objects that the parent's :meth:`join` would wait for);
+    its answers are already in the pipe.
+    """
     from flight.fleet import _worker
 
     conn = Connection(fd)
     _worker(conn, conn.recv())
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
