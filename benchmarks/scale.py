@@ -12,12 +12,12 @@ of sizes); for Ray, also its wall time per step against the processes' at that s
 
 How it is measured (from ``/proc``, after every flown step, keeping the step whose sum is
 largest): the run's processes are this one and its fleet workers. Local workers are this
-process's ``multiprocessing`` spawn children; Ray actors are found among its descendants (Ray's
-raylet starts them) by their process title, ``ray::WorkerShare``. The rest of the Ray session
-(GCS, raylet, agents, idle workers), started once before the first run (its start time
-printed once, not in any run's), is a fixed cost shown apart ("Ray MB") and not counted per
-aircraft. With Ray among the executors this process has Ray's driver loaded in every row,
-local ones included (run ``--executors local`` alone for the local figures without it). CPU
+process's children started by :mod:`flight.worker_process`; Ray actors are found among its
+descendants (Ray's raylet starts them) by their process title, ``ray::WorkerShare``. The rest of
+the Ray session (GCS, raylet, agents, idle workers), started once before the first run (its
+start time printed once, not in any run's), is a fixed cost shown apart ("Ray MB") and not
+counted per aircraft. With Ray among the executors this process has Ray's driver loaded in every
+row, local ones included (run ``--executors local`` alone for the local figures without it). CPU
 seconds: this process and its finished children (local workers are joined when
 the fleet closes); for Ray, this process plus the actors' user and system time at the last
 step (since each actor's process started).
@@ -48,8 +48,8 @@ PAGE_KB = os.sysconf("SC_PAGE_SIZE") / 1024.0
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 ACTOR_TITLE = b"ray::WorkerShare"
 """How a Ray actor flying a fleet share names its process (Ray's ``ray::<class>``)."""
-SPAWN_MARK = b"multiprocessing.spawn"
-"""In the command line of a local worker process (a ``spawn`` child)."""
+WORKER_MARK = b"flight.worker_process"
+"""In the command line of a local worker process (its :mod:`flight.worker_process` boot)."""
 
 
 def scenario(path: Path, n: int, steps: int) -> Scenario:
@@ -112,10 +112,10 @@ def cmdline(pid: int) -> bytes:
 
 
 def fleet_workers(executor: Executor, me: int, ppid: dict[int, int]) -> list[int]:
-    """List the processes flying the fleet shares of ``me``: spawn children, or Ray actors."""
+    """List the processes flying the fleet shares of ``me``: worker children, or Ray actors."""
     if executor == "ray":
         return [p for p in descendants(me, ppid) if cmdline(p).startswith(ACTOR_TITLE)]
-    return [p for p, parent in ppid.items() if parent == me and SPAWN_MARK in cmdline(p)]
+    return [p for p, parent in ppid.items() if parent == me and WORKER_MARK in cmdline(p)]
 
 
 @dataclass
