@@ -42,14 +42,15 @@ from bridge.loop.flight_log import StepEvent
 from bridge.loop.preflight import preflight
 from bridge.runners.executors import ray_session
 from flight.fleet import EXECUTORS, Executor
+from flight.worker_process import BOOT
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE_KB = os.sysconf("SC_PAGE_SIZE") / 1024.0
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 ACTOR_TITLE = b"ray::WorkerShare"
 """How a Ray actor flying a fleet share names its process (Ray's ``ray::<class>``)."""
-WORKER_MARK = b"flight.worker_process"
-"""In the command line of a local worker process (its :mod:`flight.worker_process` boot)."""
+WORKER_MARK = BOOT.encode()
+"""In the command line of a local worker process (the program it runs)."""
 
 
 def scenario(path: Path, n: int, steps: int) -> Scenario:

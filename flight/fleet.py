@@ -15,8 +15,10 @@ from __future__ import annotations
 import contextlib
 import enum
 import math
+import os
 import pickle
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -428,16 +430,23 @@ class WorkerShare:
         return Stats({vid: st.solver_stats() for vid, st in self.stacks.items()})
 
 
-def _worker(conn: Connection, setups: list[VehicleSetup]) -> None:
-    """Worker process: serve ``setups`` on ``conn`` (:func:`_serve`) with SIGINT, SIGTERM ignored.
+def worker_main(fd: int) -> NoReturn:
+    """Worker process: serve the setups sent first on pipe end ``fd`` (:func:`_serve`), then exit.
 
-    A terminal's Ctrl-C, or a batch scheduler's SIGTERM to the process group, reaches every
-    process, and it is the parent's to handle (it finishes, then sends :class:`Stop`); a parent
-    that dies closes the pipe, which ends the worker.
+    :mod:`flight.worker_process` starts it. SIGINT and SIGTERM are ignored: a terminal's Ctrl-C,
+    or a batch scheduler's SIGTERM to the process group, reaches every process, and it is the
+    parent's to handle (it finishes, then sends :class:`Stop`); a parent that dies closes the
+    pipe, which ends the worker. A finished worker exits at once, skipping the interpreter's
+    teardown (some 60 ms of freeing JSBSim and CasADi objects that the parent's join would wait
+    for): its answers are already in the pipe, and it writes no files.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    _serve(conn, setups)
+    conn = Connection(fd)
+    _serve(conn, conn.recv())
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _serve(conn: Connection, setups: list[VehicleSetup]) -> None:

@@ -1,30 +1,29 @@
-"""A local flight worker: a fresh interpreter that imports the flight package and nothing else.
+"""Start a local flight worker: a fresh interpreter that imports the flight package and no more.
 
-:class:`flight.fleet.ProcessCrew` starts its workers here rather than with multiprocessing's
-"spawn" start method, because a spawned child first re-imports the parent's ``__main__`` (the
-``uavsearch`` console script or a benchmark, and through it the bridge, the planner, pydantic)
-and spawn starts a resource-tracker process besides: about 0.25 s of CPU on the critical path
-of every flown run's start, for modules a worker never uses. Plain ``fork`` is no option (the
-parent's CasADi and torch threads make it unsafe), nor is a fork server (its children re-import
-``__main__`` too, unless the server itself imports it). The child gets the parent's
-``sys.path`` and working directory, like a spawned one, and is started with SIGINT as the
-parent has it (:class:`flight.fleet.ProcessCrew` starts it with SIGINT ignored).
+:class:`flight.fleet.ProcessCrew` starts its workers as :class:`WorkerProcess`, not with
+multiprocessing's "spawn" start method: a spawned child first re-imports the parent's
+``__main__`` (the ``uavsearch`` console script or a benchmark, and through it the bridge, the
+planner, pydantic) and spawn starts a resource-tracker process besides, about 0.2 s on the
+critical path of every flown run's start for modules a worker never uses. Plain ``fork`` is no
+option (the parent's CasADi and torch threads make it unsafe), nor is a fork server (its
+children re-import ``__main__`` too, unless the server itself imports it). The child runs
+:data:`BOOT`: it takes the parent's ``sys.path`` (and inherits its working directory and
+environment), then :func:`flight.fleet.worker_main` serves its end of the pipe. It starts with
+SIGINT as the parent has it (:class:`~flight.fleet.ProcessCrew` starts it with SIGINT ignored).
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
 import subprocess
 import sys
 from multiprocessing.connection import Connection
-from typing import NoReturn
 
-_BOOT = (
+BOOT = (
     "import sys; sys.path[:] = sys.argv[2:]; "
-    "from flight.worker_process import serve_fd; serve_fd(int(sys.argv[1]))"
+    "from flight.fleet import worker_main; worker_main(int(sys.argv[1]))"
 )
-"""The child's command: take the parent's ``sys.path`` (argv), then serve its pipe end."""
+"""The child's program: take the parent's ``sys.path`` (argv), then serve its pipe end."""
 
 
 class WorkerProcess:
@@ -37,7 +36,7 @@ class WorkerProcess:
     def __init__(self, conn: Connection) -> None:
         fd = conn.fileno()
         self._popen = subprocess.Popen(
-            [sys.executable, "-c", _BOOT, str(fd), *sys.path],
+            [sys.executable, "-c", BOOT, str(fd), *sys.path],
             stdin=subprocess.DEVNULL, pass_fds=(fd,),
         )
         conn.close()  # the parent keeps only its own end, so a dead worker reads as EOF
@@ -58,22 +57,6 @@ class WorkerProcess:
         return self._popen.poll()
 
     def kill(self) -> None:
-        """End the worker with SIGKILL (it ignores SIGTERM, as the run's process group's)."""
+        """End the worker with SIGKILL (it ignores SIGTERM, which is the parent's to handle)."""
         if self.is_alive():
             self._popen.kill()
-
-
-def serve_fd(fd: int) -> NoReturn:
-    """Child side: receive the worker's vehicle setups on pipe end ``fd``, then serve them.
-
-    A worker whose service ended exits at once, skipping the interpreter's teardown (tens of
-    ms of freeing JSBSim and CasADi objects that the parent's :meth:`join` would wait for);
-    its answers are already in the pipe.
-    """
-    from flight.fleet import _worker
-
-    conn = Connection(fd)
-    _worker(conn, conn.recv())
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
