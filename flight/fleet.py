@@ -501,9 +501,9 @@ class Fleet:
 
     The calling process is one of the ``workers``: it flies its own share of the vehicles
     (``n // workers``, the smallest) between sending the others their orders and collecting
-    their results, so its planning between steps fills the time the larger worker shares take
-    (15 vehicles on 2: the parent flies 7 and plans, one worker flies 8), and one fewer process
-    pays the start-up (imports, models, solver build). ``executor``: the other workers are
+    their results (15 vehicles on 2: the parent flies 7, one worker flies 8), so one fewer
+    process pays the start-up (imports, models, solver build); the caller's planning between
+    steps runs while the workers wait (about 2 ms a step). ``executor``: the other workers are
     local processes (``"local"``) or Ray actors (``"ray"``, one CPU each, in the Ray
     session the caller has started); the shares, and so the flights, are the same.
     """
