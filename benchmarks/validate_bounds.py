@@ -6,7 +6,7 @@ flown mission (:mod:`bridge.studies.bounds`), strictly and within the figures' r
 (``bridge.studies.bounds.RESOLUTION``); target 100 % of points bounded.
 
 Usage: ``python benchmarks/validate_bounds.py [--experiment PATH] [--runs DIR]
-[--select TEXT] [--workers N]``. ``--runs``: an experiment output folder already flown
+[--select TEXT] [--workers N] [--missions N]``. ``--runs``: an experiment output folder flown
 (otherwise the experiment is flown into ``runs/<name>``, resuming what is there);
 ``--select``: only the variants whose name contains TEXT (e.g. ``c172x``).
 """
@@ -31,6 +31,8 @@ def main() -> None:
     parser.add_argument("--select", default=None)
     parser.add_argument("--workers", type=int, default=2,
                         help="local processes flying the experiment and validating its points")
+    parser.add_argument("--missions", type=int, default=0,
+                        help="whole missions validate flies besides its routes (--missions)")
     parser.add_argument("--routes", action="store_true",
                         help="print, per point, the routes that gave validate's worst figures")
     args = parser.parse_args()
@@ -38,7 +40,7 @@ def main() -> None:
     if runs is None:
         runs = ROOT / "runs" / load_experiment(args.experiment).name
         run_experiment(args.experiment, out=runs, workers=args.workers, progress_bar=False)
-    rows = bound_rows(args.experiment, runs, args.select, args.workers)
+    rows = bound_rows(args.experiment, runs, args.select, args.workers, args.missions)
     keys = list(FIGURES)
     print(f"{'variant':<16} {'wind':>5} " + " ".join(
         f"{FIGURES[k][2] + ' v/f':>24}" for k in keys) + f" {'visits v/f':>14}")

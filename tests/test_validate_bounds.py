@@ -26,7 +26,7 @@ from bridge.loop.mined import (
     severity,
 )
 from bridge.loop.remedies import remedies, used_up, with_settings
-from bridge.loop.validate import FlyCheck, manoeuvres
+from bridge.loop.validate import FlyCheck, fly_check, manoeuvres
 from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
 from bridge.studies.experiment import run_experiment
 from planner.headings import DELTAS
@@ -236,3 +236,29 @@ def test_validate_bounds_the_smoke_missions(smoke_runs: Path) -> None:
         # the start routes reproduce to about 1e-5 m/s, the look-ahead cells aside
         assert row["near:min_airspeed_margin_mps"]
     assert bounded_shares(rows, "near") == dict.fromkeys([*FIGURES, "all"], 1.0)
+
+
+def test_whole_missions_at_other_seeds_give_their_flown_summaries(tmp_path: Path) -> None:
+    """Each validation mission is the scenario flown at another seed, figures as its summary's."""
+    from bridge.loop.missions import mission_flights, mission_seeds
+    from bridge.loop.preflight import preflight
+    from bridge.runners.flown import run_flight
+
+    scenario = load_scenario(ROOT / "scenarios/flyability-base.toml").with_overrides(steps=3)
+    profile = preflight(scenario)
+    seeds = mission_seeds(scenario.seed, 2)
+    assert scenario.seed not in seeds and len(set(seeds)) == 2
+    flights = mission_flights(scenario, profile, 2)["c172x"]
+    assert [f.family for f in flights] == ["mission", "mission"]
+    assert flights == mission_flights(scenario, profile, 2)["c172x"]  # seeded: the same again
+    run = run_flight(scenario.with_overrides(seed=seeds[1]), tmp_path / "run", progress=False,
+                     plots=False, recording=False)
+    f, summary = flights[1], run.summary["flight"]
+    realised = summary["envelope"]["realised"]
+    assert f.max_bank_deg == realised["max_bank_deg"]
+    assert f.min_airspeed_margin_mps == realised["min_airspeed_margin_mps"]
+    assert f.cross_track_p95_m == summary["cross_track_m"]["worst_p95"]
+    assert f.steps == summary["scheduled_visits"] and f.visits / f.steps == summary[
+        "visit_share_flown"]
+    checks = fly_check(scenario, profile, routes=[], extra={"c172x": flights})
+    assert checks[0].max_bank_deg == max(x.max_bank_deg for x in flights)

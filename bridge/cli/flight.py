@@ -68,10 +68,31 @@ def add_validate(parser: argparse.ArgumentParser) -> None:
         help="also fly a route of the worst turns and report the realised figures",
     )
     parser.add_argument(
+        "--missions", type=_missions, default=0, metavar="N",
+        help=f"with --fly (implied), also fly N whole missions of the scenario at other seeds "
+        f"(0..{MAX_MISSIONS}, default 0): a sample of what the full closed loop does, each "
+        "costing a run's flight; their figures count with the routes'",
+    )
+    parser.add_argument(
         "--json", action="store_true",
         help="print the report as JSON (flown figures under the keys of a flown summary's "
         "flight.envelope and flight.cross_track_m)",
     )
+
+
+MAX_MISSIONS = 64
+"""Most whole missions ``validate --missions`` flies."""
+
+
+def _missions(text: str) -> int:
+    """Parse ``--missions``: an integer 0..:data:`MAX_MISSIONS`."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_MISSIONS:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..{MAX_MISSIONS}, got {text!r}")
+    return n
 
 
 def area_line(scenario: Scenario) -> str | None:
@@ -106,7 +127,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
     spec = flight_to_validate(scenario)
     profile = preflight(scenario, source=str(args.scenario))
     checks = check_scenario(scenario, profile)
-    flown = fly_check(scenario, profile) if args.fly else None
+    extra = None
+    if args.missions:
+        from tqdm import tqdm
+
+        from bridge.loop.missions import mission_flights
+
+        with tqdm(total=args.missions, unit="mission", desc="missions",
+                  disable=not sys.stderr.isatty()) as bar:
+            extra = mission_flights(scenario, profile, args.missions,
+                                    progress=lambda k: bar.update(1))
+    flown = fly_check(scenario, profile, extra=extra) if args.fly or args.missions else None
     fixes = [] if flown is None else remedies(scenario, profile, flown)
     ok = all(c.flyable for c in checks) and all(c.within_limits for c in flown or [])
     if args.json:
@@ -122,7 +153,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print()
         print("flown: the worst manoeuvres the planner may order (start, edge, reversal, "
               "approach, open and random-walk routes, and windows of the planner's own searches "
-              "at other seeds)")
+              "at other seeds)" + (f", and {args.missions} whole missions at other seeds"
+                                   if args.missions else ""))
         print(format_fly_checks(flown))
     for f in fixes:
         to = ("fly another model" if f.setting == "flight.aircraft" else

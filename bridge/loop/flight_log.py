@@ -153,6 +153,7 @@ class StepFlown:
         self.solve_s = 0.0
         self.fly_s = 0.0
         self.reports: list[dict[str, float]] = []
+        self.report_ids: list[int] = []  # the vehicle of each report
         self.lost: dict[int, LossRecord] = {}
 
     def add(self, i: int, r: StepResult, t: int) -> None:
@@ -166,6 +167,7 @@ class StepFlown:
         self.fly_s += r.fly_time_s
         if r.report:
             self.reports.append(r.report)
+            self.report_ids.append(r.vehicle_id)
 
 
 class FlightLog:
@@ -210,6 +212,7 @@ class FlightLog:
         self.fb_steps = np.zeros((n_steps, n), bool)
         self.flown_buf, self.planned_buf = TrackBuffer(), TrackBuffer()
         self.reports: list[dict[str, float]] = []
+        self.report_ids: list[int] = []
         self.fallback_reasons: dict[str, int] = {}
         self.solve_s = self.fly_s = 0.0
         self.steps = 0
@@ -233,6 +236,7 @@ class FlightLog:
         self.solve_s += flown.solve_s
         self.fly_s += flown.fly_s
         self.reports.extend(flown.reports)
+        self.report_ids.extend(flown.report_ids)
         self.lost.update(flown.lost)
         self.steps = t1
 

@@ -138,7 +138,13 @@ def remedies(scenario: Scenario, profile: FlightProfile, flown: list[FlyCheck]) 
         found.discard("separation")
         if not found:
             return out
-    names = {r.name for c in flown for r in c.routes if _route_used_up(c, r, box)}
+    used = [r for c in flown for r in c.routes if _route_used_up(c, r, box)]
+    names = {r.name for r in used if r.family != "mission"}  # a mission is not re-flown here
+    if not names:
+        out.insert(0, Remedy("flight.cell_size_m", cell, None,
+                             f"{', '.join(sorted(found))} used up on whole missions only, which "
+                             "the remedies do not fly again: try a larger cell with --missions"))
+        return out
     out.insert(0, _cell_remedy(scenario, names, cell, found))
     if {"bank", "visits", "cross_track"} & found and any(
             not n.startswith("open") for n in names):

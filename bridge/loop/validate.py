@@ -220,13 +220,16 @@ WALKS = 4
 def fly_check(
     scenario: Scenario, profile: FlightProfile | None = None,
     routes: list[tuple[Manoeuvre, Area]] | None = None,
+    extra: dict[str, list[RouteFlight]] | None = None,
 ) -> list[FlyCheck]:
     """Fly the worst manoeuvres (:func:`manoeuvres`) once per model of ``scenario.flight``.
 
     Each route flies as a mission step does: its cells' waypoints pulled in margin cells
     (:func:`bridge.loop.waypoints.waypoint_centres`), the mission's box, plan-ahead, keep-in
     box, generator settings, nominal speed, wind and turbulence. ``profile``: the scenario's
-    pre-flight profile (run here if not given); ``routes``: a subset of :func:`manoeuvres`.
+    pre-flight profile (run here if not given); ``routes``: a subset of :func:`manoeuvres`;
+    ``extra``: flights flown elsewhere, per model, counted with the routes (the whole missions
+    of :mod:`bridge.loop.missions`).
     """
     spec = flight_to_validate(scenario)
     profile = preflight(scenario) if profile is None else profile
@@ -239,6 +242,7 @@ def fly_check(
         env = m.envelope
         flights = [fly_route(setup, m, route, dataclasses.replace(setup.frame, area=area),
                              horizon) for route, area in routes]
+        flights += (extra or {}).get(model, [])
         steps = sum(f.steps for f in flights)
         figures = {
             "max_bank_deg": max, "max_load_factor": max, "max_turn_rate_deg_s": max,
@@ -323,13 +327,7 @@ def fly_route(
         visits += int(cx == route.x[k + 1] and cy == route.y[k + 1])
         boxes += int(max(abs(fe - ce[k + 1]), abs(fn - cn[k + 1])) <= tol)
     return RouteFlight(
-        name=route.name, family=route.family, steps=steps,
-        max_bank_deg=math.degrees(_worst(reports, "max_bank_rad", max)),
-        max_load_factor=_worst(reports, "max_load_factor", max),
-        max_turn_rate_deg_s=math.degrees(_worst(reports, "max_turn_rate_rad_s", max)),
-        min_airspeed_margin_mps=_worst(reports, "min_airspeed_margin_mps", min),
-        cross_track_p95_m=_worst(reports, "cross_track_p95_m", max),
-        cross_track_max_m=_worst(reports, "cross_track_max_m", max),
+        name=route.name, family=route.family, steps=steps, **report_figures(reports),
         visits=visits, in_box=boxes, fallbacks=fallbacks, lost=lost,
         max_altitude_error_m=altitude_error, lost_at_s=lost_at, lost_straight=lost_straight,
     )
@@ -402,6 +400,18 @@ def vertical_room(spec: FlightSpec, flown: list[FlyCheck]) -> float:
 def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
     vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
     return float(fn(vals)) if vals else float("nan")
+
+
+def report_figures(reports: list[dict[str, float]]) -> dict[str, float]:
+    """Take the worst of step reports: a :class:`RouteFlight`'s envelope and cross-track figures."""
+    return {
+        "max_bank_deg": math.degrees(_worst(reports, "max_bank_rad", max)),
+        "max_load_factor": _worst(reports, "max_load_factor", max),
+        "max_turn_rate_deg_s": math.degrees(_worst(reports, "max_turn_rate_rad_s", max)),
+        "min_airspeed_margin_mps": _worst(reports, "min_airspeed_margin_mps", min),
+        "cross_track_p95_m": _worst(reports, "cross_track_p95_m", max),
+        "cross_track_max_m": _worst(reports, "cross_track_max_m", max),
+    }
 
 
 def format_checks(checks: list[ModelCheck]) -> str:

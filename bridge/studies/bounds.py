@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.loop.missions import mission_flights
 from bridge.loop.preflight import preflight
 from bridge.loop.validate import fly_check
 from bridge.outputs.run_folder import SUMMARY_NAME
@@ -55,25 +56,30 @@ def _flown(summary: dict[str, Any], key: str) -> float:
 
 
 def bound_rows(
-    experiment: Path, runs_dir: Path, select: str | None = None, workers: int = 1
+    experiment: Path, runs_dir: Path, select: str | None = None, workers: int = 1,
+    missions: int = 0,
 ) -> list[dict[str, Any]]:
     """One row per flown point: validate's and the worst seed's figures and whether bounded.
 
     ``runs_dir``: the experiment's output folder (``runs/<run_id>/summary.json``);
     ``select``: only points whose variant name contains it; ``workers``: local processes
-    validating points side by side (rows stay in the experiment's order).
+    validating points side by side (rows stay in the experiment's order); ``missions``: whole
+    missions validate flies besides its routes (``validate --missions``).
     """
     todo = [runs for runs in points(experiment).values()
             if select is None or select in runs[0].variant]
     if workers <= 1:
-        rows = [point_row(runs, runs_dir) for runs in todo]
+        rows = [point_row(runs, runs_dir, missions) for runs in todo]
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(point_row, todo, [runs_dir] * len(todo)))
+            rows = list(pool.map(point_row, todo, [runs_dir] * len(todo),
+                                 [missions] * len(todo)))
     return [r for r in rows if r is not None]
 
 
-def point_row(runs: list[RunSpec], runs_dir: Path) -> dict[str, Any] | None:
+def point_row(
+    runs: list[RunSpec], runs_dir: Path, missions: int = 0
+) -> dict[str, Any] | None:
     """Validate one point (its seeds' ``runs``) against its flown summaries; None if not flown."""
     first = runs[0]
     summaries = [json.loads((runs_dir / "runs" / r.run_id / SUMMARY_NAME).read_text())
@@ -86,7 +92,8 @@ def point_row(runs: list[RunSpec], runs_dir: Path) -> dict[str, Any] | None:
         profile = preflight(scenario)
     except ScenarioError:
         return None
-    checks = fly_check(scenario, profile)
+    extra = mission_flights(scenario, profile, missions) if missions else None
+    checks = fly_check(scenario, profile, extra=extra)
     mine = {
         "max_bank_deg": max(c.max_bank_deg for c in checks),
         "min_airspeed_margin_mps": min(c.min_airspeed_margin_mps for c in checks),
