@@ -127,17 +127,26 @@ def cmd_validate(args: argparse.Namespace) -> int:
     spec = flight_to_validate(scenario)
     profile = preflight(scenario, source=str(args.scenario))
     checks = check_scenario(scenario, profile)
-    extra = None
-    if args.missions:
+    flown = None
+    if args.fly or args.missions:
         from tqdm import tqdm
 
         from bridge.loop.missions import mission_flights
 
-        with tqdm(total=args.missions, unit="mission", desc="missions",
-                  disable=not sys.stderr.isatty()) as bar:
-            extra = mission_flights(scenario, profile, args.missions,
-                                    progress=lambda k: bar.update(1))
-    flown = fly_check(scenario, profile, extra=extra) if args.fly or args.missions else None
+        quiet = not sys.stderr.isatty()  # bars for a person watching, not for logs or pipes
+        extra = None
+        if args.missions:
+            with tqdm(total=args.missions, unit="mission", desc="missions",
+                      disable=quiet) as bar:
+                extra = mission_flights(scenario, profile, args.missions,
+                                        progress=lambda k: bar.update(1))
+        with tqdm(unit="route", desc="routes", disable=quiet) as bar:
+
+            def step(done: int, total: int) -> None:
+                bar.total = total
+                bar.update(done - bar.n)
+
+            flown = fly_check(scenario, profile, extra=extra, progress=step)
     fixes = [] if flown is None else remedies(scenario, profile, flown)
     ok = all(c.flyable for c in checks) and all(c.within_limits for c in flown or [])
     if args.json:

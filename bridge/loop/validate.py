@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -221,6 +222,7 @@ def fly_check(
     scenario: Scenario, profile: FlightProfile | None = None,
     routes: list[tuple[Manoeuvre, Area]] | None = None,
     extra: dict[str, list[RouteFlight]] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[FlyCheck]:
     """Fly the worst manoeuvres (:func:`manoeuvres`) once per model of ``scenario.flight``.
 
@@ -229,7 +231,8 @@ def fly_check(
     box, generator settings, nominal speed, wind and turbulence. ``profile``: the scenario's
     pre-flight profile (run here if not given); ``routes``: a subset of :func:`manoeuvres`;
     ``extra``: flights flown elsewhere, per model, counted with the routes (the whole missions
-    of :mod:`bridge.loop.missions`).
+    of :mod:`bridge.loop.missions`); ``progress``: called with (routes flown, routes in all)
+    after each route.
     """
     spec = flight_to_validate(scenario)
     profile = preflight(scenario) if profile is None else profile
@@ -237,11 +240,17 @@ def fly_check(
     routes = manoeuvres(scenario) if routes is None else routes
     horizon = scenario.strategy.plan_ahead + 1
     out = []
+    total, done = len(routes) * len(spec.model_names), 0
     for model in spec.model_names:
         m = profile.of(model)
         env = m.envelope
-        flights = [fly_route(setup, m, route, dataclasses.replace(setup.frame, area=area),
-                             horizon) for route, area in routes]
+        flights = []
+        for route, area in routes:
+            flights.append(fly_route(setup, m, route, dataclasses.replace(setup.frame, area=area),
+                                     horizon))
+            done += 1
+            if progress is not None:
+                progress(done, total)
         flights += (extra or {}).get(model, [])
         steps = sum(f.steps for f in flights)
         figures = {
