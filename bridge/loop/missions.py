@@ -76,6 +76,7 @@ def _per_model(name: str, log: FlightLog) -> dict[str, RouteFlight]:
             lost="; ".join(f"vehicle {x.vehicle_id}: {x.reason} at {x.time_s:.1f} s"
                            for x in losses) or None,
             max_altitude_error_m=_altitude_error(flown, mine),
+            lost_reasons=tuple(x.reason for x in losses),
             lost_at_s=min((x.time_s for x in losses), default=None), lost_straight=False,
         )
     return out

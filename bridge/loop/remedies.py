@@ -21,7 +21,13 @@ from typing import Any
 
 from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.loop.validate import FlyCheck, RouteFlight, fly_check, manoeuvres
+from bridge.loop.validate import (
+    FlyCheck,
+    RouteFlight,
+    fly_check,
+    manoeuvres,
+    tested_in_flight,
+)
 from flight.envelope import SUPPORTED_MODELS
 from flight.guidance import AutopilotGains
 
@@ -184,9 +190,7 @@ def _lost_flying_straight(scenario: Scenario, flown: list[FlyCheck]) -> Remedy |
         if not straight:
             continue
         first = min(straight, key=lambda r: r.lost_at_s or 0.0)
-        spec = scenario.flight
-        untested = (spec is not None and spec.aircraft_dir is not None) or (
-            c.model not in SUPPORTED_MODELS)
+        untested = scenario.flight is not None and not tested_in_flight(c.model, scenario.flight)
         lost = sum(1 for r in c.routes if r.lost)
         return Remedy(
             "flight.aircraft", c.model, None,

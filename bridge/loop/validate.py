@@ -124,7 +124,7 @@ def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> 
             box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
             min_cell_m=m.smallest_cell_m, cell_m=float(spec.cell_size_m),
             wind_mps=profile.wind_mps,
-            tested=model in SUPPORTED_MODELS and spec.aircraft_dir is None,
+            tested=tested_in_flight(model, spec),
         ))
     return out
 
@@ -135,7 +135,8 @@ class RouteFlight:
 
     ``visits``/``in_box``: scheduled cells flown (the cell under the aircraft at the step's
     end) and inside their waypoint box, of ``steps``; ``lost``: why and when, or None;
-    ``lost_at_s``: when (None if not lost); ``lost_straight``: lost before the route's first
+    ``lost_reasons``: each loss's reason (``LOST_REASONS``); ``lost_at_s``: when the first was
+    (None if not lost); ``lost_straight``: lost before the route's first
     turn; ``max_altitude_error_m``: the largest distance from the layer's altitude flown.
     """
 
@@ -153,6 +154,7 @@ class RouteFlight:
     fallbacks: int
     lost: str | None
     max_altitude_error_m: float = 0.0
+    lost_reasons: tuple[str, ...] = ()
     lost_at_s: float | None = None
     lost_straight: bool = False
 
@@ -316,6 +318,7 @@ def fly_route(
     lost = None
     lost_at: float | None = None
     lost_straight = False
+    reasons: tuple[str, ...] = ()
     altitude_error = 0.0
     for k in range(route.steps - horizon + 1):
         sel = slice(k + 1, k + 1 + horizon)
@@ -328,6 +331,7 @@ def fly_route(
         if r.lost is not None:
             lost = f"{r.lost[0]} at {r.lost[1]:.1f} s"
             lost_at, lost_straight = float(r.lost[1]), bool(np.all(route.o[: k + 2] == route.o[0]))
+            reasons = (r.lost[0],)
             break
         if r.flown["up"].size:
             altitude_error = max(altitude_error, float(np.max(np.abs(r.flown["up"] - up))))
@@ -339,6 +343,7 @@ def fly_route(
         name=route.name, family=route.family, steps=steps, **report_figures(reports),
         visits=visits, in_box=boxes, fallbacks=fallbacks, lost=lost,
         max_altitude_error_m=altitude_error, lost_at_s=lost_at, lost_straight=lost_straight,
+        lost_reasons=reasons,
     )
 
 
@@ -458,6 +463,11 @@ def format_checks(checks: list[ModelCheck]) -> str:
     return "\n".join(lines)
 
 
+def tested_in_flight(model: str, spec: FlightSpec) -> bool:
+    """Whether ``model`` flies on tuned limits and gains (a bundled one of ``SUPPORTED_MODELS``)."""
+    return model in SUPPORTED_MODELS and spec.aircraft_dir is None
+
+
 def untested_note(checks: list[ModelCheck]) -> str | None:
     """Say which models fly on generic limits and untested autopilot gains, if any."""
     untested = [c.model for c in checks if not c.tested]
@@ -474,7 +484,7 @@ def lost_summary(check: FlyCheck) -> str | None:
     lost = [r for r in check.routes if r.lost]
     if not lost:
         return None
-    reasons = sorted({r.lost.split(" at ")[0] for r in lost if r.lost})
+    reasons = sorted({why for r in lost for why in r.lost_reasons})
     first = min(lost, key=lambda r: r.lost_at_s or 0.0)
     return (f"lost on {len(lost)} of {len(check.routes)} routes ({', '.join(reasons)}); "
             f"the earliest: {first.name}, {first.lost}"
