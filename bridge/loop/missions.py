@@ -65,7 +65,7 @@ def _per_model(name: str, log: FlightLog) -> dict[str, RouteFlight]:
         reports = [r for r, vid in zip(log.reports, log.report_ids, strict=True)
                    if model_of[vid] == model]
         losses = [x for x in record.losses if model_of[x.vehicle_id] == model]
-        mine = np.isin(flown["vehicle_id"], [i for i in ids if model_of[i] == model])
+        mine = np.isin(flown["vehicle_id"], np.asarray(ids)[cols])
         out[model] = RouteFlight(
             name=name, family="mission", steps=int(ordered[:, cols].sum()),
             **report_figures(reports),
@@ -91,4 +91,3 @@ def _altitude_error(flown: dict[str, np.ndarray], rows: np.ndarray) -> float:
         if mine.size:
             worst = max(worst, float(np.max(np.abs(mine - mine[0]))))
     return worst
-
