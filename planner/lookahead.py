@@ -123,7 +123,7 @@ def sequence_cells(
         x, y, o = apply_move(x, y, o, u)
         flat = fr.flat(np.clip(x, -fr.pad, None), np.clip(y, -fr.pad, None))
         flat = np.clip(flat, 0, fr.size - 1)
-        repeats.append(sum((c == flat).astype(np.int64) for c in cells))
+        repeats.append(np.sum([c == flat for c in cells], axis=0, dtype=np.int64))
         cells.append(flat)
     return np.stack(cells, axis=2), np.stack(repeats, axis=2), ok
 

@@ -12,6 +12,13 @@ from numpy.typing import NDArray
 
 torch.set_num_threads(1)  # tests check behaviour; one thread each avoids contention on 2 cores
 
+
+def pytest_terminal_summary(terminalreporter: Any, config: pytest.Config) -> None:
+    """Print the random order's seed last, even under ``-q``, so a failing order can be rerun."""
+    seed = getattr(config.option, "randomly_seed", None)
+    if isinstance(seed, int):
+        terminalreporter.write_line(f"random test order: rerun it with --randomly-seed={seed}")
+
 TINY_FLIGHT = """
 name = "{name}"
 seed = {seed}

@@ -205,13 +205,15 @@ def test_flight_that_fails_while_its_aircraft_start_leaves_a_readable_folder_and
     The failure is injected in this process's share; the worker process starts for real and
     must be stopped.
     """
-    from flight.aircraft import Aircraft
+    from flight.fleet import VehicleStack
     from flight.models import TrimError
 
-    def no_trim(self: Aircraft, *args: object, **kwargs: object) -> None:
+    def no_trim(self: VehicleStack, *args: object, **kwargs: object) -> None:
         raise TrimError("JSBSim could not trim 'c172x' level (injected)")
 
-    monkeypatch.setattr(Aircraft, "trim", no_trim)
+    # The stack a flight starts, not Aircraft.trim: pre-flight trims too (its answers are
+    # cached per process), so patching the aircraft made this test depend on the tests before.
+    monkeypatch.setattr(VehicleStack, "__init__", no_trim)
     monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
     out = tmp_path / "run"
     path = write("")

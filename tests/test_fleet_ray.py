@@ -20,8 +20,8 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from golden_compare import file_differences
 from test_fleet import _setup
-from test_golden import differences
 
 from bridge.config.scenario import load_scenario
 from bridge.outputs.flight_records import FLIGHT_FILES
@@ -69,7 +69,7 @@ def test_ray_actors_fly_the_run_bit_for_bit(
         summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
         assert summary["flight"]["timing"]["executor"] == "local"
         problems = {name: d for name in COMPARED
-                    if (d := differences(out / name, ray_out / name)) is not None}  # fmt: skip
+                    if (d := file_differences(out / name, ray_out / name)) is not None}  # fmt: skip
         assert not problems, f"on Ray actors against {other}: {problems}"
 
 

@@ -211,6 +211,7 @@ def test_mutated_scenarios_keep_the_exit_contract(
     monkeypatch.setattr(scenario_module, "WORK_BUDGET", FUZZ_WORK_BUDGET)
     figures: Counter[str] = Counter()
     slowest: list[tuple[float, str, str]] = []  # (seconds, command, scenario), slowest first
+    failures: list[str] = []  # command, scenario and message of each exit-1 case
     masks = _masks(tmp_path / "masks")
 
     @settings(max_examples=CASES, deadline=None, database=None, derandomize=True,
@@ -252,6 +253,8 @@ def test_mutated_scenarios_keep_the_exit_contract(
         else:
             assert len(lines) == 1 and lines[0].startswith("error: "), (argv, text)
             figures["refused (2)" if status == 2 else "failed (1)"] += 1
+            if status == 1:
+                failures.append(f"{argv[0]} {json.dumps(data)[:300]}: {text.strip()}")
             if status == 2:
                 assert FIELD.match(lines[0]), lines[0]
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
@@ -262,4 +265,4 @@ def test_mutated_scenarios_keep_the_exit_contract(
     print("slowest cases:", *(f"{t:.1f} s {cmd} {text}" for t, cmd, text in slowest), sep="\n  ")
     assert figures["cases"] >= 300
     assert figures["refused (2)"] > 0 and figures["ran"] > 0
-    assert figures["failed (1)"] == 0, dict(figures)
+    assert figures["failed (1)"] == 0, (dict(figures), failures)

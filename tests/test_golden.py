@@ -1,152 +1,117 @@
-"""Golden outputs: shipped scenarios rerun bit for bit against files recorded before a refactor.
+"""Golden outputs: shipped scenarios rerun and compared with their recorded outputs, portably.
 
-``tests/golden/<case>/`` holds the outputs of ``uavsearch run`` (and ``experiment``) recorded at
-a known-good commit. A change that moves code must leave them bit-identical; a change that
-alters behaviour on purpose re-records them (``python tests/test_golden.py --record``) and says
-so in its commit and issue note. Timing fields (wall-clock seconds) are left out of the
-comparison: they are the only part of an output that is not a function of the scenario.
+Discrete outputs must be equal; floats within the tolerances of ``golden_compare.TOLERANCES``.
+A test below shows they are tight enough to catch a 0.1 % change of one autopilot gain. For a
+same-machine, bit-for-bit check of a refactor use ``golden_tool.py --against COMMIT``.
+
+The spread was measured with ``python tests/golden_tool.py --spread`` on a 2-core AMD EPYC
+(numpy X86_V3): every case under libm without AVX/FMA, numpy without its AVX2/AVX-512
+kernels, torch's default kernels, 1 and 2 threads, the trajectory solver uncompiled, and the
+first four together. Only libm moved the flown quickstart; only torch's kernels (and libm, less)
+moved the smoke experiment's predictor errors; the grid cases (paper-greedy, plan-ahead,
+targets), threads and the uncompiled solver moved nothing, and no discrete value moved under
+any variant. "Other machine" is this machine against the files recorded on another one.
+Largest deviation (absolute, the quantity's unit) and the tolerance chosen:
+
+| quantity | spread | other machine | tolerance |
+|---|---|---|---|
+| tracks lat, lon (deg) | 1.44e-8 | 8.2e-9 | 2e-7 |
+| tracks east (m) | 9.4e-4 | 5.4e-4 | 1e-2 |
+| tracks north, up, alt (m) | 1.6e-3 | 9.1e-4 | 2e-2 |
+| tracks airspeed (m/s) | 4.3e-4 | 2.5e-4 | 5e-3 |
+| tracks bank, heading (rad; heading around the circle) | 1.7e-5 | 1.0e-5 | 2e-4 |
+| flight.cross_track_m.* (m) | 2.6e-8 | 2.6e-8 | 3e-7 |
+| realised max_bank_deg | 5.5e-5 | 3.1e-5 | 6e-4 |
+| realised max_load_factor | 9.7e-7 | 5.5e-7 | 1e-5 |
+| realised max_turn_rate_deg_s | 1.9e-5 | 1.1e-5 | 2e-4 |
+| realised min_airspeed_margin_mps | 3.5e-9 | 6e-10 | 1e-7 |
+| flight.separation *_m (written to 1 mm) | 0 | 0 | 2.1e-2 |
+| flight.separation *time_s (written to 0.1 s) | 0 | 0 | 0.1 |
+| prediction_mae, mae_packed, mae_unpacked | 8.7e-15 | 3.1e-14 | 1e-12 |
+| every other float | 0 | 0 | 1e-9 relative |
+
+The predictors' errors moved 3.6 times more between machines than under any variant here
+(torch's kernels differ by CPU in ways this machine cannot show), so their tolerance is 30
+times the difference to the other machine rather than 10 times the spread here.
+Separation is rounded when written, so a track moving within its tolerance can move it by one
+rounding unit, and its time by one 0.1 s sample. The 0.1 % nudge to the path damping ratio
+moves, in 30 steps, the tracks by up to 0.15 m, cross-track statistics by up to 2e-3 m and the
+minimum airspeed margin by 2e-5 m/s: 7 to 7,000 times the tolerances.
 """
 
 from __future__ import annotations
 
-import json
-import shutil
-import subprocess
-import sys
+import math
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-import pyarrow.parquet as pq
 import pytest
+from golden_compare import CASES, GOLDEN, Tol, compare, produce, tolerance
+from golden_tool import variant_env
 
-ROOT = Path(__file__).resolve().parents[1]
-GOLDEN = Path(__file__).resolve().parent / "golden"
-
-CASES: dict[str, list[str]] = {
-    "quickstart": ["run", "scenarios/quickstart.toml", "--quiet", "--no-plots"],
-    "paper-greedy": ["run", "scenarios/paper-greedy.toml", "--quiet", "--no-plots"],
-    "plan-ahead": ["run", "scenarios/plan-ahead.toml", "--quiet", "--no-plots"],
-    "targets": ["run", "scenarios/targets.toml", "--quiet", "--no-plots"],
-    "smoke": ["experiment", "scenarios/experiments/smoke.toml", "--no-report", "--quiet"],
-}
-"""Golden case -> ``uavsearch`` arguments (``--out`` is added)."""
-
-FILES: dict[str, tuple[str, ...]] = {
-    "quickstart": ("metrics.csv", "paths.csv", "final_map.npy", "summary.json",
-                   "flown_tracks.parquet", "planned_tracks.parquet"),
-    "paper-greedy": ("metrics.csv", "paths.csv", "final_map.npy", "summary.json"),
-    "plan-ahead": ("metrics.csv", "paths.csv", "final_map.npy", "summary.json"),
-    "targets": ("metrics.csv", "paths.csv", "final_map.npy", "summary.json", "targets.csv",
-                "final_belief.npy"),
-    "smoke": ("certainty.csv", "runs.csv", "runs/*/eval.csv", "runs/*/paths.csv",
-              "runs/*/train.csv", "runs/*/summary.json"),
-}
-"""Files compared per case (globs relative to the run or experiment folder)."""
-
-VOLATILE = {"wall_s", "timing", "median_solve_s", "max_solve_s"}
-"""Keys of ``summary.json`` holding wall-clock figures, dropped before comparing."""
-
-
-def produce(case: str, out: Path) -> None:
-    """Run ``case`` into ``out`` (a new folder) with the installed ``uavsearch``."""
-    exe = Path(sys.executable).with_name("uavsearch")
-    cmd = [str(exe), *CASES[case], "--out", str(out)]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    if done.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} exited {done.returncode}: {done.stderr[-2000:]}")
-
-
-def _strip(value: Any) -> Any:
-    """Drop :data:`VOLATILE` keys from a JSON value, recursively."""
-    if isinstance(value, dict):
-        return {k: _strip(v) for k, v in value.items() if k not in VOLATILE}
-    if isinstance(value, list):
-        return [_strip(v) for v in value]
-    return value
-
-
-def _runs_csv(path: Path) -> list[list[str]]:
-    """``runs.csv`` rows without the ``wall_s`` column."""
-    rows = [line.split(",") for line in path.read_text(encoding="utf-8").splitlines()]
-    drop = rows[0].index("wall_s") if rows and "wall_s" in rows[0] else None
-    return [[c for j, c in enumerate(r) if j != drop] for r in rows]
-
-
-def differences(expected: Path, actual: Path) -> str | None:
-    """Describe how ``actual`` differs from ``expected`` (same kind of file), or None."""
-    if not actual.exists():
-        return "missing"
-    suffix = expected.suffix
-    if suffix == ".npy":
-        a, b = np.load(expected), np.load(actual)
-        if a.shape != b.shape:
-            return f"shape {a.shape} -> {b.shape}"
-        if not np.array_equal(a, b):
-            return f"largest difference {np.max(np.abs(a - b)):.3g}"
-        return None
-    if suffix == ".parquet":
-        a, b = pq.read_table(expected), pq.read_table(actual)
-        if a.column_names != b.column_names or a.num_rows != b.num_rows:
-            return f"columns/rows {a.column_names}/{a.num_rows} -> {b.column_names}/{b.num_rows}"
-        for name in a.column_names:
-            ca, cb = a.column(name).to_numpy(), b.column(name).to_numpy()
-            if not np.array_equal(ca, cb):
-                diff = np.max(np.abs(ca.astype(float) - cb.astype(float)))
-                return f"column {name}: largest difference {diff:.3g}"
-        return None
-    if suffix == ".json":
-        a = _strip(json.loads(expected.read_text(encoding="utf-8")))
-        b = _strip(json.loads(actual.read_text(encoding="utf-8")))
-        return None if a == b else f"{json.dumps(a)[:300]} -> {json.dumps(b)[:300]}"
-    if expected.name == "runs.csv":
-        return None if _runs_csv(expected) == _runs_csv(actual) else "rows differ"
-    a_text, b_text = expected.read_text(encoding="utf-8"), actual.read_text(encoding="utf-8")
-    if a_text == b_text:
-        return None
-    for k, (la, lb) in enumerate(zip(a_text.splitlines(), b_text.splitlines(), strict=False)):
-        if la != lb:
-            return f"line {k + 1}: {la!r} -> {lb!r}"
-    return "lengths differ"
-
-
-def golden_files(case: str, folder: Path) -> list[Path]:
-    """List the compared files of ``case`` under ``folder``, relative to it, sorted."""
-    found = {p.relative_to(folder) for pattern in FILES[case] for p in folder.glob(pattern)}
-    return sorted(found)
+GAIN_NUDGE = (
+    "import dataclasses, flight.guidance as g\n"
+    "_derive = g.AutopilotGains.derive\n"
+    "def _nudged(*args):\n"
+    "    gains = _derive(*args)\n"
+    "    return dataclasses.replace(gains, path_zeta=gains.path_zeta * 1.001)\n"
+    "g.AutopilotGains.derive = staticmethod(_nudged)\n"
+)
+"""``sitecustomize`` raising the path-following damping ratio by 0.1 % in every process."""
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_golden_outputs_are_bit_identical(case: str, tmp_path: Path) -> None:
-    expected_dir = GOLDEN / case
-    files = golden_files(case, expected_dir)
-    assert files, f"no golden files recorded for {case} in {expected_dir}"
+def test_golden_outputs_hold(case: str, tmp_path: Path) -> None:
     produce(case, tmp_path / case)
-    problems = {
-        str(f): d
-        for f in files
-        if (d := differences(expected_dir / f, tmp_path / case / f)) is not None
-    }
-    assert not problems, f"{case} differs from its golden outputs: {problems}"
+    problems = compare(case, GOLDEN / case, tmp_path / case).problems()
+    assert not problems, f"{case} differs from its golden outputs:\n" + "\n".join(problems)
 
 
-def record() -> None:
-    """Re-record every case's golden files (run from the repository root)."""
-    import tempfile
+def test_a_tenth_of_a_percent_on_one_autopilot_gain_fails_the_comparison(
+    tmp_path: Path,
+) -> None:
+    """The float tolerances are no looser than needed: a 0.1 % gain change is caught.
 
-    for case in CASES:
-        with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / case
-            produce(case, out)
-            target = GOLDEN / case
-            shutil.rmtree(target, ignore_errors=True)
-            for f in golden_files(case, out):
-                (target / f).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(out / f, target / f)
-        print(f"recorded {case}: {len(golden_files(case, target))} files")
+    Both runs are the quickstart cut to 30 steps, compared with the quickstart's tolerances.
+    """
+    plain, nudged, short = tmp_path / "plain", tmp_path / "nudged", ("--steps", "30")
+    produce("quickstart", plain, extra=short)
+    produce("quickstart", nudged, env=variant_env({}, GAIN_NUDGE, tmp_path / "site"),
+            extra=short)
+    assert compare("quickstart", plain, nudged).discrete == []  # the same cells were flown
+    c = compare("quickstart", plain, nudged)
+    moved = {q for q, d in c.floats.items() if d.failed}
+    assert any(q.startswith("flown_tracks.parquet:") for q in moved), c.problems()
+    assert any(q.startswith("summary.json:flight.") for q in moved), c.problems()
 
 
-if __name__ == "__main__":
-    if sys.argv[1:] != ["--record"]:
-        sys.exit("usage: python tests/test_golden.py --record")
-    record()
+def test_the_comparison_holds_discrete_values_exactly_and_floats_by_tolerance(
+    tmp_path: Path,
+) -> None:
+    """A changed integer cell fails; a float moved within its tolerance passes, beyond fails."""
+    exp, act = tmp_path / "exp", tmp_path / "act"
+    for d in (exp, act):
+        d.mkdir()
+    (exp / "metrics.csv").write_text("step,certainty\n0,0.5\n1,0.75\n")
+    tol = tolerance("metrics.csv:certainty")
+    inside = 0.75 + 0.5 * (tol.abs + tol.rel * 0.75)
+    (act / "metrics.csv").write_text(f"step,certainty\n0,0.5\n1,{inside!r}\n")
+    for name in ("paths.csv", "final_map.npy", "summary.json"):
+        src = GOLDEN / "paper-greedy" / name
+        for d in (exp, act):
+            (d / name).write_bytes(src.read_bytes())
+    assert compare("paper-greedy", exp, act).problems() == []
+    (act / "metrics.csv").write_text("step,certainty\n0,0.5\n2,0.75\n")
+    assert compare("paper-greedy", exp, act).discrete
+    outside = 0.75 + 2.0 * (tol.abs + tol.rel * 0.75) + 1e-12
+    (act / "metrics.csv").write_text(f"step,certainty\n0,0.5\n1,{outside!r}\n")
+    assert compare("paper-greedy", exp, act).problems()
+
+
+def test_tolerance_treats_nan_and_infinity_as_values() -> None:
+    t = Tol(abs=1.0)
+    assert t.holds(float("nan"), float("nan"))
+    assert not t.holds(float("nan"), 0.0)
+    assert t.holds(float("inf"), float("inf"))
+    assert not t.holds(float("inf"), 1e308)
+    around = Tol(abs=1e-3, period=2 * math.pi)
+    assert around.holds(2 * math.pi - 1e-4, 1e-4) and not around.holds(math.pi, 0.0)

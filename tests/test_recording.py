@@ -200,6 +200,8 @@ def test_view_reports_a_viewer_that_fails_and_one_that_opens(
     assert main(["view", str(rrd.parent)]) == 0
     assert capsys.readouterr().out.strip() == (
         f"opened {rrd} (recording rec-seed5-view) in the rerun viewer")
+    assert [p.args for p in flight_cli.VIEWERS] == [[*stays, str(rrd)]]
+    flight_cli.VIEWERS.pop().wait(timeout=30)  # the viewer outlives the command; reap it here
 
 
 def test_recording_marks_the_closest_approaches(record: FlightRecord, tmp_path: Path) -> None:

@@ -308,7 +308,7 @@ def test_sigkill_leaves_readable_rows_and_a_summary_saying_running(tmp_path: Pat
     proc = _start(tmp_path, ["run", str(path), "--out", str(out), "--quiet"], step_s=0.1)
     _wait_for(lambda: _rows(out) >= 15, proc)
     proc.kill()
-    proc.wait(timeout=30)
+    proc.communicate(timeout=30)  # reaps it and closes its pipes
     s = _summary(out)
     assert s["status"] == "running" and s["pid"] == proc.pid and "started" in s
     m = read_metrics(out)  # every row written is whole: flushed per step

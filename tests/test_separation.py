@@ -95,9 +95,18 @@ def test_layers_closer_than_the_minimum_separation_are_refused(tmp_path: Path) -
     assert load_scenario(path).flight.min_separation_m == 15.0  # type: ignore[union-attr]
 
 
-def test_validate_json_uses_the_flown_summary_keys(capsys: pytest.CaptureFixture[str]) -> None:
+def test_validate_json_uses_the_flown_summary_keys(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The report's keys, from two of the routes flown for real.
+
+    All the routes take a minute; tests/test_validate_bounds.py flies them.
+    """
+    import bridge.loop.validate as validate
     from bridge.cli.main import main
 
+    every = validate.manoeuvres
+    monkeypatch.setattr(validate, "manoeuvres", lambda scenario: every(scenario)[:2])
     root = Path(__file__).resolve().parents[1]
     assert main(["validate", str(root / "scenarios/quickstart.toml"), "--fly", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)

@@ -219,16 +219,27 @@ def test_with_settings_revalidates_the_changed_scenario() -> None:
 
 
 @pytest.fixture(scope="module")
-def smoke_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Fly the flyability smoke experiment (two c172x, 3 steps, 4 points)."""
-    out = tmp_path_factory.mktemp("bounds") / "smoke"
-    run_experiment(SMOKE, out=out, progress_bar=False, workers=1)
-    return out
+def smoke_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """Fly the flyability smoke experiment in its 4 m/s wind (two c172x, 3 steps, 2 points).
+
+    The still-air points are left to ``benchmarks/validate_bounds.py``: each point validated
+    costs about 40 s of flying, and the windy one has the start transient the bound must hold.
+    """
+    folder = tmp_path_factory.mktemp("bounds")
+    text = SMOKE.read_text(encoding="utf-8")
+    windy = text.replace('"flight.wind.speed_mps" = [0.0, 4.0]', '"flight.wind.speed_mps" = [4.0]')
+    base = SMOKE.parent.parent / "flyability-base.toml"
+    windy = windy.replace('"../flyability-base.toml"', f'"{base}"')
+    assert windy.count("[4.0]") == 1 and "../" not in windy
+    experiment = folder / "flyability-smoke-windy.toml"
+    experiment.write_text(windy, encoding="utf-8")
+    run_experiment(experiment, out=folder / "smoke", progress_bar=False, workers=1)
+    return experiment, folder / "smoke"
 
 
-def test_validate_bounds_the_smoke_missions(smoke_runs: Path) -> None:
-    rows = bound_rows(SMOKE, smoke_runs)
-    assert len(rows) == 2  # the 150 m points are refused before they fly
+def test_validate_bounds_the_smoke_missions(smoke_runs: tuple[Path, Path]) -> None:
+    rows = bound_rows(*smoke_runs)
+    assert len(rows) == 1  # the 150 m point is refused before it flies
     for row in rows:
         assert row["validate:max_bank_deg"] >= row["flown:max_bank_deg"]
         assert row["validate:worst_p95"] >= row["flown:worst_p95"]

@@ -226,6 +226,10 @@ def cmd_view(args: argparse.Namespace) -> int:
 VIEWER_CHECK_S = 3.0
 """How long ``view`` watches the viewer it started for an early failure, s."""
 
+VIEWERS: list[subprocess.Popen[bytes]] = []
+"""Viewers this process started and left running: held, so that none is collected (and warned
+about) while it runs; the viewer outlives the command on purpose."""
+
 
 def _spawn_viewer(command: list[str]) -> str | None:
     """Start the viewer detached; return why it failed within :data:`VIEWER_CHECK_S`, or None.
@@ -242,6 +246,7 @@ def _spawn_viewer(command: list[str]) -> str | None:
         try:
             status = proc.wait(timeout=VIEWER_CHECK_S)
         except subprocess.TimeoutExpired:
+            VIEWERS.append(proc)
             return None
         if status == 0:
             return None
