@@ -146,13 +146,14 @@ def test_learned_estimator_trains_on_the_grid_then_flies_frozen_as_its_grid_twin
 
     The networks are trained on the grid first (they leave their seeded start), then fly
     frozen; with every visit flown the flight makes the grid twin's decisions, for
-    ``learning.n_eval`` steps.
+    ``steps`` (= ``learning.n_eval``) steps.
     """
     sc = tiny(tmp_path, steps=12, count=3)
     data = sc.model_dump()
     data["strategy"] = {"kind": "cooperative", "estimator": "learned"}
-    data["learning"] = {"mode": "dl", "hidden": 3, "n_train": 15, "n_eval": 10,
-                        "lm": {"window": 8, "iterations": 2}}
+    data["steps"] = 10
+    data["learning"] = {"mode": "dl", "hidden": 3, "n_train": 15, "lm": {"window": 8,
+                                                                         "iterations": 2}}
     import torch
 
     from bridge.build import build_search

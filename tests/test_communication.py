@@ -198,8 +198,8 @@ def test_communication_experiment_writes_its_report(tmp_path: Path) -> None:
     small = '"team.count" = 4, "area.lx" = 8, "area.ly" = 8'
     learned = 'strategy = { kind = "cooperative", estimator = "learned" }'
     station = '"communication.station" = { x = 0, y = 0 }'
-    cl = 'learning = { mode = "cl", n_train = 4, n_eval = 30 }'
-    ocl = 'learning = { mode = "ocl", pi = 0.5, n_train = 4, n_eval = 30 }'
+    cl = 'steps = 30, learning = { mode = "cl", n_train = 4 }'
+    ocl = 'steps = 30, learning = { mode = "ocl", pi = 0.5, n_train = 4 }'
     exp.write_text(f"""
 name = "comm-small"
 bases = ["{base}"]
@@ -210,7 +210,7 @@ workers = 1
 "communication.loss" = [0.0, 0.5]
 [[variants]]
 name = "greedy"
-set = {{ {small}, strategy = {{ kind = "greedy" }}, learning = {{ n_train = 0, n_eval = 30 }} }}
+set = {{ {small}, strategy = {{ kind = "greedy" }}, steps = 30, learning = {{ n_train = 0 }} }}
 [[variants]]
 name = "cl"
 set = {{ {small}, {learned}, {station}, {cl} }}

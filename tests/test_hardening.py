@@ -109,8 +109,8 @@ def test_a_run_too_big_for_memory_names_the_field_that_dominates(
     data["area"].update(lx=900, ly=900)
     data["team"]["count"] = 10_000
     data["strategy"] = {"kind": "cooperative", "estimator": "learned"}
-    data["learning"] = {"mode": "dl", "hidden": 64, "n_train": 1, "n_eval": 3,
-                        "lm": {"window": 1000}}
+    data["steps"] = 3
+    data["learning"] = {"mode": "dl", "hidden": 64, "n_train": 1, "lm": {"window": 1000}}
     path = tmp_path / "huge.toml"
     path.write_text(dump_toml(data))
     line = refusal(capsys, ["run", str(path), "--quiet"])

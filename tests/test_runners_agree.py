@@ -68,6 +68,7 @@ def test_every_experiment_variant_searches_alike_in_every_runner(
     if scenario.learning is not None:  # keep the protocol short: a few training steps
         shorter = scenario.model_dump(mode="json")
         shorter["learning"] |= {"n_train": min(scenario.learning.n_train, 4), "n_eval": STEPS}
+        shorter["steps"] = STEPS
         scenario = scenario_from_dict(shorter, source=name, base_dir=base_dir)
     else:
         scenario = scenario.with_overrides(steps=STEPS)

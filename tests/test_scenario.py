@@ -364,3 +364,26 @@ def test_targets_build_a_tracker_with_the_sensor_bpa() -> None:
     assert tracker.tx.tolist() == [1, 11] and tracker.ty.tolist() == [2, 7]
     assert tracker.bpa.m_e == pytest.approx(0.5) and tracker.bpa.m_f == pytest.approx(0.5)
     assert build_targets(scenario_from_dict(BASE)) is None
+
+
+def test_with_learning_the_search_is_steps_long_and_n_eval_may_only_repeat_it(
+    tmp_path: Path,
+) -> None:
+    """``[learning]`` once ran its default 400 evaluation steps whatever ``steps`` said."""
+    from bridge.cli.main import main
+
+    learning = _with(lambda d: d.update(steps=5, learning={"mode": "cl"}))
+    assert scenario_from_dict(learning).learning.n_eval == 5  # type: ignore[union-attr]
+    agreeing = _with(lambda d: d.update(steps=5, learning={"mode": "cl", "n_eval": 5}))
+    assert scenario_from_dict(agreeing).learning.n_eval == 5  # type: ignore[union-attr]
+    clash = _with(lambda d: d.update(steps=5, learning={"mode": "cl", "n_eval": 40}))
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict(clash, source="s")
+    assert str(info.value) == (
+        "s: learning.n_eval = 40: expected steps (5), the search's length, or no "
+        "learning.n_eval: with [learning] the search is the evaluation phase")
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(learning), encoding="utf-8")
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"]) == 0
+    rows = (tmp_path / "run" / "metrics.csv").read_text(encoding="utf-8").splitlines()
+    assert len(rows) == 1 + 6  # header, the start scan and 5 steps

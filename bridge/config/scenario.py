@@ -620,7 +620,8 @@ class LearningSpec(_Model):
         default=100, ge=0, le=MAX_STEPS, description=f"an integer 0..{MAX_STEPS} (training steps)"
     )
     n_eval: PositiveInt = Field(
-        default=400, le=MAX_STEPS, description=f"an integer 1..{MAX_STEPS} (evaluation steps)"
+        le=MAX_STEPS, description=f"an integer 1..{MAX_STEPS} (evaluation steps: the search, "
+        "so the scenario's steps; filled in from steps when not given)"
     )
     reset_after_visits: PositiveInt = Field(
         default=3, le=MAX_STEPS,
@@ -821,7 +822,7 @@ class Scenario(_Model):
     steps: PositiveInt = Field(
         le=MAX_STEPS,
         description=f"an integer number of steps 1..{MAX_STEPS} (with [learning], "
-        "learning.n_eval is the search's length)",
+        "learning.n_eval, when given, must equal it)",
     )
     area: AreaSpec
     sensor: SensorSpec
@@ -834,6 +835,25 @@ class Scenario(_Model):
     flight: FlightSpec | None = None
     learning: LearningSpec | None = None
     communication: CommunicationSpec | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _eval_is_the_search(cls, data: Any) -> Any:
+        """With ``[learning]`` the evaluation phase is the search: ``n_eval`` is ``steps``.
+
+        Given both, they must agree, so that neither silently overrides the other.
+        """
+        if not isinstance(data, dict) or not isinstance(data.get("learning"), dict):
+            return data
+        steps, learning = data.get("steps"), data["learning"]
+        if "n_eval" not in learning:
+            return dict(data, learning=dict(learning, n_eval=steps)) if "steps" in data else data
+        n_eval = learning["n_eval"]
+        if "steps" in data and type(steps) is int and type(n_eval) is int and steps != n_eval:
+            raise FieldProblem("learning.n_eval", n_eval, f"steps ({steps}), the search's "
+                               "length, or no learning.n_eval: with [learning] the search is "
+                               "the evaluation phase")
+        return data
 
     @model_validator(mode="before")
     @classmethod
