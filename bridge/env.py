@@ -4,15 +4,15 @@ Agents are ``"uav_k"`` (``k`` the scenario's vehicle id). ``possible_agents`` ho
 vehicle; ``agents`` the live ones still searching: a scheduled loss removes its agent
 (terminated) from the step before its loss takes effect, as ``uavsearch run`` does.
 
-Timing is the paper's q = 1 (SPEC "Timing"): the observation of step ``t`` shows the map
+Timing is the paper's q = 1 (docs/model/timing.md): the observation of step ``t`` shows the map
 ``z(t)`` and every vehicle's cell at ``t+1``; the action given at step ``t`` is the move
 ``t+1 -> t+2``. ``step`` then flies every vehicle to its ``t+1`` cell and scans it.
 
-Action: ``Discrete(3)``, 0 l, 1 f, 2 r (SPEC "Headings"). Only viable moves are allowed;
-the observation's ``action_mask`` (int8, 3) marks them, and an action it bars, or an action
-missing for a live agent or given for one that is not live, raises ``ValueError``. The
-action space's ``sample()`` without a mask draws among the agent's allowed moves, so
-PettingZoo's seed test (which samples without masks) plays valid moves only.
+Action: ``Discrete(3)``, 0 l, 1 f, 2 r (docs/model/world.md, "Headings and moves"). Only viable
+moves are allowed; the observation's ``action_mask`` (int8, 3) marks them, and an action it bars, or
+an action missing for a live agent or given for one that is not live, raises ``ValueError``. The
+action space's ``sample()`` without a mask draws among the agent's allowed moves, so PettingZoo's
+seed test (which samples without masks) plays valid moves only.
 
 Observation (a dict): ``action_mask``; ``observation`` with
 ``state`` (6,) int64 ``[x(t), y(t), o(t), x(t+1), y(t+1), o(t+1)]`` (cells in the flyable frame,
@@ -22,8 +22,8 @@ headings 0..7 clockwise from north); ``map`` (w, w) float64 ``z(t)`` in the wind
 ``window // 2`` cells, Chebyshev). ``state()`` is the global state for centralised critics:
 ``z(t)`` flattened (lx * ly), then per vehicle ``x(t+1), y(t+1), o(t+1), alive``.
 
-Reward of an agent at step ``t`` (document of issue 12): its share of the uncertainty removed
-by the scan at ``t+1``, Eq. 7 with the true occupancy, ``z(c, t) (1 - eta**m) / m`` for the
+Reward of an agent at step ``t`` (docs/model/agents.md, "Rewards"): its share of the uncertainty
+removed by the scan at ``t+1``, Eq. 7 with the true occupancy, ``z(c, t) (1 - eta**m) / m`` for the
 ``m`` vehicles scanning its cell ``c`` (0 in margin cells). The shares of one step sum to
 ``Z(t) - Z(t+1)``; the start scan at ``t = 0`` is nobody's reward.
 
@@ -84,7 +84,7 @@ DEFAULT_TARGET = 0.98
 
 
 def agent_name(vehicle_id: int) -> str:
-    """PettingZoo agent name of a vehicle id (SPEC "Agents")."""
+    """PettingZoo agent name of a vehicle id (docs/model/agents.md, "Names")."""
     return f"uav_{vehicle_id}"
 
 

@@ -1,6 +1,6 @@
 """Flight-time schedule physics: step speeds, the straight-to-diagonal lag, and cell sizes.
 
-Flight time (decision, SPEC "Time"): one planner step lasts ``dt`` seconds, by default
+Flight time (decision, docs/model/flight.md): one planner step lasts ``dt`` seconds, by default
 ``cell / V``, so a straight step is flown at the nominal ground speed ``V``. A diagonal step is
 ``sqrt(2)`` longer and is kept on schedule by the trajectory generator, which schedules
 airspeed up towards ``sqrt(2) V`` and may place the aircraft anywhere inside each cell's

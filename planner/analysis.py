@@ -5,8 +5,8 @@
   about 1.98e34 for the paper's setting, and beyond any float for big areas).
 * ``d_N`` (Eq. 12, Chebyshev) and the constrained distance ``d_C``: the fewest moves under the
   turn rule from a state ``(x, y, o)`` until the vehicle *enters* a goal cell, moving only
-  through viable states of area-plus-margin (SPEC "Staying inside"). Found by one vectorized
-  breadth-first search per batch of goals, run backwards over the state graph.
+  through viable states of area-plus-margin (docs/model/world.md, "Viability"). Found by one
+  vectorized breadth-first search per batch of goals, run backwards over the state graph.
 * The turn-straight-turn procedure of the proof of Prop. 3 as a path generator, and Prop. 3
   (``d_C <= d_N + 8``, Eq. 13) checked by enumeration over every viable start state and every
   goal cell of an area.
@@ -60,7 +60,7 @@ def scans_to_full_search(eta: float, C: float, z0: float = 1.0) -> int:
     Exact at integer logarithms: the values are taken as the decimals they print as (``0.1``
     is 1/10) and compared in rational arithmetic, so ``eta = 0.5, C = 0.25`` gives 2 and
     ``eta = 0.1, C = 0.001`` gives 3, where a float ``log`` or power can be one off.
-    "Fully searched" is ``z <= C`` (SPEC).
+    "Fully searched" is ``z <= C`` (docs/model/world.md, "Uncertainty map").
     """
     _check_sensor(eta, C)
     if not C <= z0 <= 1.0:

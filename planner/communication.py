@@ -1,4 +1,4 @@
-"""Limited communication (SPEC "Communication", beyond the paper's Sec. 4.3): who hears whom.
+"""Limited communication (docs/model/communication.md, beyond the paper's Sec. 4.3): who hears whom.
 
 Every step, after the scans, each live vehicle broadcasts one message to every live vehicle
 within ``range_cells`` (Chebyshev distance between cells, so ``range_cells = 1`` is the

@@ -1,4 +1,4 @@
-"""Headings and moves of the cellular vehicle model (paper Sec. 4.2, SPEC "Headings").
+"""Headings and moves of the cellular vehicle model (paper Sec. 4.2; docs/model/world.md).
 
 Heading ``o`` in 0..7 is ``o * 45`` degrees clockwise from north. A move ``u`` in
 {l, f, r}, stored as index 0, 1, 2, turns the heading by -1, 0, +1 (mod 8) and then steps

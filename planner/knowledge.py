@@ -7,8 +7,8 @@ some step (a union of such prefixes is one): the set is held exactly as ``clock[
 last step of ``j``'s scans ``i`` knows (-1: none), and merging is an elementwise maximum.
 ``counts[i, c]`` is the number of distinct scans of cell ``c`` known to ``i`` since the cell's
 last reset, kept incrementally from the scan log, and ``z^i = eta**counts[i] * z_prior``
-(SPEC "Communication"; a training-phase reset makes ``z_prior`` 1 there and ignores older
-scans).
+(docs/model/communication.md, "Knowledge"; a training-phase reset makes ``z_prior`` 1 there and
+ignores older scans).
 
 *Picture* ``v^i``: for each other vehicle its cell, heading and decided moves as of some step
 ``pic_step[i, j]`` (-1: never heard of). Deciding at step ``t``, a picture of step ``s``

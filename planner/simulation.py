@@ -1,6 +1,6 @@
-"""The synchronous team step (SPEC "Timing") as pure functions, and the ``run_search`` driver.
+"""The synchronous team step (docs/model/timing.md) as pure functions, and ``run_search``.
 
-At step ``t`` (plan-ahead ``q``, SPEC's case ``q = 1``): every vehicle decides the move out of
+At step ``t`` (plan-ahead ``q``, the paper's case ``q = 1``): every vehicle decides the move out of
 its queued state at ``t+q`` from the map ``z(t)`` (:func:`decide`); all fly the first queued
 move to their ``t+1`` cells (:func:`advance`) and those cells are scanned (Eqs. 2-3). The
 start cells are scanned at ``t = 0`` (:func:`start_search`); the first ``q`` moves are given.

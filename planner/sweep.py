@@ -1,4 +1,4 @@
-"""A boustrophedon (lawn-mower) tour of an area under the turn rule (SPEC "Baselines").
+"""A boustrophedon (lawn-mower) tour of an area under the turn rule (docs/model/baselines.md).
 
 The area is swept in north-south passes, one per column, in the order of three interleaved
 stride-3 chains (0, 3, 6, ... then 1, 4, 7, ... then 2, 5, 8, ...), directions alternating.

@@ -1,4 +1,4 @@
-"""The team of vehicles as arrays (SPEC "Timing"): cells, headings, the queue of decided moves.
+"""The team of vehicles as arrays (docs/model/timing.md): cells, headings, the queued moves.
 
 Vehicles keep their index and ``ids`` for the whole run; a lost vehicle stays in the arrays
 with ``alive`` False, frozen in its last state, and is counted nowhere.
@@ -85,7 +85,7 @@ def make_team(
 
     ``first_moves``: a move index for all, (n,) per vehicle, or (n, q) for the whole first
     queue; missing columns are straight. Raises ValueError when a start state or a state
-    reached by the first queue is not viable (SPEC "Staying inside").
+    reached by the first queue is not viable (docs/model/world.md, "Viability").
     """
     x = np.asarray(x, dtype=np.int64).ravel()
     y = np.asarray(y, dtype=np.int64).ravel()

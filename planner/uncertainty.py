@@ -114,5 +114,5 @@ def normalise_poc(
 
 
 def probability_of_success(z: NDArray[np.float64], poc: NDArray[np.float64]) -> float:
-    """Cumulative ``POS(t) = sum_i POC_i (1 - z_i(t))`` (SPEC "Probability of success")."""
+    """Cumulative ``POS(t) = sum_i POC_i (1 - z_i(t))`` (docs/model/places.md)."""
     return float(np.sum(poc * (1.0 - z)))

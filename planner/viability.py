@@ -1,10 +1,10 @@
-"""The flyable area (search area plus margin) and its viable states (SPEC "Staying inside").
+"""The flyable area (search area plus margin) and its viable states (docs/model/world.md).
 
-A state ``(x, y, o)`` is viable when a vehicle in it can keep flying inside area-plus-margin
-forever under the turn rule, never entering a *blocked* cell (one touching a keep-out
-zone, SPEC "Beyond the paper"): blocked cells are removed from the flyable region. The
-viable set is the greatest fixed point of "has an allowed successor", found by iteration:
-drop states none of whose three successors is viable.
+A state ``(x, y, o)`` is viable when a vehicle in it can keep flying inside area-plus-margin forever
+under the turn rule, never entering a *blocked* cell (one touching a keep-out zone;
+docs/model/places.md, "Cells of no interest and blocked cells"): blocked cells are removed from the
+flyable region. The viable set is the greatest fixed point of "has an allowed successor", found by
+iteration: drop states none of whose three successors is viable.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ GRID_BASES = ("paper-greedy", "paper-cooperative", "random", "lawnmower", "prior
               "prior-mask", "losses", "targets", "plan-ahead")
 FLIGHT_BASES = ("quickstart", "flight-wind", "flight-failures", "flight-mixed", "paper-flight")
 CASES = 400
-"""Cases generated per run (at least 300, the issue's figure)."""
+"""Cases generated per run (at least 300)."""
 CASE_SECONDS = 30
 """Time limit of one case (a refusal takes milliseconds, a grid run of 5 steps well under 3 s)."""
 FUZZ_WORK_BUDGET = 3e10

@@ -1,4 +1,4 @@
-"""Issue 10's examples: each bad or borderline input is refused in one line naming its field.
+"""Bad and borderline inputs: each bad or borderline input is refused in one line naming its field.
 
 Grid cases go through ``uavsearch run`` in-process (a few steps), flight cases through
 ``uavsearch validate`` (the pre-flight checks); every refusal exits 2 with one ``error:`` line.

@@ -1,4 +1,4 @@
-"""Headings, moves and the viable set (SPEC "Headings", "Staying inside")."""
+"""Headings, moves and the viable set (docs/model/world.md, "Headings and moves", "Viability")."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -18,7 +18,8 @@ def test_moves_turn_then_step():
     assert (
         sx.tolist() == [[1, 0, -1]] and sy.tolist() == [[-1, -1, -1]] and so.tolist() == [[3, 4, 5]]
     )
-    # SPEC "Headings": 0 N, 1 NE, 2 E, 3 SE, 4 S, 5 SW, 6 W, 7 NW, x east and y north.
+    # docs/model/world.md, "Headings and moves": 0 N, 1 NE, 2 E, 3 SE, 4 S, 5 SW, 6 W, 7 NW,
+    # x east and y north.
     assert DELTAS.tolist() == [[0, 1], [1, 1], [1, 0], [1, -1], [0, -1], [-1, -1], [-1, 0], [-1, 1]]
 
 

@@ -1,4 +1,4 @@
-"""The layering of SPEC.md: planner and flight never import each other; only bridge knows both.
+"""The layering of docs/architecture.md: planner and flight never import each other, bridge both.
 
 Every import counts, also those inside functions and under ``TYPE_CHECKING``: a cycle or an
 upward import hidden behind a lazy import is still one in the design.

@@ -1,4 +1,4 @@
-"""Sensors in metres (issue 11 item 4): sweep width and camera field of view to eta, refusals."""
+"""Sensors in metres (docs/model/places.md): sweep width and camera field of view to eta."""
 
 import json
 import math

@@ -7,14 +7,14 @@ layer and JSBSim positions already live in ENU, a search area is at most tens of
 cell), and ENU has no zone edges to cross, where UTM would need one zone chosen and a second
 projection kept consistent with the flight frame.
 
-The grid (SPEC "Beyond the paper"): the polygon is put in the ENU plane at its centroid,
-rotated by ``rotation_deg`` (the bearing of the grid's ``+y`` axis, clockwise from true north:
-``orientation = "auto"`` takes the polygon's minimum-area rectangle), and covered by its
-bounding rectangle in cells of ``cell_size_m``. Cell ``(0, 0)``'s outer corner is the grid's
-origin, written to the run folder as ``origin_lat``/``origin_lon``; the grid is then laid again
-in the ENU plane anchored at that corner, the frame the flight uses. A cell's *interest share*
-is the share of its area inside the polygon; a cell is *blocked* when it shares area with a
-keep-out zone (grown by ``keep_out_buffer_m``), margin cells included.
+The grid (docs/model/places.md, "Laying a grid on a polygon"): the polygon is put in the ENU plane
+at its centroid, rotated by ``rotation_deg`` (the bearing of the grid's ``+y`` axis, clockwise from
+true north: ``orientation = "auto"`` takes the polygon's minimum-area rectangle), and covered by its
+bounding rectangle in cells of ``cell_size_m``. Cell ``(0, 0)``'s outer corner is the grid's origin,
+written to the run folder as ``origin_lat``/``origin_lon``; the grid is then laid again in the ENU
+plane anchored at that corner, the frame the flight uses. A cell's *interest share* is the share of
+its area inside the polygon; a cell is *blocked* when it shares area with a keep-out zone (grown by
+``keep_out_buffer_m``), margin cells included.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ value given and what is accepted. Derived objects (the planner's ``Area``, the a
 start states, the strategy) are built from the validated model by its properties and
 ``build_*`` methods.
 
-Conventions (SPEC.md): cells ``(x, y)``, ``x`` east in ``0..lx-1``, ``y`` north in
+Conventions (docs/model/world.md): cells ``(x, y)``, ``x`` east in ``0..lx-1``, ``y`` north in
 ``0..ly-1``; headings ``0..7`` (or names ``N, NE, E, SE, S, SW, W, NW``) clockwise from north;
 moves ``l``, ``f``, ``r``.
 """
@@ -1130,7 +1130,8 @@ class Scenario(_Model):
     def containment(self) -> NDArray[np.float64] | None:
         """The POC map POS(t) is reported against (None when no cell is of interest).
 
-        ``area.poc``, else uniform over the cells of interest (SPEC "Probability of success").
+        ``area.poc``, else uniform over the cells of interest (docs/model/places.md, "Probability
+        of success").
         """
         if self.poc is not None:
             return self.poc

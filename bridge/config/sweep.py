@@ -1,10 +1,10 @@
 """Sensors in metres: a sweep width or a camera's field of view turned into the planner's eta.
 
-SPEC "Beyond the paper": a scan's ``eta`` is one pass's miss probability. One pass over a cell
-of side ``s`` by a sensor of sweep width ``W`` detects a target in the cell with probability
-``1 - exp(-W / s)`` (Koopman's random-search law), so ``eta = exp(-W / s)``. A camera looking
-straight down with a full field of view ``fov`` from a height ``h`` above the area sees a strip
-``W = 2 h tan(fov / 2)`` wide, taken as its sweep width.
+A scan's ``eta`` is one pass's miss probability (docs/model/places.md, "Sensors in metres"). One
+pass over a cell of side ``s`` by a sensor of sweep width ``W`` detects a target in the cell with
+probability ``1 - exp(-W / s)`` (Koopman's random-search law), so ``eta = exp(-W / s)``. A camera
+looking straight down with a full field of view ``fov`` from a height ``h`` above the area sees a
+strip ``W = 2 h tan(fov / 2)`` wide, taken as its sweep width.
 
 Vehicle ``k`` flies in layer ``k`` (``bridge.frames``), so a camera's ``W`` and ``eta`` differ
 per vehicle. The planner takes one ``eta`` (Eq. 2's ``eta**m`` for ``m`` scans, the rewards of

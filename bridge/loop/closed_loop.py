@@ -1,7 +1,7 @@
 """The closed loop: the planner's cells flown by JSBSim aircraft, the map fed by the flights.
 
-The map learns only from where the aircraft really went (SPEC "Closing the loop"; the paper's
-Fig. 1 made real).
+The map learns only from where the aircraft really went (docs/model/flight.md, "Closing the
+loop"; the paper's Fig. 1 made real).
 
 Each planner step ``t`` reads ``plan -> trajectory -> fly -> sense -> update``:
 

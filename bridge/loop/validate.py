@@ -1,7 +1,7 @@
 """Before a flight: can every turn the planner may order be flown at this cell, speed and bank.
 
-:func:`check_scenario` answers from geometry (SPEC "Validation"): at the nominal airspeed
-``V`` and the bank the trajectory generator plans references to
+:func:`check_scenario` answers from geometry (docs/model/flight.md, "Validation"): at the
+nominal airspeed ``V`` and the bank the trajectory generator plans references to
 (:func:`flight.schedule.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
 left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
 45-degree turn per cell is flyable when each cell edge holds the two tangent lengths

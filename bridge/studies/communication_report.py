@@ -1,4 +1,4 @@
-"""``report.md`` of a communication experiment (issue 14): degradation with range and loss.
+"""``report.md`` of a communication experiment: degradation with radio range and message loss.
 
 Reads ``runs.csv`` of an experiment whose grid varies ``communication.range_cells`` and
 ``communication.loss`` (``scenarios/experiments/communication.toml``) and writes, into the same

@@ -32,7 +32,10 @@ from bridge.outputs.run_folder import SUMMARY_NAME
 from bridge.studies.status import FAILED, REFUSED, run_status
 
 TARGET_VISITS = 0.995
-"""Share of scheduled visits every seed must fly for a cell to count as flyable (SPEC)."""
+"""Share of scheduled visits every seed must fly for a cell to count as flyable.
+
+The threshold of docs/model/flight.md, "Validation".
+"""
 
 ROW_KEYS = (
     "status", "aircraft", "cell_size_m", "wind_mps", "wind_from_deg", "margin",
