@@ -5,9 +5,10 @@ top-level ``name``, ``description``, ``seed``, ``steps`` and the sections ``[are
 ``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]``, ``[targets]``, ``[flight]``,
 ``[learning]`` and ``[communication]``. Every key is checked when the file is read; a bad
 file raises :class:`ScenarioError` whose message is one line naming the field path, the
-value given and what is accepted. Derived objects (the planner's ``Area``, the a priori map,
-start states, the strategy) are built from the validated model by its properties and
-``build_*`` methods.
+value given and what is accepted. What follows from the file alone is a property of the
+validated model: the planner's ``Area`` (:attr:`Scenario.grid`), the start states, the a priori
+map, the POC map, the first moves and the loss schedule. The search itself (team, strategy,
+estimator, losses, targets, the Sec. 8 protocol) is built from it by :mod:`bridge.build`.
 
 Conventions (docs/model/world.md): cells ``(x, y)``, ``x`` east in ``0..lx-1``, ``y`` north in
 ``0..ly-1``; headings ``0..7`` (or names ``N, NE, E, SE, S, SW, W, NW``) clockwise from north;

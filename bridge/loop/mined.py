@@ -50,7 +50,7 @@ WINDOWS = 24
 """Windows kept (the most severe; a vehicle's windows do not overlap)."""
 
 START_MOVES = LEAD + WINDOW
-"""Moves of each start window (60, tried on the t6texan2 points, bounded nothing more)."""
+"""Moves of each start window, flown from a search's start: the run-up and one window (16)."""
 
 START_WINDOWS = 4
 """Vehicles (spread over the team) whose start windows are flown, per search."""

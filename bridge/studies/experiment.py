@@ -3,7 +3,7 @@
 An experiment file (TOML) names base scenarios and how to vary them::
 
     name = "paper"
-    bases = ["../paper-learning.toml"]      # scenario files, relative to this file
+    bases = ["../paper-greedy.toml"]        # scenario files, relative to this file
     seeds = 10                               # seeds 0..9, or a list [0, 3, 7]
     workers = 2                              # local processes (default: number of cores)
 

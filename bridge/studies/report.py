@@ -331,6 +331,18 @@ class Report:
 
     # ----- figures -----------------------------------------------------------------------
 
+    def grid_sizes(self) -> str:
+        """Name the main runs' areas, ``"lx x ly"``, from their summaries ("" when none is read)."""
+        sizes: set[tuple[int, int]] = set()
+        for run in self.main:
+            path = self.out / "runs" / run.run_id / "summary.json"
+            try:
+                summary = json.loads(path.read_text(encoding="utf-8"))
+                sizes.add((int(summary["lx"]), int(summary["ly"])))
+            except (OSError, ValueError, KeyError, TypeError):
+                continue
+        return " / ".join(f"{lx} x {ly}" for lx, ly in sorted(sizes))
+
     def figures(self) -> list[str]:
         """Write the PNGs; returns their file names."""
         import matplotlib
@@ -342,6 +354,8 @@ class Report:
         colours = {label: f"C{i}" for i, label in enumerate(self.labels)}
         rules = [r for r in self.rules if self.lengths[r]]
         if self.main and rules:
+            grid = self.grid_sizes()
+            where = f"{self.team} UAVs, {grid}" if grid else f"{self.team} UAVs"
             for zoom in (False, True):
                 fig, axes = plt.subplots(
                     1, len(rules), figsize=(6.5 * len(rules), 4.5), sharey=True, squeeze=False
@@ -375,7 +389,7 @@ class Report:
                     ax.legend(fontsize=8)
                 axes[0][0].set_ylabel("certainty 1 - Z/Z0 (%)")
                 what = "first 60 steps, mean" if zoom else "mean ± sd"
-                fig.suptitle(f"{self.team} UAVs, 20 x 20 ({what} over seeds)")
+                fig.suptitle(f"{where} ({what} over seeds)")
                 name = "fig5_certainty_zoom.png" if zoom else "fig5_certainty.png"
                 names.append(_save(fig, self.out / name))
 
