@@ -9,12 +9,12 @@ SCENARIO ?= scenarios/quickstart.toml
 OTHER_NUMERICS := GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA,-AVX \
 	NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4" ATEN_CPU_CAPABILITY=default OMP_NUM_THREADS=1
 
-.PHONY: setup run test test-numerics lint bench clean
+.PHONY: setup run test test-numerics docs lint bench clean
 
 $(BIN)/uavsearch: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
-	$(BIN)/pip install -e '.[dev,ray]'
+	$(BIN)/pip install -e '.[dev,ray,docs]'
 	touch $@
 
 setup: $(BIN)/uavsearch
@@ -30,6 +30,10 @@ test: setup
 test-numerics: setup
 	$(OTHER_NUMERICS) $(BIN)/pytest -q -n auto -p no:randomly tests/test_golden.py
 
+# The documentation site into site/; strict: a broken link or reference fails.
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
@@ -38,4 +42,4 @@ bench: setup
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs site .pytest_cache .mypy_cache .ruff_cache
