@@ -259,3 +259,22 @@ def test_targets_are_reported(tmp_path: Path) -> None:
     assert targets["first_confirmed_step"][0] == 0
     belief = np.load(out / "final_belief.npy")
     assert belief.shape == (9, 6) and belief[1, 0] >= 0.5
+
+
+@pytest.mark.parametrize(("lx", "ly"), [(400, 3), (3, 400)])
+def test_maps_of_long_thin_areas_plot_without_warnings_at_a_bounded_size(
+    tmp_path: Path, lx: int, ly: int
+) -> None:
+    """A 400 x 3 map once collapsed its axes (a warning, now an error); 3 x 400 was 460 in tall."""
+    from PIL import Image
+
+    from bridge.views.plots import MAP_HEIGHT_IN
+
+    path = tmp_path / "thin.toml"
+    path.write_text(f'name = "thin"\nsteps = 2\n[area]\nlx = {lx}\nly = {ly}\n[sensor]\n'
+                    'eta = 0.5\nC = 0.02\n[team]\ncount = 1\nlayout = "south-edge"\n'
+                    '[strategy]\nkind = "greedy"\n', encoding="utf-8")
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    with Image.open(tmp_path / "run" / "paths.png") as image:
+        width, height = image.size
+    assert width == 768 and height <= MAP_HEIGHT_IN[1] * 120

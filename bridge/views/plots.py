@@ -75,6 +75,17 @@ def plot_certainty(run_dir: str | Path, out: str | Path | None = None) -> Path:
     return out
 
 
+MAP_HEIGHT_IN = (3.2, 12.8)
+"""Smallest and largest height (in) of a 6.4 in wide map figure: a 400 x 3 area's map must
+keep room for its colour bar and legends, and a 3 x 400 one must not be a 460 in tall image."""
+
+
+def map_height_in(width_cells: int, height_cells: int) -> float:
+    """Height (in) of a map figure 6.4 in wide: the area's aspect, within :data:`MAP_HEIGHT_IN`."""
+    low, high = MAP_HEIGHT_IN
+    return min(max(6.4 * height_cells / width_cells * 0.9 + 0.6, low), high)
+
+
 def plot_paths(
     run_dir: str | Path,
     out: str | Path | None = None,
@@ -108,7 +119,7 @@ def paths_figure(run_dir: str | Path, vehicles: Sequence[int] | None = None) -> 
     from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
-    fig = _new_figure(6.4, 6.4 * (ly + 2 * m) / (lx + 2 * m) * 0.9 + 0.6)
+    fig = _new_figure(6.4, map_height_in(lx + 2 * m, ly + 2 * m))
     ax = fig.add_subplot()
     from matplotlib.colors import LogNorm
 
