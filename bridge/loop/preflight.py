@@ -164,7 +164,7 @@ def _flying(folder: str | None) -> str:
 def _unflyable(name: str, folder: str | None, err: Exception) -> FieldProblem:
     """Refuse a model JSBSim cannot load or trim, naming it and the models that fly."""
     text = " ".join(str(err).split())
-    why = text if len(text) <= 100 else text[:97] + "..."
+    why = text if len(text) <= 300 else text[:297] + "..."  # room for JSBSim's file path
     return FieldProblem(
         "flight.aircraft", name,
         f"a model that loads and trims in level flight ({name}: {why}); these fly: "
