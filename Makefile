@@ -24,7 +24,7 @@ run: setup
 
 # In a random order (the seed is printed last), on every core.
 test: setup
-	$(BIN)/pytest -q -n auto
+	$(BIN)/pytest -q -n auto --dist worksteal
 
 # The golden outputs again, under other numerics (CI runs it after `make test`).
 test-numerics: setup

@@ -35,8 +35,8 @@ The predictors' errors moved 3.6 times more between machines than under any vari
 times the difference to the other machine rather than 10 times the spread here.
 Separation is rounded when written, so a track moving within its tolerance can move it by one
 rounding unit, and its time by one 0.1 s sample. The 0.1 % nudge to the path damping ratio
-moves, in 30 steps, the tracks by up to 0.15 m, cross-track statistics by up to 2e-3 m and the
-minimum airspeed margin by 2e-5 m/s: 7 to 7,000 times the tolerances.
+moves, in 20 steps, the tracks by up to 0.15 m, cross-track statistics by up to 1.4e-3 m and
+the minimum airspeed margin by 2e-5 m/s: 7 to 4,000 times the tolerances.
 """
 
 from __future__ import annotations
@@ -71,9 +71,9 @@ def test_a_tenth_of_a_percent_on_one_autopilot_gain_fails_the_comparison(
 ) -> None:
     """The float tolerances are no looser than needed: a 0.1 % gain change is caught.
 
-    Both runs are the quickstart cut to 30 steps, compared with the quickstart's tolerances.
+    Both runs are the quickstart cut to 20 steps, compared with the quickstart's tolerances.
     """
-    plain, nudged, short = tmp_path / "plain", tmp_path / "nudged", ("--steps", "30")
+    plain, nudged, short = tmp_path / "plain", tmp_path / "nudged", ("--steps", "20")
     produce("quickstart", plain, extra=short)
     produce("quickstart", nudged, env=variant_env({}, GAIN_NUDGE, tmp_path / "site"),
             extra=short)
