@@ -42,7 +42,7 @@ import numpy as np
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.preflight import FlightProfile, preflight
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 from flight.models import make_fdm, trim_level
 from planner.certainty import steps_to
 

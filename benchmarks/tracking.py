@@ -38,11 +38,11 @@ from flight.aircraft import Aircraft
 from flight.arcs import arc_reference
 from flight.checks import cross_track, track_report
 from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
-from flight.frame import LocalFrame
 from flight.guidance import Autopilot, FlownTrack
+from flight.local_frame import LocalFrame
 from flight.reference import Reference
 from flight.routes import random_turns, turn_route
-from flight.trajectory import FlightLimits, TrajectorySettings
+from flight.trajectory_settings import FlightLimits, TrajectorySettings
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)
 UP = 300.0

@@ -34,7 +34,8 @@ import numpy as np
 from flight.envelope import Envelope, envelope_for, min_cell_size
 from flight.reference import TimedWaypoints
 from flight.routes import random_turns, straight_line_speeds, turn_route
-from flight.trajectory import TrajectoryGenerator, TrajectorySettings
+from flight.trajectory import TrajectoryGenerator
+from flight.trajectory_settings import TrajectorySettings
 
 
 def fly(

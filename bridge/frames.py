@@ -10,7 +10,7 @@
 * **Altitude layers** (the paper's separation assumption): vehicle ``k`` (its index in the
   team, 0-based) flies at ``up = base_altitude_m + k * layer_spacing_m``.
 * **Geodetic**: latitude/longitude in degrees, altitude in m above the ellipsoid, converted by
-  :class:`flight.frame.LocalFrame` (pymap3d), the only place geodetic maths is written.
+  :class:`flight.local_frame.LocalFrame` (pymap3d), the only place geodetic maths is written.
 * **Headings**: index ``o`` in 0..7 is ``o * 45`` degrees clockwise from north (0 N, 2 E);
   angles are radians clockwise from north (velocity east = V sin(psi), north = V cos(psi)).
 """
@@ -29,7 +29,7 @@ from planner.headings import N_HEADINGS
 from planner.viability import Area
 
 if TYPE_CHECKING:
-    from flight.frame import LocalFrame
+    from flight.local_frame import LocalFrame
 
 HEADING_STEP_RAD = 2.0 * math.pi / N_HEADINGS
 """Angle between neighbouring heading indices, rad (45 degrees)."""
@@ -89,7 +89,7 @@ class GridFrame:
     @cached_property
     def local(self) -> LocalFrame:
         """The ENU <-> geodetic frame anchored at the area's south-west corner."""
-        from flight.frame import LocalFrame
+        from flight.local_frame import LocalFrame
 
         return LocalFrame(self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m)
 

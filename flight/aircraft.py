@@ -26,7 +26,7 @@ from flight.envelope import (
     envelope_for,
     measure_trim_range,
 )
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 from flight.models import FT, engine_count, make_fdm, trim_level
 
 LOST_REASONS = ("nan", "ground", "stall")

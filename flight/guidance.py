@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from flight.aircraft import GUIDANCE_COLUMN, Aircraft, GuidanceSample, LostStatus
 from flight.envelope import G0, Envelope
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 from flight.reference import Reference
 
 

@@ -27,7 +27,7 @@ import math
 from collections.abc import Sequence
 
 from flight.envelope import Envelope, min_cell_size
-from flight.trajectory import FlightLimits, TrajectorySettings
+from flight.trajectory_settings import FlightLimits, TrajectorySettings
 
 STALL_MARGIN = 0.2
 """Airspeed is kept at or above ``v_min * (1 + STALL_MARGIN)`` (the trajectory generator's)."""
@@ -62,8 +62,8 @@ def planning_bank_rad(
     """Bank (rad) the trajectory generator plans references to for ``envelope``.
 
     ``settings.bank_share`` of the usable bank (the rest is the autopilot's room to correct),
-    i.e. :meth:`flight.trajectory.FlightLimits.from_envelope`'s ``bank_max_rad``. Cells are sized
-    for this bank; realised banks are still checked against the envelope's usable bank.
+    i.e. :meth:`flight.trajectory_settings.FlightLimits.from_envelope`'s ``bank_max_rad``. Cells
+    are sized for this bank; realised banks are still checked against the envelope's usable bank.
     """
     return FlightLimits.from_envelope(envelope, settings).bank_max_rad
 

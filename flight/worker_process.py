@@ -1,6 +1,6 @@
 """Start a local flight worker: a fresh interpreter that imports the flight package and no more.
 
-:class:`flight.fleet.ProcessCrew` starts its workers as :class:`WorkerProcess`, not with
+:class:`flight.crews.ProcessCrew` starts its workers as :class:`WorkerProcess`, not with
 multiprocessing's "spawn" start method: a spawned child first re-imports the parent's
 ``__main__`` (the ``uavsearch`` console script or a benchmark, and through it the bridge, the
 planner, pydantic) and spawn starts a resource-tracker process besides, about 0.2 s on the
@@ -8,8 +8,9 @@ critical path of every flown run's start for modules a worker never uses. Plain 
 option (the parent's CasADi and torch threads make it unsafe), nor is a fork server (its
 children re-import ``__main__`` too, unless the server itself imports it). The child runs
 :data:`BOOT`: it takes the parent's ``sys.path`` (and inherits its working directory and
-environment), then :func:`flight.fleet.worker_main` serves its end of the pipe. It starts with
-SIGINT as the parent has it (:class:`~flight.fleet.ProcessCrew` starts it with SIGINT ignored).
+environment), then :func:`flight.worker_protocol.worker_main` serves its end of the pipe. It
+starts with SIGINT as the parent has it (:class:`~flight.crews.ProcessCrew` starts it with
+SIGINT ignored).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from multiprocessing.connection import Connection
 
 BOOT = (
     "import sys; sys.path[:] = sys.argv[2:]; "
-    "from flight.fleet import worker_main; worker_main(int(sys.argv[1]))"
+    "from flight.worker_protocol import worker_main; worker_main(int(sys.argv[1]))"
 )
 """The child's program: take the parent's ``sys.path`` (argv), then serve its pipe end."""
 

@@ -15,7 +15,7 @@ from flight.aircraft import (
     Sample,
 )
 from flight.envelope import SUPPORTED_MODELS, envelope_for
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 from flight.models import FT, UnknownModelError
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)

@@ -205,8 +205,8 @@ def test_flight_that_fails_while_its_aircraft_start_leaves_a_readable_folder_and
     The failure is injected in this process's share; the worker process starts for real and
     must be stopped.
     """
-    from flight.fleet import VehicleStack
     from flight.models import TrimError
+    from flight.vehicle import VehicleStack
 
     def no_trim(self: VehicleStack, *args: object, **kwargs: object) -> None:
         raise TrimError("JSBSim could not trim 'c172x' level (injected)")

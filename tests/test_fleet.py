@@ -13,27 +13,25 @@ import pytest
 
 from flight.aircraft import AircraftLost, LostStatus
 from flight.envelope import envelope_for, measure_trim_range
-from flight.fleet import (
+from flight.fleet import Fleet
+from flight.guidance import measure_authority
+from flight.models import TrimError
+from flight.reference import TimedWaypoints
+from flight.schedule import FLOWN_TRAJECTORY
+from flight.vehicle import StepOrder, StepResult, VehicleSetup
+from flight.worker_protocol import (
     Failed,
-    Fleet,
     Message,
     MessageKind,
     Ready,
     Stats,
     Step,
-    StepOrder,
     Stepped,
-    StepResult,
     Stop,
-    VehicleSetup,
     WorkerTraceback,
     _expect,
     _serve,
 )
-from flight.guidance import measure_authority
-from flight.models import TrimError
-from flight.reference import TimedWaypoints
-from flight.schedule import FLOWN_TRAJECTORY
 
 ORIGIN = (47.0, 8.0, 400.0)
 

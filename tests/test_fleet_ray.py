@@ -26,8 +26,9 @@ from test_fleet import _setup
 from bridge.config.scenario import load_scenario
 from bridge.outputs.flight_records import FLIGHT_FILES
 from bridge.runners.flown import run_flight
-from flight.fleet import Executor, Fleet, WorkerTraceback
+from flight.fleet import Executor, Fleet
 from flight.models import TrimError
+from flight.worker_protocol import WorkerTraceback
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPARED = ("metrics.csv", "paths.csv", "scheduled.csv", "final_map.npy", "summary.json",

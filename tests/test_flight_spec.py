@@ -15,7 +15,7 @@ from bridge.loop.preflight import preflight
 from bridge.loop.validate import check_scenario
 from flight.envelope import envelope_for
 from flight.schedule import FLOWN_TRAJECTORY, planning_bank_rad, schedule_cell, smallest_cell
-from flight.trajectory import FlightLimits, TrajectorySettings
+from flight.trajectory_settings import FlightLimits, TrajectorySettings
 
 QUICKSTART = Path(__file__).resolve().parent.parent / "scenarios" / "quickstart.toml"
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 
 
 @settings(max_examples=60, deadline=None)

@@ -7,10 +7,10 @@ from flight.aircraft import Aircraft
 from flight.arcs import arc_reference
 from flight.checks import track_report
 from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
-from flight.frame import LocalFrame
 from flight.guidance import Autopilot
+from flight.local_frame import LocalFrame
 from flight.reference import Reference
-from flight.trajectory import FlightLimits, TrajectorySettings
+from flight.trajectory_settings import FlightLimits, TrajectorySettings
 
 FRAME = LocalFrame(47.0, 8.0, 400.0)
 

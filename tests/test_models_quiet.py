@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from flight.aircraft import Aircraft
-from flight.frame import LocalFrame
+from flight.local_frame import LocalFrame
 from flight.models import make_fdm
 
 

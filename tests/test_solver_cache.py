@@ -10,11 +10,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from flight import trajectory
+from flight import trajectory_solver
 from flight.envelope import Envelope
 from flight.routes import turn_route
 from flight.solver_cache import cache_dir, compiled_nlpsol, solver_key
-from flight.trajectory import TrajectoryGenerator, TrajectorySettings
+from flight.trajectory import TrajectoryGenerator
+from flight.trajectory_settings import TrajectorySettings
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
 
@@ -84,7 +85,7 @@ def test_compiled_generator_plans_the_same_references() -> None:
     # both generators start from solvers never used before: a fatrop solver's later solves
     # depend on the bound pattern of its first, and the per-process cache of built problems
     # would otherwise hand this test a solver other tests (test_trajectory.py) have used
-    trajectory._OCP_CACHE.clear()
+    trajectory_solver._OCP_CACHE.clear()
     settings = TrajectorySettings(time_budget_s=2.0, bank_share=1.0)
     route = turn_route(np.asarray([0, 1, 0, -1, -1, 0, 1]), 250.0, 250.0 / 35.0)
     refs = []

@@ -14,14 +14,9 @@ from hypothesis import strategies as st
 from flight.envelope import G0, Envelope
 from flight.reference import Reference, TimedWaypoints
 from flight.routes import random_turns, turn_route
-from flight.trajectory import (
-    FlightLimits,
-    OcpSettings,
-    TrajectoryGenerator,
-    TrajectorySettings,
-    build_problem,
-    shared_ocp,
-)
+from flight.trajectory import TrajectoryGenerator
+from flight.trajectory_settings import FlightLimits, TrajectorySettings
+from flight.trajectory_solver import OcpSettings, build_problem, shared_ocp
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
 # Timing must not decide these tests on a loaded machine: a generous budget. The routes here

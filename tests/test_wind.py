@@ -17,10 +17,12 @@ from bridge.config.scenario import Scenario, ScenarioError, load_scenario, scena
 from bridge.loop.closed_loop import fly_search
 from bridge.loop.preflight import preflight
 from flight.envelope import Envelope
-from flight.fleet import Wind, wind_vector
+from flight.pursuit import pursuit_rollout
 from flight.reference import TimedWaypoints
 from flight.routes import turn_route
-from flight.trajectory import TrajectoryGenerator, TrajectorySettings, pursuit_rollout
+from flight.trajectory import TrajectoryGenerator
+from flight.trajectory_settings import TrajectorySettings
+from flight.vehicle import Wind, wind_vector
 
 ENV = Envelope("c172x-like", math.radians(30), math.radians(15), 25.0, 60.0, 35.0, 3.8)
 SETTINGS = TrajectorySettings(time_budget_s=2.0, bank_share=1.0)
@@ -183,7 +185,7 @@ def test_wind_planned_false_leaves_the_generator_in_still_air(
 ) -> None:
     from bridge.build import build_team
     from bridge.loop.setup import flight_setup, vehicle_setups
-    from flight.fleet import VehicleStack
+    from flight.vehicle import VehicleStack
 
     wind = f"[flight.wind]\nspeed_mps = 6.0\nfrom_deg = 90.0\nplanned = {str(planned).lower()}\n"
     scenario = windy(wind)

@@ -1,6 +1,6 @@
 """Search areas from real places: polygons read from GeoJSON or KML laid out as a cell grid.
 
-Geometry is shapely's; lon/lat are converted to metres by :class:`flight.frame.LocalFrame`
+Geometry is shapely's; lon/lat are converted to metres by :class:`flight.local_frame.LocalFrame`
 (pymap3d ENU), the one place geodetic maths is written. **Why ENU and not UTM**: the flight
 layer and JSBSim positions already live in ENU, a search area is at most tens of km across
 (the tangent plane's horizontal error at 20 km from its origin is about 0.03 m, far below a
@@ -82,7 +82,7 @@ class PlacedGrid:
 
 def to_grid(geom: Any, lat0: float, lon0: float, rotation_deg: float) -> Any:
     """Lon/lat geometry -> ENU at ``(lat0, lon0)`` -> rotated into grid axes (m)."""
-    from flight.frame import LocalFrame
+    from flight.local_frame import LocalFrame
 
     frame = LocalFrame(lat0, lon0, 0.0)
 
@@ -95,7 +95,7 @@ def to_grid(geom: Any, lat0: float, lon0: float, rotation_deg: float) -> Any:
 
 def from_grid(geom: Any, lat0: float, lon0: float, rotation_deg: float) -> Any:
     """Inverse of :func:`to_grid`: grid metres -> lon/lat geometry."""
-    from flight.frame import LocalFrame
+    from flight.local_frame import LocalFrame
 
     frame = LocalFrame(lat0, lon0, 0.0)
 

@@ -24,7 +24,7 @@ from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.setup import FlightSetup
 from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
-from flight.fleet import StepResult
+from flight.vehicle import StepResult
 from planner.communication import CommStats
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty

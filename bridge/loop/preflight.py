@@ -46,7 +46,7 @@ from flight.schedule import (
     smallest_cell_for,
     speed_band,
 )
-from flight.trajectory import TrajectorySettings
+from flight.trajectory_settings import TrajectorySettings
 
 EARTH_RADIUS_M = 6_371_000.0
 """Mean Earth radius (m), for the frame's validity checks (a sphere is close enough here)."""

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from bridge.build import SearchParts
 from bridge.frames import GridFrame
 from bridge.loop.sensing import SensedStep
-from flight.fleet import StepResult
+from flight.vehicle import StepResult
 from planner.communication import CommStats, CommunicationSettings, Reach, perfect_stats
 from planner.decision import DecisionContext, build_context
 from planner.exchange import Exchange

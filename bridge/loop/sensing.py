@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from bridge.frames import GridFrame, track_heading
 from bridge.loop.flight_log import StepFlown
 from bridge.outputs.flight_records import LossRecord
-from flight.fleet import StepResult
+from flight.vehicle import StepResult
 from planner.team import TeamState
 
 

@@ -12,8 +12,9 @@ from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from flight.envelope import Envelope
-from flight.fleet import Executor, Fault, VehicleSetup, Wind
-from flight.trajectory import TrajectorySettings
+from flight.fleet import Executor
+from flight.trajectory_settings import TrajectorySettings
+from flight.vehicle import Fault, VehicleSetup, Wind
 from planner.team import TeamState
 
 KEEP_IN_M = 20.0

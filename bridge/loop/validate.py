@@ -46,9 +46,9 @@ from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
 from bridge.loop.waypoints import waypoint_centres
 from flight.envelope import G0, SUPPORTED_MODELS, turn_radius
-from flight.fleet import StepOrder, VehicleSetup, VehicleStack
 from flight.reference import TimedWaypoints
 from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
+from flight.vehicle import StepOrder, VehicleSetup, VehicleStack
 from planner.viability import Area
 
 

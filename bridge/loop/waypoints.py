@@ -6,8 +6,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.frames import GridFrame
-from flight.fleet import Fault, StepOrder
 from flight.reference import TimedWaypoints
+from flight.vehicle import Fault, StepOrder
 from planner.team import TeamState, queued_state
 
 MARGIN_PULL = 0.15

@@ -1,7 +1,7 @@
 """The Ray session runs execute on, started one way for every caller.
 
 Experiments run whole runs as Ray tasks (:mod:`bridge.studies.experiment`); a flown run flies
-its fleet's worker shares on Ray actors (:class:`flight.fleet.RayCrew`). Both open
+its fleet's worker shares on Ray actors (:class:`flight.crews.RayCrew`). Both open
 :func:`ray_session`: the session already running if there is one (left running), else a local
 cluster of ``workers`` CPUs, or the cluster at ``address``, shut down at the end. Ray is the
 optional ``ray`` extra, imported only here and only when asked for.
