@@ -21,7 +21,8 @@ from flight.envelope import Envelope, TrimRange
 from flight.reference import Reference, TimedWaypoints
 
 if TYPE_CHECKING:
-    from flight.guidance import Authority, FlownTrack
+    from flight.autopilot_gains import Authority
+    from flight.guidance import FlownTrack
     from flight.trajectory_settings import TrajectorySettings
 
 
@@ -118,7 +119,8 @@ class VehicleStack:
 
     def __init__(self, setup: VehicleSetup) -> None:
         from flight.aircraft import Aircraft
-        from flight.guidance import Autopilot, AutopilotGains
+        from flight.autopilot_gains import AutopilotGains
+        from flight.guidance import Autopilot
         from flight.local_frame import LocalFrame
         from flight.trajectory import TrajectoryGenerator
 

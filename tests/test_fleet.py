@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from flight.aircraft import AircraftLost, LostStatus
+from flight.autopilot_gains import measure_authority
 from flight.envelope import envelope_for, measure_trim_range
 from flight.fleet import Fleet
-from flight.guidance import measure_authority
 from flight.models import TrimError
 from flight.reference import TimedWaypoints
 from flight.schedule import FLOWN_TRAJECTORY

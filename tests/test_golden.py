@@ -49,7 +49,7 @@ from golden_compare import CASES, GOLDEN, Tol, compare, produce, tolerance
 from golden_tool import variant_env
 
 GAIN_NUDGE = (
-    "import dataclasses, flight.guidance as g\n"
+    "import dataclasses, flight.autopilot_gains as g\n"
     "_derive = g.AutopilotGains.derive\n"
     "def _nudged(*args):\n"
     "    gains = _derive(*args)\n"

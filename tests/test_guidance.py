@@ -1,3 +1,4 @@
+import copy
 import math
 
 import numpy as np
@@ -5,10 +6,12 @@ import pytest
 
 from flight.aircraft import Aircraft
 from flight.arcs import arc_reference
+from flight.autopilot_laws import LawConstants
 from flight.checks import track_report
 from flight.envelope import SUPPORTED_MODELS, envelope_for, min_cell_size
-from flight.guidance import Autopilot
+from flight.guidance import Autopilot, GuidanceLoop, LockstepState, lockstep_commands
 from flight.local_frame import LocalFrame
+from flight.path_segments import StackedSegments
 from flight.reference import Reference
 from flight.trajectory_settings import FlightLimits, TrajectorySettings
 
@@ -121,3 +124,53 @@ def test_a_slow_aircraft_asked_to_climb_and_turn_trades_height_and_bank_for_spee
     # and 20.9 m/s, below v_min, on this reference)
     turn_stall_margin = flown.airspeed * np.sqrt(np.cos(flown.bank)) / env.v_min_mps
     assert float(turn_stall_margin.min()) > 1.0
+
+
+def _recorded_ticks(model: str, turns: list[int], ticks: int):
+    """Fly arcs with a GuidanceLoop; return it and every third tick's read and loop state."""
+    env = envelope_for(model)
+    v = env.v_cruise_mps
+    bank = FlightLimits.from_envelope(env, TrajectorySettings()).bank_max_rad
+    ref = arc_reference(turns, min_cell_size(v, bank), v, bank, up_m=300.0)
+    aircraft = Aircraft(model, FRAME)
+    aircraft.trim(ref.east[0], ref.north[0], 300.0, ref.heading[0], v)
+    autopilot = Autopilot(aircraft)
+    loop = GuidanceLoop(autopilot, ref, ref.t[-1])
+    s, rows = aircraft.guidance_sample(), []
+    for i in range(ticks):
+        if i % 3 == 0:
+            rows.append((s, (loop.j, loop.k, loop.m, loop.i_roll, loop.i_n, loop.i_speed)))
+        s, lost = aircraft.tick(*loop.commands(s), autopilot.steps_per_tick)
+        assert lost is None
+    return loop, rows
+
+
+def test_lockstep_laws_match_the_one_aircraft_loop() -> None:
+    # n aircraft of two models on references of different lengths, at recorded states and at
+    # the same states made slow (envelope protection) and low: the array laws give the
+    # commands, cursors and integrators the float loop gives each one alone.
+    cases = []
+    for model, turns in (("c172x", [0, 1, -1, 0]), ("t6texan2", [0, -1, 1, 1, 0, 0])):
+        loop, rows = _recorded_ticks(model, turns, 240)
+        for s, state in rows:
+            cases.append((loop, s, state))
+            slow = s._replace(airspeed=0.8 * loop.c.v_protect, up=s.up - 40.0)
+            cases.append((loop, slow, state))
+    expected = []
+    for loop, s, state in cases:
+        one = copy.copy(loop)
+        one.j, one.k, one.m, one.i_roll, one.i_n, one.i_speed = state
+        cmd = one.commands(s)
+        expected.append((*cmd, one.j, one.k, one.m, one.i_roll, one.i_n, one.i_speed))
+    c = LawConstants.stack([loop.c for loop, _, _ in cases])
+    segments = StackedSegments.of([loop.seg for loop, _, _ in cases])
+    columns = list(zip(*(state for _, _, state in cases), strict=True))
+    st = LockstepState(*(np.array(col, dtype=np.int64) for col in columns[:3]),
+                       *(np.array(col, dtype=np.float64) for col in columns[3:]))  # fmt: skip
+    reads = np.array([s for _, s, _ in cases], dtype=np.float64).T
+    out = lockstep_commands(c, segments, reads, st, cases[0][0].window)
+    got = np.array([*out, st.j, st.k, st.m, st.i_roll, st.i_n, st.i_speed]).T
+    want = np.array(expected)
+    assert np.ptp(want[:, 4]) > 0 and np.ptp(want[:, 3]) > 0  # the cursors and throttle move
+    np.testing.assert_array_equal(got[:, 4:7], want[:, 4:7])
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12)

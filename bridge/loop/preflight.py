@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from bridge.config.errors import FieldProblem, ScenarioError
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario
+from flight.autopilot_gains import Authority, measure_authority
 from flight.envelope import (
     LEVEL_CEILING_M,
     LEVEL_FLOOR_M,
@@ -32,7 +33,6 @@ from flight.envelope import (
     level_band,
     measure_trim_range,
 )
-from flight.guidance import Authority, measure_authority
 from flight.schedule import (
     ACCEL_MPS2,
     DIAGONAL,

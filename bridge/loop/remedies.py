@@ -28,8 +28,8 @@ from bridge.loop.validate import (
     manoeuvres,
     tested_in_flight,
 )
+from flight.autopilot_gains import AutopilotGains
 from flight.envelope import SUPPORTED_MODELS
-from flight.guidance import AutopilotGains
 
 BANK_ROOM_DEG = 0.0
 """Realised bank closer than this to the usable bank (deg) uses the bank up. The guidance caps
