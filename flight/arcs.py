@@ -45,7 +45,28 @@ def arc_reference(
     radius = turn_radius(airspeed_mps, bank_rad)
     tangent = radius * math.tan(math.pi / 8.0)
     headings = (heading_index + np.cumsum(u)) % 8
-    # pieces: (length m, signed curvature 1/m; positive turns right)
+    pieces = _pieces(u, headings, cell_m, radius, tangent, bank_rad, airspeed_mps)
+    total = sum(length for length, _ in pieces)
+    n = math.floor(total / airspeed_mps / dt_s) + 1
+    s_all = np.arange(n, dtype=np.float64) * dt_s * airspeed_mps
+    psi0 = math.atan2(DIRS[headings[0], 0], DIRS[headings[0], 1])
+    east, north, psi, bank = _sample(pieces, s_all, start, psi0, bank_rad)
+    return Reference(
+        t=t0 + s_all / airspeed_mps,
+        east=east,
+        north=north,
+        up=np.full(n, float(up_m)),
+        heading=np.mod(psi, 2.0 * math.pi),
+        bank=bank,
+        airspeed=np.full(n, float(airspeed_mps)),
+    )
+
+
+def _pieces(
+    u: NDArray[np.int64], headings: NDArray[np.int64], cell_m: float, radius: float,
+    tangent: float, bank_rad: float, airspeed_mps: float,
+) -> list[tuple[float, float]]:
+    """Cut the polygon into pieces: (length m, signed curvature 1/m; positive turns right)."""
     pieces: list[tuple[float, float]] = []
     k = u.size
     for i in range(k):
@@ -61,15 +82,20 @@ def arc_reference(
         pieces.append((max(straight, 0.0), 0.0))
         if i + 1 < k and u[i + 1] != 0:
             pieces.append((radius * math.pi / 4.0, float(u[i + 1]) / radius))
-    total = sum(length for length, _ in pieces)
-    n = math.floor(total / airspeed_mps / dt_s) + 1
-    s_all = np.arange(n, dtype=np.float64) * dt_s * airspeed_mps
+    return pieces
+
+
+def _sample(
+    pieces: list[tuple[float, float]], s_all: NDArray[np.float64], start: tuple[float, float],
+    psi0: float, bank_rad: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """East, north, heading and bank at path lengths ``s_all`` (m) along ``pieces``."""
+    n = s_all.size
     east = np.empty(n)
     north = np.empty(n)
     psi = np.empty(n)
     bank = np.zeros(n)
     e0, n0 = float(start[0]), float(start[1])
-    psi0 = math.atan2(DIRS[headings[0], 0], DIRS[headings[0], 1])
     s0 = 0.0
     for length, kappa in pieces:
         sel = (s_all >= s0) & (s_all <= s0 + length)
@@ -90,12 +116,4 @@ def arc_reference(
             psi1 = psi0 + length * kappa
             e1, n1 = ce - r * math.cos(psi1), cn + r * math.sin(psi1)
         e0, n0, psi0, s0 = e1, n1, psi1, s0 + length
-    return Reference(
-        t=t0 + s_all / airspeed_mps,
-        east=east,
-        north=north,
-        up=np.full(n, float(up_m)),
-        heading=np.mod(psi, 2.0 * math.pi),
-        bank=bank,
-        airspeed=np.full(n, float(airspeed_mps)),
-    )
+    return east, north, psi, bank

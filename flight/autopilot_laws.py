@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from flight.aircraft import Controls
+from flight.aircraft_state import Controls
 from flight.autopilot_gains import AutopilotGains, AutopilotLimits
 from flight.envelope import G0, Envelope
 

@@ -41,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from flight.aircraft import GUIDANCE_COLUMN, Aircraft, GuidanceSample, LostStatus
+from flight.aircraft import Aircraft
+from flight.aircraft_state import GUIDANCE_COLUMN, GuidanceSample, LostStatus
 from flight.autopilot_gains import AutopilotGains, AutopilotLimits, measure_authority
 from flight.autopilot_laws import (
     ARRAY,
@@ -161,7 +162,7 @@ class Autopilot:
 class GuidanceLoop:
     """The guidance of one aircraft along one reference: cursors, integrators, constants.
 
-    ``commands`` turns each tick's :class:`~flight.aircraft.GuidanceSample` into the controls
+    ``commands`` turns each tick's :class:`~flight.aircraft_state.GuidanceSample` into the controls
     (aileron, elevator, rudder, throttle), the laws of :mod:`flight.autopilot_laws` on floats.
     The integrators start from, and :meth:`Autopilot.fly` hands them back to, the autopilot.
     """
@@ -215,7 +216,7 @@ def lockstep_commands(
 ) -> tuple[Values, Values, Values, Values]:
     """Run :meth:`GuidanceLoop.commands` for n aircraft in lockstep, on (n,) arrays.
 
-    ``s``: (16, n) reads, rows as :class:`~flight.aircraft.GuidanceSample`; ``c`` from
+    ``s``: (16, n) reads, rows as :class:`~flight.aircraft_state.GuidanceSample`; ``c`` from
     :meth:`LawConstants.stack`; ``st`` is updated in place. Returns aileron, elevator, rudder,
     throttle, (n,) each.
     """

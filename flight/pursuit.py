@@ -53,7 +53,7 @@ def pursuit_rollout(
     nxt = 0
     rows: list[tuple[float, float, float, float, float]] = []
     atan2, atan, hypot, pi = math.atan2, math.atan, math.hypot, math.pi
-    tan, sin, cos, asin, sqrt = math.tan, math.sin, math.cos, math.asin, math.sqrt
+    tan, sin, cos = math.tan, math.sin, math.cos
     w_e, w_n = float(wind[0]), float(wind[1])
     calm = w_e == 0.0 and w_n == 0.0
     # clips written as conditionals, each exactly min(max(x, lo), hi) / min(a, b)
@@ -70,29 +70,10 @@ def pursuit_rollout(
             left = wp_tl[j] - t
             make_good = hypot(de, dn) / left if due and left > 1e-3 else v
             if not calm:  # crab into the wind; the airspeed that makes good the ground speed
-                sb, cb = sin(brg), cos(brg)
-                w_right = w_e * cb - w_n * sb
-                w_fwd = w_e * sb + w_n * cb
-                s_crab = w_right / v
-                s_crab = -0.95 if s_crab < -0.95 else (0.95 if s_crab > 0.95 else s_crab)
-                brg -= asin(s_crab)
-                if due and left > 1e-3:
-                    along = make_good - w_fwd
-                    along = 0.0 if along < 0.0 else along
-                    make_good = sqrt(along * along + w_right * w_right)
+                brg, make_good = _crab(brg, v, w_e, w_n, make_good, due and left > 1e-3)
             err = (brg - psi + pi) % TWO_PI - pi
-            c = atan(v * gain_per_s * err / G0)
-            c = -bank_max if -bank_max > c else c
-            c = bank_max if bank_max < c else c
-            d, lim = c - phi, rate_max * dt
-            d = -lim if -lim > d else d
-            phi += lim if lim < d else d
-            c = make_good
-            c = v_lo if v_lo > c else c
-            c = v_hi if v_hi < c else c
-            d, lim = c - v, accel_max * dt
-            d = -lim if -lim > d else d
-            v += lim if lim < d else d
+            phi = _toward(phi, atan(v * gain_per_s * err / G0), -bank_max, bank_max, rate_max * dt)
+            v = _toward(v, make_good, v_lo, v_hi, accel_max * dt)
             psi += G0 * tan(phi) / v * dt
             e += (v * sin(psi) + w_e) * dt
             n += (v * cos(psi) + w_n) * dt
@@ -101,3 +82,35 @@ def pursuit_rollout(
     if rows:
         out[:, 1:] = np.array(rows).T
     return out
+
+
+def _toward(x: float, cmd: float, lo: float, hi: float, step: float) -> float:
+    """Move ``x`` toward ``cmd`` clipped to [lo, hi], by at most ``step``.
+
+    Each clip written as a conditional, exactly ``min(max(c, lo), hi)``.
+    """
+    c = lo if lo > cmd else cmd
+    c = hi if hi < c else c
+    d = c - x
+    d = -step if -step > d else d
+    return x + (step if step < d else d)
+
+
+def _crab(
+    brg: float, v: float, w_e: float, w_n: float, make_good: float, making_good: bool
+) -> tuple[float, float]:
+    """Heading that tracks bearing ``brg`` (rad) in the wind (east, north m/s) at airspeed ``v``.
+
+    With ``making_good``, also the airspeed that makes good the ground speed ``make_good``.
+    """
+    sb, cb = math.sin(brg), math.cos(brg)
+    w_right = w_e * cb - w_n * sb
+    w_fwd = w_e * sb + w_n * cb
+    s_crab = w_right / v
+    s_crab = -0.95 if s_crab < -0.95 else (0.95 if s_crab > 0.95 else s_crab)
+    brg -= math.asin(s_crab)
+    if making_good:
+        along = make_good - w_fwd
+        along = 0.0 if along < 0.0 else along
+        make_good = math.sqrt(along * along + w_right * w_right)
+    return brg, make_good

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -158,8 +159,46 @@ class TrajectoryGenerator:
         x0 = np.array([east, north, heading, bank0, v0], dtype=np.float64)
         problem = self._problem(t0, x0, waypoints, sel)
         warm = self._prev is not None
-        w0, lam_x0, lam_g0 = self._initial_guess(problem)
+        w, lam_x, lam_g, st, elapsed = self._solve(problem, warm)
+        xs, us, _ = self.ocp.split(w)
+        miss = self._box_miss(xs, problem)
+        reason = self._verdict(st, xs, us, miss, elapsed)
+        if reason:
+            self.stats.fallbacks += 1
+            self.stats.fallback_reasons.append(reason)
+            self._prev = None
+            ref = self._fallback(t0, x0, waypoints, sel, problem, up)
+        else:
+            if float(miss.max(initial=0.0)) > 1e-3:
+                self.stats.box_misses += 1
+            self._prev = _Solution(
+                t=problem.node_t,
+                wp_t=problem.wp_t,
+                w=w,
+                lam_x=lam_x,
+                lam_g=lam_g,
+            )
+            ref = self._reference(w, problem, up)
+        self.last = PlanInfo(
+            status=str(st.get("return_status", "unknown")),
+            iterations=int(st.get("iter_count", -1)),
+            solve_time_s=elapsed,
+            warm=warm,
+            box_miss_m=miss,
+            fallback=bool(reason),
+            reason=reason,
+        )
+        return ref
 
+    def _solve(self, problem: _Problem, warm: bool) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], dict[str, Any], float
+    ]:  # fmt: skip
+        """Solve from the initial guess (a failed fatrop solve retried by ipopt); record it.
+
+        Returns the solution, its multipliers, the solver's statistics and the wall time (s).
+        """
+        w0, lam_x0, lam_g0 = self._initial_guess(problem)
+        x0 = problem.x0
         t_start = time.perf_counter()
         c_start = time.process_time()
         lbx = self._lbx.copy()
@@ -180,20 +219,22 @@ class TrajectoryGenerator:
             st["iter_count"] = it0 + int(st.get("iter_count", 0))
         elapsed = time.perf_counter() - t_start
         cpu = time.process_time() - c_start
-        status = str(st.get("return_status", "unknown"))
-        iters = int(st.get("iter_count", -1))
         self.stats.solves += 1
         self.stats.solve_times_s.append(elapsed)
         self.stats.solve_cpu_s.append(cpu)
-        self.stats.iterations.append(iters)
+        self.stats.iterations.append(int(st.get("iter_count", -1)))
         self.stats.warm.append(warm)
+        return w, lam_x, lam_g, st, elapsed
 
-        xs, us, _ = self.ocp.split(w)
-        miss = self._box_miss(xs, problem)
+    def _verdict(
+        self, st: dict[str, Any], xs: NDArray[np.float64], us: NDArray[np.float64],
+        miss: NDArray[np.float64], elapsed: float,
+    ) -> str:
+        """Why a solution must be replaced by the fallback ("" if it need not); counts it."""
         reason = ""
         if not bool(st.get("success", False)):
             self.stats.failures += 1
-            reason = f"solver: {status}"
+            reason = f"solver: {st.get('return_status', 'unknown')!s}"
         elif not self._within_envelope(xs, us):
             self.stats.envelope_violations += 1
             reason = "solution outside the envelope"
@@ -203,33 +244,7 @@ class TrajectoryGenerator:
         if elapsed > self.settings.time_budget_s:
             self.stats.over_budget += 1
             reason = reason or f"over budget: {elapsed * 1e3:.1f} ms"
-
-        if reason:
-            self.stats.fallbacks += 1
-            self.stats.fallback_reasons.append(reason)
-            self._prev = None
-            ref = self._fallback(t0, x0, waypoints, sel, problem, up)
-        else:
-            if float(miss.max(initial=0.0)) > 1e-3:
-                self.stats.box_misses += 1
-            self._prev = _Solution(
-                t=problem.node_t,
-                wp_t=problem.wp_t,
-                w=w,
-                lam_x=lam_x,
-                lam_g=lam_g,
-            )
-            ref = self._reference(w, problem, up)
-        self.last = PlanInfo(
-            status=status,
-            iterations=iters,
-            solve_time_s=elapsed,
-            warm=warm,
-            box_miss_m=miss,
-            fallback=bool(reason),
-            reason=reason,
-        )
-        return ref
+        return reason
 
     # -- internals -----------------------------------------------------------------------------
 

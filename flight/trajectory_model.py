@@ -287,6 +287,45 @@ def build_ocp(
     v_ref = ca.SX.sym("v_ref")
     wind = ca.SX.sym("wind", 2)
 
+    step_fn, sub_fn = _step_functions(substeps, dense_substeps)
+
+    cost, g, lbg, ubg = _transcribe(
+        xs, us, sl, (dur, wp, tol, wgt, v_ref, wind), step_fn, per_seg,
+        (bank_max, bank_rate_max, accel_max), weights,
+    )
+    p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref, wind)
+    perm_w = perm_g = sign_g = None
+    if solver == "ipopt":
+        nlp = {"x": ca.vertcat(ca.vec(xs), ca.vec(us), sl), "p": p, "f": cost,
+               "g": ca.vertcat(*g)}  # fmt: skip
+    else:
+        nlp, perm_w, perm_g, sign_g, dims = _stage_order(xs, us, sl, g, p, cost, per_seg)
+        solver_options = solver_options | dims
+        warm_options = warm_options | dims
+    if compiled_in is None:
+        nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
+        warm_solver = ca.nlpsol("trajectory_warm", solver, nlp, warm_options)
+    else:
+        nlp_solver = compiled_nlpsol("trajectory", solver, nlp, solver_options, compiled_in)
+        warm_solver = compiled_nlpsol("trajectory_warm", solver, nlp, warm_options, compiled_in)
+    return Ocp(
+        solver=nlp_solver,
+        warm_solver=warm_solver,
+        dense=_dense_function(sub_fn, n_int),
+        n_seg=n_seg,
+        per_seg=per_seg,
+        substeps=substeps,
+        dense_substeps=dense_substeps,
+        lbg=np.asarray(lbg),
+        ubg=np.asarray(ubg),
+        perm_w=perm_w,
+        perm_g=perm_g,
+        sign_g=sign_g,
+    )
+
+
+def _step_functions(substeps: int, dense_substeps: int) -> tuple[ca.Function, ca.Function]:
+    """One interval's RK4 step (``substeps`` steps) and its states at ``dense_substeps``."""
     xk = ca.SX.sym("xk", NX)
     uk = ca.SX.sym("uk", NU)
     hk = ca.SX.sym("hk")
@@ -295,8 +334,21 @@ def build_ocp(
         "step", [xk, uk, hk, wk], [_rk4_substeps(xk, uk, hk, wk, substeps)[-1]]
     )
     fine = _rk4_substeps(xk, uk, hk, wk, dense_substeps)
-    sub_fn = ca.Function("sub", [xk, uk, hk, wk], [ca.horzcat(*fine)])
+    return step_fn, ca.Function("sub", [xk, uk, hk, wk], [ca.horzcat(*fine)])
 
+
+def _transcribe(
+    xs: ca.SX, us: ca.SX, sl: ca.SX, params: tuple[ca.SX, ...], step_fn: ca.Function,
+    per_seg: int, scales: tuple[float, float, float], weights: OcpWeights,
+) -> tuple[ca.SX, list[ca.SX], list[float], list[float]]:
+    """Cost, constraints and their bounds of the multiple-shooting problem.
+
+    Per interval the RK4 continuity rows and the running cost (``scales``: bank, bank rate and
+    acceleration limits); per waypoint the four one-sided box rows and the box cost.
+    """
+    dur, wp, tol, wgt, v_ref, wind = params
+    bank_max, bank_rate_max, accel_max = scales
+    n_seg, n_int = wp.shape[1], us.shape[1]
     cost = ca.SX(0)
     g = []
     lbg: list[float] = []
@@ -325,23 +377,11 @@ def build_ocp(
             + weights.slack_linear * sl[j]
             + weights.slack_quadratic * sl[j] ** 2
         )
+    return cost, g, lbg, ubg
 
-    p = ca.vertcat(dur, ca.vec(wp), tol, wgt, v_ref, wind)
-    perm_w = perm_g = sign_g = None
-    if solver == "ipopt":
-        nlp = {"x": ca.vertcat(ca.vec(xs), ca.vec(us), sl), "p": p, "f": cost,
-               "g": ca.vertcat(*g)}  # fmt: skip
-    else:
-        nlp, perm_w, perm_g, sign_g, dims = _stage_order(xs, us, sl, g, p, cost, per_seg)
-        solver_options = solver_options | dims
-        warm_options = warm_options | dims
-    if compiled_in is None:
-        nlp_solver = ca.nlpsol("trajectory", solver, nlp, solver_options)
-        warm_solver = ca.nlpsol("trajectory_warm", solver, nlp, warm_options)
-    else:
-        nlp_solver = compiled_nlpsol("trajectory", solver, nlp, solver_options, compiled_in)
-        warm_solver = compiled_nlpsol("trajectory_warm", solver, nlp, warm_options, compiled_in)
 
+def _dense_function(sub_fn: ca.Function, n_int: int) -> ca.Function:
+    """CasADi function of the states at every RK4 substep, from nodes, controls, steps, wind."""
     xd = ca.SX.sym("X", NX, n_int + 1)
     ud = ca.SX.sym("U", NU, n_int)
     hd = ca.SX.sym("H", n_int)
@@ -349,21 +389,7 @@ def build_ocp(
     cols = [xd[:, 0]]
     for k in range(n_int):
         cols.append(sub_fn(xd[:, k], ud[:, k], hd[k], wd))
-    dense = ca.Function("dense", [xd, ud, hd, wd], [ca.horzcat(*cols)])
-    return Ocp(
-        solver=nlp_solver,
-        warm_solver=warm_solver,
-        dense=dense,
-        n_seg=n_seg,
-        per_seg=per_seg,
-        substeps=substeps,
-        dense_substeps=dense_substeps,
-        lbg=np.asarray(lbg),
-        ubg=np.asarray(ubg),
-        perm_w=perm_w,
-        perm_g=perm_g,
-        sign_g=sign_g,
-    )
+    return ca.Function("dense", [xd, ud, hd, wd], [ca.horzcat(*cols)])
 
 
 def _stage_order(

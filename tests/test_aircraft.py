@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flight.aircraft import (
+from flight.aircraft import Aircraft
+from flight.aircraft_state import (
     GUIDANCE_COLUMN,
     SAMPLE_COLUMN,
-    Aircraft,
     AircraftLost,
     GuidanceSample,
     LostStatus,

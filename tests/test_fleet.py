@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flight.aircraft import AircraftLost, LostStatus
+from flight.aircraft_state import AircraftLost, LostStatus
 from flight.autopilot_gains import measure_authority
 from flight.envelope import envelope_for, measure_trim_range
 from flight.fleet import Fleet
