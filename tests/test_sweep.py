@@ -12,7 +12,7 @@ import pytest
 
 from bridge.cli.main import main
 from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
-from bridge.config.sweep import camera_width, eta_of_sweep
+from bridge.config.sweep_width import camera_width, eta_of_sweep
 from bridge.runners.grid import run_grid
 
 ROOT = Path(__file__).resolve().parents[1]

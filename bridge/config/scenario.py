@@ -74,7 +74,7 @@ from bridge.config.limits import (
     show_bytes,
 )
 from bridge.config.places import PlacedGrid, placed_grid, rasterise_poc
-from bridge.config.sweep import (
+from bridge.config.sweep_width import (
     MAX_FOV_DEG,
     MAX_SWEEP_WIDTH_M,
     EtaSource,
@@ -395,7 +395,7 @@ class SensorSpec(_Model):
     """``[sensor]``: the miss probability per scan (or what gives it in metres) and the threshold.
 
     Exactly one of ``eta``, ``sweep_width_m`` and ``fov_deg``; the last two give ``eta``
-    (:mod:`bridge.config.sweep`), filled in by :meth:`Scenario._eta_from_metres`.
+    (:mod:`bridge.config.sweep_width`), filled in by :meth:`Scenario._eta_from_metres`.
     """
 
     eta: StrictFloat = Field(gt=0, le=1, description="a number in (0, 1] (z <- eta**m z, Eq. 2)")
@@ -1174,7 +1174,7 @@ class Scenario(_Model):
         """The ``eta`` a sweep width or camera gives, with its inputs (None for an ``eta``).
 
         A camera's ``eta`` is per layer; the planner's is the lowest layer's (vehicle 0), the
-        largest miss probability (:mod:`bridge.config.sweep`).
+        largest miss probability (:mod:`bridge.config.sweep_width`).
         """
         sensor = self.sensor
         cell = self.flight.cell_size_m if self.flight is not None else self.area.cell_size_m
