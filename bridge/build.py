@@ -20,35 +20,24 @@ statistics, which do not need flying (and flying them would cost minutes per run
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.errors import ScenarioError
+from bridge.config.plugins import PluginError, PluginStrategy, StrategySetup
 from bridge.config.scenario import Scenario
+from bridge.config.strategy_kinds import REGISTRY
 from planner.analysis import reachable_cells
-from planner.claims import ClaimsStrategy, SequentialStrategy
 from planner.communication import Communication
-from planner.decision import DecisionContext
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
-from planner.lookahead import LookaheadStrategy
 from planner.protocol import ProtocolSettings, TrainStep, train
 from planner.simulation import Loss, SearchParams
-from planner.strategies import (
-    CooperativeStrategy,
-    GreedyStrategy,
-    LawnMowerStrategy,
-    PocWeightedStrategy,
-    RandomStrategy,
-    Strategy,
-)
+from planner.strategies import PocWeightedStrategy, Strategy
 from planner.targets import DetectionModel, TargetTracker
 from planner.team import TeamState, make_team
-from planner.viability import Area
 
 
 @dataclass
@@ -156,131 +145,17 @@ def build_estimator(scenario: Scenario, rng: np.random.Generator) -> OccupancyEs
 def build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
     """Build ``[strategy]`` as a planner strategy (``estimator`` from :func:`build_estimator`).
 
-    Greedy and cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
-    (:class:`~planner.lookahead.LookaheadStrategy`).
-    """
-    inner = _build_strategy(scenario, estimator)
-    if scenario.strategy.weight == "poc" and scenario.poc is not None:
-        return PocWeightedStrategy(inner, scenario.grid, scenario.poc)
-    return inner
-
-
-def _build_strategy(scenario: Scenario, estimator: OccupancyEstimator | None) -> Strategy:
-    """Build the strategy of ``[strategy]`` before any POC weighting."""
-    st, eta = scenario.strategy, scenario.sensor.eta
-    if st.kind in ("greedy", "cooperative") and st.plan_ahead > 1:
-        return LookaheadStrategy(eta, st.plan_ahead, estimator, st.tie_break)
-    if st.kind == "greedy":
-        return GreedyStrategy(eta, st.tie_break)
-    if st.kind == "cooperative":
-        if estimator is None:  # excluded: cooperative always has an estimator kind
-            raise ValueError("a cooperative strategy needs an estimator")
-        return CooperativeStrategy(eta, estimator, st.tie_break)
-    if st.kind == "random":
-        return RandomStrategy()
-    if st.kind == "claims":
-        return ClaimsStrategy(eta, st.lookahead_depth, st.tie_break)
-    if st.kind == "sequential":
-        return SequentialStrategy(eta, st.lookahead_depth, st.tie_break)
-    if st.kind == "plugin":
-        return build_plugin(scenario)
-    return LawnMowerStrategy(scenario.grid)
-
-
-@dataclass(frozen=True)
-class StrategySetup:
-    """What a strategy plug-in's factory is given: ``Factory(setup, **strategy.settings)``.
-
-    ``area`` the planner's area (cells, margin, viable set); ``eta``, ``C`` the sensor;
-    ``n_vehicles`` the team size; ``tie_break`` the scenario's rule; ``seed`` the scenario's
-    seed (draw randomness from the ``rng`` passed to ``decide``, not from a generator of your own).
-    """
-
-    area: Area
-    eta: float
-    C: float
-    n_vehicles: int
-    tie_break: str
-    seed: int
-
-
-class PluginError(RuntimeError):
-    """A strategy plug-in that failed while deciding; the message names the plug-in."""
-
-
-class PluginStrategy:
-    """A plug-in strategy, checked at every decision so a fault is reported naming it.
-
-    The plug-in implements :class:`planner.strategies.Strategy`: ``decide(ctx, state, rng)``
-    returns (n,) move indices (0 l, 1 f, 2 r) for the whole team, allowed moves only for
-    live vehicles (``ctx.allowed``), any value for lost ones (1 is flown: they do not move).
-    """
-
-    def __init__(self, name: str, inner: Strategy) -> None:
-        self.name = name
-        self.inner = inner
-
-    def decide(
-        self, ctx: DecisionContext, state: TeamState, rng: np.random.Generator
-    ) -> NDArray[np.int64]:
-        """Return the plug-in's moves; a raise, a wrong shape or a barred move raise PluginError."""
-        try:
-            raw = self.inner.decide(ctx, state, rng)
-            moves = np.asarray(raw, dtype=np.int64).reshape(-1)
-        except Exception as err:
-            raise PluginError(f"strategy plugin {self.name} failed in decide: "
-                              f"{type(err).__name__}: {_one_line(err)}") from err
-        if moves.shape != (ctx.n,):
-            raise PluginError(f"strategy plugin {self.name} returned {np.shape(raw)} moves, "
-                              f"expected ({ctx.n},) (one per vehicle)")
-        moves = np.where(ctx.alive, moves, 1)
-        bad = ctx.alive & ~ctx.allowed[np.arange(ctx.n), np.clip(moves, 0, 2)]
-        bad |= ctx.alive & ((moves < 0) | (moves > 2))
-        if np.any(bad):
-            i = int(np.flatnonzero(bad)[0])
-            raise PluginError(
-                f"strategy plugin {self.name} chose move {int(moves[i])} for vehicle "
-                f"{int(state.ids[i])}, allowed are {np.flatnonzero(ctx.allowed[i]).tolist()} "
-                "(0 l, 1 f, 2 r)")
-        return moves
-
-
-def _one_line(err: BaseException) -> str:
-    """Render an exception's text on one line."""
-    return " ".join(str(err).split()) or "(no message)"
-
-
-def build_plugin(scenario: Scenario) -> PluginStrategy:
-    """Import ``strategy.plugin`` ("package.module:Factory") and build it with its settings.
-
-    Raises :class:`ScenarioError` (one line naming the plug-in) when the module cannot be
-    imported, has no such factory, the factory refuses the settings, or what it returns has
-    no ``decide``.
+    The kind's factory is the registry's (:mod:`bridge.config.strategy_kinds`); greedy and
+    cooperative with ``plan_ahead = q > 1`` score every ``q``-move sequence
+    (:class:`~planner.lookahead.LookaheadStrategy`). ``weight = "poc"`` wraps it last.
     """
     st = scenario.strategy
-    name = st.plugin or ""
-    module_name, _, attr = name.partition(":")
-    where = f"strategy.plugin = {name!r}"
-    try:
-        module = importlib.import_module(module_name)
-    except Exception as err:
-        raise ScenarioError(f"{where}: cannot import {module_name} "
-                            f"({type(err).__name__}: {_one_line(err)})") from None
-    factory = getattr(module, attr, None)
-    if not callable(factory):
-        raise ScenarioError(f"{where}: {module_name} has no callable {attr}")
     setup = StrategySetup(scenario.grid, scenario.sensor.eta, scenario.sensor.C,
                           scenario.team.n_vehicles, st.tie_break, scenario.seed)
-    settings: dict[str, Any] = dict(st.settings)
-    try:
-        inner = factory(setup, **settings)
-    except Exception as err:
-        raise ScenarioError(f"{where}: building it with strategy.settings = {settings} failed "
-                            f"({type(err).__name__}: {_one_line(err)})") from None
-    if not callable(getattr(inner, "decide", None)):
-        raise ScenarioError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
-                            "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
-    return PluginStrategy(name, inner)
+    inner = REGISTRY[st.kind].build(st, setup, estimator)
+    if st.weight == "poc" and scenario.poc is not None:
+        return PocWeightedStrategy(inner, scenario.grid, scenario.poc)
+    return inner
 
 
 def area_report(scenario: Scenario) -> dict[str, Any] | None:
@@ -339,14 +214,24 @@ def build_protocol(
 
 
 def strategy_label(scenario: Scenario) -> str:
-    """Short name of the strategy for tables: the learning mode, or kind and estimator."""
+    """Short name of the strategy for tables: the learning mode, else the registry's label."""
     st = scenario.strategy
-    kind = st.estimator_kind
-    if kind == "learned" and scenario.learning is not None:
+    if st.estimator_kind == "learned" and scenario.learning is not None:
         return scenario.learning.mode
-    if st.kind == "plugin":
-        return f"plugin-{(st.plugin or '').rpartition(':')[2]}"
-    label = st.kind if kind is None else f"{st.kind}-{kind}"
-    if st.kind in ("claims", "sequential"):
-        label = f"{label}-d{st.lookahead_depth}"
-    return label if st.plan_ahead == 1 else f"{label}-q{st.plan_ahead}"
+    return REGISTRY[st.kind].label(st)
+
+
+__all__ = [
+    "PluginError",
+    "PluginStrategy",
+    "SearchParts",
+    "StrategySetup",
+    "area_report",
+    "build_estimator",
+    "build_protocol",
+    "build_search",
+    "build_strategy",
+    "build_targets",
+    "build_team",
+    "strategy_label",
+]

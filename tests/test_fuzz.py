@@ -36,7 +36,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from toml_writer import dump_toml
 
-import bridge.config.scenario as scenario_module
+import bridge.config.budget as budget_module
 from bridge.cli.main import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -208,7 +208,7 @@ def cases(draw: st.DrawFn, masks: list[Path]) -> tuple[dict[str, Any], str]:
 def test_mutated_scenarios_keep_the_exit_contract(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(scenario_module, "WORK_BUDGET", FUZZ_WORK_BUDGET)
+    monkeypatch.setattr(budget_module, "WORK_BUDGET", FUZZ_WORK_BUDGET)
     figures: Counter[str] = Counter()
     slowest: list[tuple[float, str, str]] = []  # (seconds, command, scenario), slowest first
     failures: list[str] = []  # command, scenario and message of each exit-1 case

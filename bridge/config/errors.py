@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
-from typing import Any, Protocol
+from collections.abc import Mapping, Sequence
+from types import UnionType
+from typing import Annotated, Any, Protocol, Union, get_args, get_origin
+
+from pydantic import BaseModel, ValidationError
+from pydantic.fields import FieldInfo
 
 
 class ScenarioError(ValueError):
@@ -63,3 +67,120 @@ def show(value: Any) -> str:
     except (TypeError, ValueError):
         text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+# ----- turning pydantic errors into one line ---------------------------------------------
+
+
+def describe_validation_error(err: ValidationError, root: type[BaseModel]) -> str:
+    """One line for the first problem pydantic found: field path, value given, what is accepted.
+
+    ``root``: the model validated (field paths start there).
+    """
+    errors = err.errors(include_url=False)
+    first = errors[0]
+    loc = _field_loc(tuple(first["loc"]), first["type"], root)
+    text = _describe(first, loc, root)
+    # a value refused by every member of a union (a number given as text) is one problem
+    more = len({_field_loc(tuple(e["loc"]), e["type"], root) for e in errors} - {loc})
+    if more:
+        text += f" (and {more} more problem{'s' if more > 1 else ''})"
+    return text
+
+
+def _field_loc(loc: tuple[Any, ...], kind: str, root: type[BaseModel]) -> tuple[Any, ...]:
+    """Drop pydantic's union-member tags (``float``, ``int``, ``str``, ...) from ``loc``.
+
+    Keeps list indices, the schema's field names and, for an unknown key, the key itself.
+    """
+    out: list[Any] = []
+    model: type[BaseModel] | None = root
+    for k, part in enumerate(loc):
+        if isinstance(part, int):
+            out.append(part)
+        elif model is not None and part in model.model_fields:
+            out.append(part)
+            model = _inner_model(model.model_fields[part].annotation)
+        elif kind == "extra_forbidden" and k == len(loc) - 1:
+            out.append(part)
+    return tuple(out)
+
+
+def _describe(error: Mapping[str, Any], loc: tuple[Any, ...], root: type[BaseModel]) -> str:
+    """Describe one pydantic error at ``loc`` (a field problem, an unknown key, a type)."""
+    kind = error["type"]
+    ctx = error.get("ctx") or {}
+    problem = ctx.get("error")
+    if isinstance(problem, FieldProblem):
+        prefix = _path(loc)
+        path = ".".join(part for part in (prefix, problem.path) if part)
+        return f"{path} = {show(problem.value)}: expected {problem.accepted}"
+    path = _path(loc)
+    if kind == "extra_forbidden":
+        parent = _model_at(loc[:-1], root)
+        keys = ", ".join(parent.model_fields) if parent is not None else "?"
+        return f"{path} = {show(error['input'])}: unknown key; accepted keys here: {keys}"
+    accepted = _accepted(loc, root) or error["msg"]
+    if kind == "missing":
+        return f"{path}: required key missing; expected {accepted}"
+    return f"{path} = {show(error['input'])}: expected {accepted}"
+
+
+def _path(loc: tuple[Any, ...]) -> str:
+    """``('team', 'starts', 3, 'x')`` -> ``team.starts[3].x``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _model_at(loc: tuple[Any, ...], root: type[BaseModel]) -> type[BaseModel] | None:
+    """Find the schema model reached by following field names in ``loc`` from the root."""
+    model: type[BaseModel] | None = root
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if model is None or part not in model.model_fields:
+            return None
+        model = _inner_model(model.model_fields[part].annotation)
+    return model
+
+
+def _field_info(loc: tuple[Any, ...], root: type[BaseModel]) -> FieldInfo | None:
+    """Find the field reached by ``loc`` (list indices skipped), or None."""
+    names = [p for p in loc if isinstance(p, str)]
+    if not names:
+        return None
+    model = _model_at(tuple(names[:-1]), root)
+    if model is None:
+        return None
+    return model.model_fields.get(names[-1])
+
+
+def _accepted(loc: tuple[Any, ...], root: type[BaseModel]) -> str | None:
+    """Say what a field accepts (its description); for a nested model, its keys."""
+    info = _field_info(loc, root)
+    if info is None:
+        return None
+    if info.description:
+        return info.description
+    model = _inner_model(info.annotation)
+    if model is not None:
+        return "a table with keys " + ", ".join(model.model_fields)
+    return None
+
+
+def _inner_model(annotation: Any) -> type[BaseModel] | None:
+    """Find the BaseModel inside an annotation such as ``X``, ``X | None``, ``tuple[X, ...]``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    origin = get_origin(annotation)
+    if origin in (Union, UnionType, tuple, list) or origin is Annotated:
+        for arg in get_args(annotation):
+            found = _inner_model(arg)
+            if found is not None:
+                return found
+    return None
