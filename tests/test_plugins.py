@@ -114,3 +114,62 @@ def test_env_policy_adapter_runs_a_policy_as_a_plugin() -> None:
               "settings": {"policy": policy, "window": 5}}
     certainty = search(scenario(plugin))
     assert len(certainty) == 26 and certainty == sorted(certainty)
+
+
+def installed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, points: dict[str, str]) -> None:
+    """Install a tiny distribution (a dist-info with entry points) on ``sys.path``."""
+    info = tmp_path / "site" / "uavsearch_demo_plugins-0.1.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: uavsearch-demo-plugins\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        "[uavsearch.strategies]\n" + "".join(f"{k} = {v}\n" for k, v in points.items()))
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+
+
+def test_an_installed_plugin_runs_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from bridge.build import strategy_label
+    from bridge.config.plugins import installed_plugins
+
+    installed(tmp_path, monkeypatch, {"straight-bias": EXAMPLE})
+    assert installed_plugins()["straight-bias"] == EXAMPLE
+    data = scenario({"kind": "plugin", "plugin": "straight-bias", "settings": {"bonus": 0.0}})
+    assert search(data) == search(scenario({"kind": "greedy"}))
+    assert strategy_label(scenario_from_dict(data)) == "plugin-straight-bias"
+
+
+@pytest.mark.parametrize(("plugin", "needle"), [
+    ("no-such-plugin", "no installed strategy plug-in of that name (entry points of group "
+                       "uavsearch.strategies: broken, straight-bias)"),
+    ("broken", "cannot load no_such_module_xyz:F (ModuleNotFoundError"),
+])
+def test_installed_plugin_errors_are_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, plugin: str, needle: str
+) -> None:
+    installed(tmp_path, monkeypatch, {"straight-bias": EXAMPLE, "broken": "no_such_module_xyz:F"})
+    with pytest.raises(ScenarioError) as err:
+        build_search(scenario_from_dict(scenario({"kind": "plugin", "plugin": plugin})))
+    text = str(err.value)
+    assert "\n" not in text and text.startswith(f"strategy.plugin = {plugin!r}: ")
+    assert needle in text
+
+
+@pytest.mark.parametrize("plugin", ["os:system", "subprocess:Popen", "builtins:eval",
+                                    "examples.plugins.straight_bias:random_policy"])
+def test_an_import_path_that_is_no_strategy_class_is_refused_uncalled(
+    monkeypatch: pytest.MonkeyPatch, plugin: str
+) -> None:
+    import builtins
+    import os
+    import subprocess
+
+    calls: list[object] = []
+    monkeypatch.setattr(os, "system", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(builtins, "eval", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(subprocess.Popen, "__init__", lambda *a, **k: calls.append(a))
+    data = scenario({"kind": "plugin", "plugin": plugin, "settings": {"command": "true"}})
+    with pytest.raises(ScenarioError) as err:
+        build_search(scenario_from_dict(data))
+    text = str(err.value)
+    assert "\n" not in text and text.startswith(f"strategy.plugin = {plugin!r}: ")
+    assert "not a strategy factory" in text and calls == []
