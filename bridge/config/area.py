@@ -23,9 +23,8 @@ from pydantic import (
     model_validator,
 )
 
-from bridge.config.base import Coordinate, PositiveInt, SectionModel
+from bridge.config.base import Coordinate, Number, PositiveInt, SectionModel
 from bridge.config.errors import FieldProblem
-from bridge.config.flight import Number
 from bridge.config.limits import MAX_FLYABLE_CELLS, MAX_MARGIN, MAX_SIDE
 from bridge.config.places import PlacedGrid, placed_grid, rasterise_poc
 from bridge.config.tables import read_mask, read_poc_table, resolve_file

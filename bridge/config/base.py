@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt
 
 from bridge.config.limits import MAX_SIDE
 
@@ -14,6 +14,9 @@ class SectionModel(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
+
+Number = StrictFloat | StrictInt
+"""A number given as a float or an integer (not a bool or a string)."""
 
 PositiveInt = Annotated[StrictInt, Field(ge=1)]
 Coordinate = Annotated[StrictInt, Field(ge=-MAX_SIDE, le=MAX_SIDE)]

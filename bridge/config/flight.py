@@ -2,7 +2,8 @@
 
 Validated once when the scenario is read (pydantic v2, unknown keys refused); problems raise
 the schema's one-line error naming the field, the value and what is accepted. The section is
-declared in :mod:`bridge.config.scenario` as ``Scenario.flight``.
+declared in :mod:`bridge.config.scenario` as ``Scenario.flight``; its base model is
+:mod:`bridge.config.base`'s.
 
 The schema checks types, ranges, unknown keys, model names (against folder listings, without
 loading JSBSim), the aircraft list against the team, and the failures: reading a scenario stays
@@ -17,11 +18,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
     StrictBool,
-    StrictFloat,
     StrictInt,
     StrictStr,
     ValidationInfo,
@@ -29,6 +27,7 @@ from pydantic import (
     model_validator,
 )
 
+from bridge.config.base import Number, SectionModel
 from bridge.config.errors import FieldProblem, check_vehicle_events
 from bridge.config.limits import MAX_FLOWN_TEAM, MAX_STEPS
 from flight.catalog import available_models
@@ -37,8 +36,6 @@ from flight.envelope import SUPPORTED_MODELS, UNTRIMMED_MODELS
 Turbulence = Literal["none", "light", "moderate", "severe"]
 TURBULENCE: tuple[Turbulence, ...] = get_args(Turbulence)
 """Values accepted by ``flight.wind.turbulence`` (JSBSim's MIL-F-8785C/Tustin severities)."""
-
-Number = StrictFloat | StrictInt
 
 
 def _problem(path: str, value: Any, accepted: str) -> ValueError:
@@ -60,11 +57,7 @@ MAX_FOOTPRINT_M = 100_000.0
 """Largest footprint radius: a sensor that sees 100 km is no longer a cell sensor."""
 
 
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class WindSpec(_Section):
+class WindSpec(SectionModel):
     """``[flight.wind]``: a steady wind and optional turbulence, set in JSBSim's atmosphere."""
 
     speed_mps: Number = Field(ge=0, le=40, description="a wind speed in m/s, 0..40")
@@ -82,7 +75,7 @@ class WindSpec(_Section):
     )
 
 
-class FailureSpec(_Section):
+class FailureSpec(SectionModel):
     """``[[flight.failures]]``: vehicle ``vehicle`` fails at the start of flight step ``step``."""
 
     vehicle: StrictInt = Field(
@@ -98,7 +91,7 @@ class FailureSpec(_Section):
     )
 
 
-class FlightSpec(_Section):
+class FlightSpec(SectionModel):
     """``[flight]``: fly the planner's cells with JSBSim aircraft (SI units, degrees)."""
 
     aircraft: Annotated[StrictStr, Field(max_length=200)] | Annotated[

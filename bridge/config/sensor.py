@@ -11,9 +11,9 @@ from typing import Any, get_args
 
 from pydantic import Field, StrictFloat
 
-from bridge.config.base import SectionModel, is_number
+from bridge.config.base import Number, SectionModel, is_number
 from bridge.config.errors import FieldProblem
-from bridge.config.flight import MAX_ALTITUDE_M, FlightSpec, Number
+from bridge.config.flight import MAX_ALTITUDE_M, FlightSpec
 from bridge.config.limits import MIN_THRESHOLD
 from bridge.config.sweep_width import (
     MAX_FOV_DEG,
