@@ -1,6 +1,7 @@
 """Couples the cellular planner to the flying aircraft; the only package that knows both.
 
-Subpackages, each with one job (an arrow is "may import"; nothing imports upwards):
-``frames`` (conventions) <- ``config`` <- ``outputs`` <- ``build`` <- ``loop`` <- ``env``
-<- ``views`` <- ``runners`` <- ``studies`` <- ``cli``.
+Rooms (subpackages, or single modules), each with one job: ``frames`` (conventions), ``config``,
+``outputs``, ``build``, ``loop``, ``validation``, ``env``, ``views``, ``runners``, ``studies``,
+``cli``. Which other rooms each may import is listed per room in docs/architecture.md (and held by
+``tests/test_layering.py``); no two rooms import each other.
 """

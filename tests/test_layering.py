@@ -12,10 +12,23 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("planner", "flight", "bridge")
 FORBIDDEN = {"planner": {"flight", "bridge"}, "flight": {"planner", "bridge"}}
-BRIDGE_ORDER = (
-    "frames", "config", "outputs", "build", "loop", "env", "views", "runners", "studies", "cli"
-)
-"""bridge's subpackages (or modules) from low to high: each may import only those before it."""
+BRIDGE_ROOMS: dict[str, frozenset[str]] = {
+    "frames": frozenset(),
+    "config": frozenset(),
+    "outputs": frozenset({"frames", "config"}),
+    "build": frozenset({"config"}),
+    "loop": frozenset({"frames", "config", "outputs", "build"}),
+    "validation": frozenset({"frames", "config", "build", "loop"}),
+    "env": frozenset({"config", "build", "loop"}),
+    "views": frozenset({"frames", "outputs"}),
+    "runners": frozenset({"config", "outputs", "build", "loop", "views"}),
+    "studies": frozenset({"config", "outputs", "build", "loop", "validation", "runners"}),
+    "cli": frozenset({"config", "outputs", "build", "loop", "validation", "views", "runners",
+                      "studies"}),
+}
+"""bridge's rooms (subpackages, or modules such as ``bridge/frames.py``), each with the other rooms
+its modules may import (a room's own modules and planner/ and flight/ always). A new room is one
+line here; the rooms must form no cycle (:func:`test_bridge_rooms_form_no_cycle`)."""
 
 
 def module_name(path: Path) -> str:
@@ -104,12 +117,12 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def bridge_layer(name: str) -> str | None:
-    """Name the subpackage of :data:`BRIDGE_ORDER` a ``bridge`` module belongs to, or None."""
+def bridge_room(name: str) -> str | None:
+    """Name the room of :data:`BRIDGE_ROOMS` a ``bridge`` module belongs to, or None."""
     parts = name.split(".")
     if parts[0] != "bridge" or len(parts) < 2:
         return None
-    return parts[1] if parts[1] in BRIDGE_ORDER else None
+    return parts[1] if parts[1] in BRIDGE_ROOMS else None
 
 
 @pytest.mark.parametrize("package", sorted(FORBIDDEN))
@@ -134,20 +147,32 @@ def test_cycle_finder_sees_a_cycle_through_three_modules() -> None:
     assert cycles(graph) == [["a", "b", "c"]]
 
 
-def test_bridge_subpackages_import_only_those_below_them() -> None:
+def test_every_bridge_module_is_in_a_room() -> None:
+    unknown = sorted(n for n in modules() if n.count(".") and n.startswith("bridge.")
+                     and bridge_room(n) is None)
+    assert not unknown, (
+        f"bridge modules in no room of tests/test_layering.py's BRIDGE_ROOMS: {unknown}; "
+        "add their room there, with the rooms it may import"
+    )
+
+
+def test_bridge_rooms_name_only_rooms_and_form_no_cycle() -> None:
+    strays = {room: sorted(allowed - set(BRIDGE_ROOMS)) for room, allowed in BRIDGE_ROOMS.items()}
+    strays = {room: names for room, names in strays.items() if names}
+    assert not strays, f"BRIDGE_ROOMS allows rooms that do not exist: {strays}"
+    found = cycles({room: set(allowed) for room, allowed in BRIDGE_ROOMS.items()})
+    assert not found, "BRIDGE_ROOMS lets rooms import each other: " + "; ".join(
+        " <-> ".join(c) for c in found)
+
+
+def test_bridge_modules_import_only_the_rooms_their_room_allows() -> None:
     graph = import_graph()
-    every = {bridge_layer(n) for n in graph} - {None}
-    unknown = {n for n in graph if n.startswith("bridge.") and bridge_layer(n) is None}
-    assert not unknown, f"bridge modules outside {BRIDGE_ORDER}: {sorted(unknown)}"
-    assert every <= set(BRIDGE_ORDER)  # bridge/build.py may not exist yet
-    rank = {layer: k for k, layer in enumerate(BRIDGE_ORDER)}
-    upward = sorted(
-        f"{n} -> {t}"
+    bad = sorted(
+        f"{n} imports {t}, but room {src!r} may import only "
+        f"{sorted(BRIDGE_ROOMS[src]) or 'no other room'}"
         for n, targets in graph.items()
-        if (src := bridge_layer(n)) is not None
+        if (src := bridge_room(n)) is not None
         for t in targets
-        if (dst := bridge_layer(t)) is not None and rank[dst] > rank[src]
+        if (dst := bridge_room(t)) is not None and dst != src and dst not in BRIDGE_ROOMS[src]
     )
-    assert not upward, "bridge imports against the order " + " <- ".join(BRIDGE_ORDER) + ": " + (
-        "; ".join(upward)
-    )
+    assert not bad, "bridge imports outside BRIDGE_ROOMS:\n" + "\n".join(bad)

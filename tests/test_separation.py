@@ -102,7 +102,7 @@ def test_validate_json_uses_the_flown_summary_keys(
 
     All the routes take a minute; tests/test_validate_bounds.py flies them.
     """
-    import bridge.loop.validate as validate
+    import bridge.validation.flown_routes as validate
     from bridge.cli.main import main
 
     every = validate.manoeuvres

@@ -9,7 +9,10 @@ import pytest
 
 from bridge.cli.main import main
 from bridge.config.scenario import load_scenario
-from bridge.loop.manoeuvres import (
+from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
+from bridge.studies.experiment import run_experiment
+from bridge.validation.flown_routes import FlyCheck, fly_check, manoeuvres
+from bridge.validation.manoeuvres import (
     approach_routes,
     edge_area,
     edge_routes,
@@ -17,7 +20,7 @@ from bridge.loop.manoeuvres import (
     open_routes,
     start_routes,
 )
-from bridge.loop.mined import (
+from bridge.validation.mined_routes import (
     LEAD,
     WINDOW,
     downwind_headings,
@@ -25,10 +28,7 @@ from bridge.loop.mined import (
     search_seeds,
     severity,
 )
-from bridge.loop.remedies import remedies, used_up, with_settings
-from bridge.loop.validate import FlyCheck, fly_check, manoeuvres
-from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
-from bridge.studies.experiment import run_experiment
+from bridge.validation.remedies import remedies, used_up, with_settings
 from planner.headings import DELTAS
 from planner.viability import Area
 
@@ -251,9 +251,9 @@ def test_validate_bounds_the_smoke_missions(smoke_runs: tuple[Path, Path]) -> No
 
 def test_whole_missions_at_other_seeds_give_their_flown_summaries(tmp_path: Path) -> None:
     """Each validation mission is the scenario flown at another seed, figures as its summary's."""
-    from bridge.loop.missions import mission_flights, mission_seeds
     from bridge.loop.preflight import preflight
     from bridge.runners.flown import run_flight
+    from bridge.validation.whole_missions import mission_flights, mission_seeds
 
     scenario = load_scenario(ROOT / "scenarios/flyability-base.toml").with_overrides(steps=3)
     profile = preflight(scenario)

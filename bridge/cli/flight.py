@@ -113,8 +113,7 @@ def area_line(scenario: Scenario) -> str | None:
 def cmd_validate(args: argparse.Namespace) -> int:
     """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
     from bridge.loop.preflight import preflight
-    from bridge.loop.remedies import remedies
-    from bridge.loop.validate import (
+    from bridge.validation.flown_routes import (
         check_scenario,
         flight_to_validate,
         fly_check,
@@ -122,6 +121,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         format_fly_checks,
         validate_report,
     )
+    from bridge.validation.remedies import remedies
 
     scenario = load_scenario(args.scenario)
     spec = flight_to_validate(scenario)
@@ -131,7 +131,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if args.fly or args.missions:
         from tqdm import tqdm
 
-        from bridge.loop.missions import mission_flights
+        from bridge.validation.whole_missions import mission_flights
 
         quiet = not sys.stderr.isatty()  # bars for a person watching, not for logs or pipes
         extra = None

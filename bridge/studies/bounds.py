@@ -1,7 +1,7 @@
 """Does ``validate --fly`` bound the missions? Its worst figures against a flown experiment's.
 
 For each point of a flown experiment (one variant and grid setting, its seeds apart),
-:func:`bound_rows` runs ``validate --fly`` (:func:`bridge.loop.validate.fly_check`) on the
+:func:`bound_rows` runs ``validate --fly`` (:func:`bridge.validation.flown_routes.fly_check`) on the
 point's scenario and compares its worst bank, minimum airspeed margin and worst p95
 cross-track with every seed's flown summary (``flight.envelope.realised`` and
 ``flight.cross_track_m``, the same keys): a figure is *bounded* when validate's is no better
@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Any
 
 from bridge.config.scenario import ScenarioError, scenario_from_dict
-from bridge.loop.missions import mission_flights
 from bridge.loop.preflight import preflight
-from bridge.loop.validate import fly_check
 from bridge.outputs.run_folder import SUMMARY_NAME
 from bridge.studies.experiment import RunSpec, expand, load_experiment
+from bridge.validation.flown_routes import fly_check
+from bridge.validation.whole_missions import mission_flights
 
 FIGURES = {
     "max_bank_deg": ("envelope", "max", "bank"),

@@ -1,7 +1,7 @@
 """Routes mined from the planner's own grid searches of the scenario, at seeds not its own.
 
 ``validate --fly`` bounds a mission by flying the worst manoeuvre sequences the planner can
-produce. The geometric families (:mod:`bridge.loop.manoeuvres`) cover the extremes one can
+produce. The geometric families (:mod:`bridge.validation.manoeuvres`) cover the extremes one can
 name; these cover the sequences the scenario's own strategy, area, keep-outs and team really
 produce: the scenario is searched on the grid (cheap: no flight) at :data:`SEARCHES` seeds
 drawn from a stream of its own seed (so never the mission's own plan, except by chance), and
@@ -27,8 +27,8 @@ from numpy.typing import NDArray
 
 from bridge.build import build_search
 from bridge.config.scenario import Scenario
-from bridge.loop.manoeuvres import Manoeuvre
 from bridge.loop.setup import grid_frame
+from bridge.validation.manoeuvres import Manoeuvre
 from planner.headings import N_HEADINGS
 from planner.simulation import run_search
 from planner.viability import Area

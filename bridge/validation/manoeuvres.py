@@ -1,8 +1,9 @@
 """The worst manoeuvre sequences the planner can order, as routes of viable cell states.
 
-``validate --fly`` flies these to bound what a mission will do (:mod:`bridge.loop.validate`).
-Every route is a sequence of planner moves (turn -1/0/+1, then one cell, paper Sec. 4.2)
-that stays in the viable set of its area, so the planner could order each of them:
+``validate --fly`` flies these to bound what a mission will do
+(:mod:`bridge.validation.flown_routes`). Every route is a sequence of planner moves (turn
+-1/0/+1, then one cell, paper Sec. 4.2) that stays in the viable set of its area, so the planner
+could order each of them:
 
 - *edge routes*: from the area's middle in each of the 8 headings, straight on while that
   stays viable, else the turn of one sense, else the other: each run ends in the latest,

@@ -1,12 +1,12 @@
 """Whole missions of the scenario flown at other seeds: ``validate --fly --missions N``.
 
-The route families (:mod:`bridge.loop.manoeuvres`, :mod:`bridge.loop.mined`) fly sequences of
-a few to sixty moves; a mission's worst moment may depend on everything it flew before (the
-speed and position a reversal many cells back left the aircraft in). These are the scenario
-itself, flown through the full closed loop (planner, generator, autopilot, map updated from
-the flown positions) at ``N`` seeds drawn from a stream of its seed, never its own: a sample
-of the missions the scenario gives, not a bound on all of them. Each mission gives one
-:class:`~bridge.loop.validate.RouteFlight` per model, over that model's vehicles.
+The route families (:mod:`bridge.validation.manoeuvres`, :mod:`bridge.validation.mined_routes`)
+fly sequences of a few to sixty moves; a mission's worst moment may depend on everything it flew
+before (the speed and position a reversal many cells back left the aircraft in). These are the
+scenario itself, flown through the full closed loop (planner, generator, autopilot, map updated
+from the flown positions) at ``N`` seeds drawn from a stream of its seed, never its own: a
+sample of the missions the scenario gives, not a bound on all of them. Each mission gives one
+:class:`~bridge.validation.flown_routes.RouteFlight` per model, over that model's vehicles.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import fly_search
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile
-from bridge.loop.validate import RouteFlight, report_figures
+from bridge.validation.flown_routes import RouteFlight, report_figures
 
 SALT = 0x6D697373696F6E  # "mission"
 """Mixed into the scenario's seed to draw the missions' seeds."""

@@ -2,12 +2,12 @@
 
 A margin is used up (:func:`used_up`) when the worst manoeuvre's realised bank comes within
 :data:`BANK_ROOM_DEG` of the usable bank (exceeds it), its airspeed falls below the autopilot's
-own stall protection (``AutopilotGains.stall_protect`` times the stall speed), its p95 cross-track
-exceeds :data:`BOX_SHARE` of the waypoint box, a scheduled visit is missed, or (a team of
-more than one) adjacent layers flown at the worst altitude error, one up and one down, come
-closer than ``flight.min_separation_m`` (:func:`bridge.loop.validate.vertical_room`). Each remedy
-(:func:`remedies`) names a scenario setting and a value, found by flying every route that
-used a margin up again with the setting changed (the cell size by a search upwards, the
+own stall protection (``AutopilotGains.stall_protect`` times the stall speed), its p95
+cross-track exceeds :data:`BOX_SHARE` of the waypoint box, a scheduled visit is missed, or (a
+team of more than one) adjacent layers flown at the worst altitude error, one up and one down,
+come closer than ``flight.min_separation_m`` (:func:`bridge.validation.flown_routes.vertical_room`).
+Each remedy (:func:`remedies`) names a scenario setting and a value, found by flying every route
+that used a margin up again with the setting changed (the cell size by a search upwards, the
 margin one cell wider) or computed from the shortfall (airspeed, tolerance share, layer
 spacing).
 """
@@ -21,7 +21,7 @@ from typing import Any
 
 from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.loop.validate import (
+from bridge.validation.flown_routes import (
     FlyCheck,
     RouteFlight,
     fly_check,

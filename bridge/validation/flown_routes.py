@@ -11,12 +11,12 @@ smallest such cell is reported (:func:`flight.schedule.smallest_cell`). Both rea
 
 :func:`fly_check` then flies it: one aircraft of each model flies the worst manoeuvre
 sequences the planner can order (:func:`manoeuvres`: the geometric families of
-:mod:`bridge.loop.manoeuvres` -- start, edge, reversal, approach, open routes and random walks
--- and the windows mined from the planner's own grid searches of the scenario at other seeds,
-:mod:`bridge.loop.mined`) through the same generator and autopilot as a mission, and reports
-the realised maximum bank, load factor, turn rate, minimum airspeed margin over stall,
-cross-track error against the reference, and the share of cell visits flown, against the
-limits (the realised bank against the full usable bank).
+:mod:`bridge.validation.manoeuvres` -- start, edge, reversal, approach, open routes and random
+walks -- and the windows mined from the planner's own grid searches of the scenario at other
+seeds, :mod:`bridge.validation.mined_routes`) through the same generator and autopilot as a
+mission, and reports the realised maximum bank, load factor, turn rate, minimum airspeed margin
+over stall, cross-track error against the reference, and the share of cell visits flown, against
+the limits (the realised bank against the full usable bank).
 """
 
 from __future__ import annotations
@@ -32,7 +32,10 @@ import numpy as np
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario, ScenarioError
 from bridge.frames import GridFrame
-from bridge.loop.manoeuvres import (
+from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
+from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
+from bridge.loop.waypoints import waypoint_centres
+from bridge.validation.manoeuvres import (
     Manoeuvre,
     approach_routes,
     edge_area,
@@ -41,10 +44,7 @@ from bridge.loop.manoeuvres import (
     open_routes,
     start_routes,
 )
-from bridge.loop.mined import mined_routes
-from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
-from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
-from bridge.loop.waypoints import waypoint_centres
+from bridge.validation.mined_routes import mined_routes
 from flight.envelope import G0, SUPPORTED_MODELS, turn_radius
 from flight.fleet import StepOrder, VehicleSetup, VehicleStack
 from flight.reference import TimedWaypoints
@@ -233,8 +233,8 @@ def fly_check(
     box, generator settings, nominal speed, wind and turbulence. ``profile``: the scenario's
     pre-flight profile (run here if not given); ``routes``: a subset of :func:`manoeuvres`;
     ``extra``: flights flown elsewhere, per model, counted with the routes (the whole missions
-    of :mod:`bridge.loop.missions`); ``progress``: called with (routes flown, routes in all)
-    after each route.
+    of :mod:`bridge.validation.whole_missions`); ``progress``: called with (routes flown, routes
+    in all) after each route.
     """
     spec = flight_to_validate(scenario)
     profile = preflight(scenario) if profile is None else profile
