@@ -12,7 +12,7 @@ import pytest
 from bridge.cli.main import main
 from bridge.config.scenario import ScenarioError, scenario_from_dict
 from bridge.loop.preflight import preflight
-from bridge.validation.flown_routes import check_scenario
+from bridge.validation.turn_geometry import check_scenario
 from flight.envelope import envelope_for
 from flight.schedule import FLOWN_TRAJECTORY, planning_bank_rad, schedule_cell, smallest_cell
 from flight.trajectory import FlightLimits, TrajectorySettings

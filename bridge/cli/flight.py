@@ -15,10 +15,15 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bridge.cli.messages import place_lines, result_lines, stopped_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.outputs.claim import Claim
+
+if TYPE_CHECKING:
+    from bridge.loop.preflight import FlightProfile
+    from bridge.validation.flown_routes import FlyCheck
 
 VIEW_HINT = "rerun {path}"
 """How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
@@ -95,83 +100,51 @@ def _missions(text: str) -> int:
     return n
 
 
-def area_line(scenario: Scenario) -> str | None:
-    """One line on what a place leaves out (blocked, outside, unreachable cells), or None."""
-    from bridge.build import area_report
-
-    report = area_report(scenario)
-    if report is None:
-        return None
-    lost = report["unreachable_cells"]
-    return (f"area: {report['cells_of_interest']} of {report['cells']} cells of interest, "
-            f"{report.get('blocked_cells', 0)} blocked by keep-outs, "
-            f"{report.get('cells_outside_polygon', 0)} mostly outside the polygon; "
-            f"{len(lost)} cells of interest unreachable from the starts"
-            + (f" (Prop. 1 cannot hold for them): {lost}" if lost else ""))
-
-
 def cmd_validate(args: argparse.Namespace) -> int:
     """Print whether every planner turn is flyable (and fly them with --fly); 1 if not."""
+    from bridge.cli.validate_text import report_lines
     from bridge.loop.preflight import preflight
-    from bridge.validation.flown_routes import (
-        check_scenario,
-        flight_to_validate,
-        fly_check,
-        format_checks,
-        format_fly_checks,
-        validate_report,
-    )
     from bridge.validation.remedies import remedies
+    from bridge.validation.report import flyable_as_configured, validate_report
+    from bridge.validation.turn_geometry import check_scenario, flight_to_validate
 
     scenario = load_scenario(args.scenario)
     spec = flight_to_validate(scenario)
     profile = preflight(scenario, source=str(args.scenario))
     checks = check_scenario(scenario, profile)
-    flown = None
-    if args.fly or args.missions:
-        from tqdm import tqdm
-
-        from bridge.validation.whole_missions import mission_flights
-
-        quiet = not sys.stderr.isatty()  # bars for a person watching, not for logs or pipes
-        extra = None
-        if args.missions:
-            with tqdm(total=args.missions, unit="mission", desc="missions",
-                      disable=quiet) as bar:
-                extra = mission_flights(scenario, profile, args.missions,
-                                        progress=lambda k: bar.update(1))
-        with tqdm(unit="route", desc="routes", disable=quiet) as bar:
-
-            def step(done: int, total: int) -> None:
-                bar.total = total
-                bar.update(done - bar.n)
-
-            flown = fly_check(scenario, profile, extra=extra, progress=step)
+    flown = _fly_validation(args, scenario, profile) if args.fly or args.missions else None
     fixes = [] if flown is None else remedies(scenario, profile, flown)
-    ok = all(c.flyable for c in checks) and all(c.within_limits for c in flown or [])
+    ok = flyable_as_configured(checks, flown)
     if args.json:
         print(json.dumps(validate_report(spec, profile, checks, flown,
                                          [dataclasses.asdict(f) for f in fixes]), indent=2))
-        return 0 if ok else 1
-    print(f"{scenario.name}: cell {spec.cell_size_m:g} m, step {profile.dt_step_s:.2f} s, "
-          f"box +-{spec.tolerance_share * spec.cell_size_m / 2:.0f} m")
-    print(format_checks(checks))
-    if (line := area_line(scenario)) is not None:
-        print(line)
-    if flown is not None:
-        print()
-        print("flown: the worst manoeuvres the planner may order (start, edge, reversal, "
-              "approach, open and random-walk routes, and windows of the planner's own searches "
-              "at other seeds)" + (f", and {args.missions} whole missions at other seeds"
-                                   if args.missions else ""))
-        print(format_fly_checks(flown))
-    for f in fixes:
-        to = ("fly another model" if f.setting == "flight.aircraft" else
-              "no value tried passes" if f.suggested is None else f"set {f.suggested:g}")
-        now = f"{f.current:g}" if isinstance(f.current, float) else f.current
-        print(f"margin used up: {f.setting} = {now}: {to} ({f.why})")
-    print("verdict:", "flyable" if ok else "NOT flyable as configured")
+    else:
+        print("\n".join(report_lines(scenario, profile, checks, flown, fixes, args.missions, ok)))
     return 0 if ok else 1
+
+
+def _fly_validation(
+    args: argparse.Namespace, scenario: Scenario, profile: FlightProfile
+) -> list[FlyCheck]:
+    """Fly ``validate --fly``'s routes and ``--missions`` whole missions, with progress bars."""
+    from tqdm import tqdm
+
+    from bridge.validation.flown_routes import fly_check
+    from bridge.validation.whole_missions import mission_flights
+
+    quiet = not sys.stderr.isatty()  # bars for a person watching, not for logs or pipes
+    extra = None
+    if args.missions:
+        with tqdm(total=args.missions, unit="mission", desc="missions", disable=quiet) as bar:
+            extra = mission_flights(scenario, profile, args.missions,
+                                    progress=lambda k: bar.update(1))
+    with tqdm(unit="route", desc="routes", disable=quiet) as bar:
+
+        def step(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        return fly_check(scenario, profile, extra=extra, progress=step)
 
 
 def add_view(parser: argparse.ArgumentParser) -> None:

@@ -1,22 +1,13 @@
-"""Before a flight: can every turn the planner may order be flown at this cell, speed and bank.
+"""Fly the worst manoeuvres the planner can order, one aircraft of each model: ``validate --fly``.
 
-:func:`check_scenario` answers from geometry (docs/model/flight.md, "Validation"): at the
-nominal airspeed ``V`` and the bank the trajectory generator plans references to
-(:func:`flight.schedule.planning_bank_rad`: ``bank_share`` of the usable bank, the rest
-left to the autopilot), a coordinated turn has radius ``R = V**2 / (g tan(bank))``; one
-45-degree turn per cell is flyable when each cell edge holds the two tangent lengths
-``R tan(22.5 deg)`` (straight edges flown at ``V``, diagonal edges at ``sqrt(2) V``), and the
-smallest such cell is reported (:func:`flight.schedule.smallest_cell`). Both read the models as
-:func:`bridge.loop.preflight.preflight` measured them.
-
-:func:`fly_check` then flies it: one aircraft of each model flies the worst manoeuvre
-sequences the planner can order (:func:`manoeuvres`: the geometric families of
+:func:`fly_check` flies the routes of :func:`manoeuvres` (the geometric families of
 :mod:`bridge.validation.manoeuvres` -- start, edge, reversal, approach, open routes and random
 walks -- and the windows mined from the planner's own grid searches of the scenario at other
 seeds, :mod:`bridge.validation.mined_routes`) through the same generator and autopilot as a
-mission, and reports the realised maximum bank, load factor, turn rate, minimum airspeed margin
-over stall, cross-track error against the reference, and the share of cell visits flown, against
-the limits (the realised bank against the full usable bank).
+mission (docs/model/flight.md, "Validation"), and reports the realised maximum bank, load
+factor, turn rate, minimum airspeed margin over stall, cross-track error against the
+reference, and the share of cell visits flown, against the limits (the realised bank against
+the full usable bank).
 """
 
 from __future__ import annotations
@@ -29,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge.config.flight import FlightSpec
-from bridge.config.scenario import Scenario, ScenarioError
+from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
 from bridge.loop.setup import FlightSetup, flight_setup, keep_in_box
@@ -45,88 +35,11 @@ from bridge.validation.manoeuvres import (
     start_routes,
 )
 from bridge.validation.mined_routes import mined_routes
-from flight.envelope import G0, SUPPORTED_MODELS, turn_radius
+from bridge.validation.turn_geometry import flight_to_validate
+from flight.envelope import G0, Envelope
 from flight.fleet import StepOrder, VehicleSetup, VehicleStack
 from flight.reference import TimedWaypoints
-from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
 from planner.viability import Area
-
-
-@dataclass(frozen=True)
-class ModelCheck:
-    """Geometric flyability of one model (SI units; degrees where named).
-
-    ``bank_deg``: the planning bank the turn radii and cells are sized for;
-    ``usable_bank_deg``: the envelope's usable bank (the realised-bank limit).
-    ``airspeed_mps`` and ``diagonal_airspeed_mps`` are the step ground speeds (the airspeeds in
-    still air); in a steady ``wind_mps`` a step flown downwind takes that much less airspeed and
-    one flown upwind that much more, and both must stay in ``[v_low_mps, v_max_mps]``.
-    """
-
-    model: str
-    airspeed_mps: float
-    diagonal_airspeed_mps: float
-    v_low_mps: float
-    v_max_mps: float
-    bank_deg: float
-    usable_bank_deg: float
-    turn_radius_m: float
-    turn_radius_diagonal_m: float
-    turn_cell_m: float
-    schedule_lag_m: float
-    box_m: float
-    min_cell_m: float
-    cell_m: float
-    wind_mps: float = 0.0
-    tested: bool = True
-
-    @property
-    def flyable(self) -> bool:
-        """Whether the cell holds the turns and both step speeds lie in the envelope."""
-        return (
-            self.cell_m >= max(self.turn_cell_m, 2.0 * self.schedule_lag_m * self.cell_m
-                               / (2.0 * self.box_m)) - 1e-6
-            and self.airspeed_mps - self.wind_mps >= self.v_low_mps - 1e-9
-            and self.diagonal_airspeed_mps + self.wind_mps <= self.v_max_mps + 1e-9
-        )
-
-
-def flight_to_validate(scenario: Scenario) -> FlightSpec:
-    """Return ``scenario.flight``; a scenario without one is refused (ScenarioError)."""
-    if scenario.flight is None:
-        raise ScenarioError(
-            f"{scenario.name}: no [flight] section to validate; expected a scenario with one "
-            "(validate checks that the aircraft can fly the planner's turns; grid-only runs "
-            "need no check)"
-        )
-    return scenario.flight
-
-
-def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> list[ModelCheck]:
-    """Geometric check of every model in ``scenario.flight`` with its pre-flight ``profile``.
-
-    Without a ``profile`` :func:`preflight` runs here (ScenarioError without ``[flight]``).
-    """
-    spec = flight_to_validate(scenario)
-    profile = preflight(scenario) if profile is None else profile
-    v = profile.airspeed_mps
-    out = []
-    for model in spec.model_names:
-        m = profile.of(model)
-        env, bank = m.envelope, m.planning_bank_rad
-        out.append(ModelCheck(
-            model=model, airspeed_mps=v, diagonal_airspeed_mps=DIAGONAL * v,
-            v_low_mps=env.v_min_mps * (1.0 + STALL_MARGIN), v_max_mps=env.v_max_mps,
-            bank_deg=math.degrees(bank), usable_bank_deg=math.degrees(env.usable_bank_rad),
-            turn_radius_m=turn_radius(v, bank),
-            turn_radius_diagonal_m=turn_radius(DIAGONAL * v, bank),
-            turn_cell_m=smallest_cell(v, bank), schedule_lag_m=schedule_lag(v),
-            box_m=float(spec.tolerance_share) * 0.5 * float(spec.cell_size_m),
-            min_cell_m=m.smallest_cell_m, cell_m=float(spec.cell_size_m),
-            wind_mps=profile.wind_mps,
-            tested=tested_in_flight(model, spec),
-        ))
-    return out
 
 
 @dataclass(frozen=True)
@@ -245,7 +158,6 @@ def fly_check(
     total, done = len(routes) * len(spec.model_names), 0
     for model in spec.model_names:
         m = profile.of(model)
-        env = m.envelope
         flights = []
         for route, area in routes:
             flights.append(fly_route(setup, m, route, dataclasses.replace(setup.frame, area=area),
@@ -254,33 +166,41 @@ def fly_check(
             if progress is not None:
                 progress(done, total)
         flights += (extra or {}).get(model, [])
-        steps = sum(f.steps for f in flights)
-        figures = {
-            "max_bank_deg": max, "max_load_factor": max, "max_turn_rate_deg_s": max,
-            "min_airspeed_margin_mps": min, "cross_track_p95_m": max, "cross_track_max_m": max,
-            "max_altitude_error_m": max,
-        }
-        worst = {k: _worst_route(flights, k, fn) for k, fn in figures.items()}
-        value = {k: float(getattr(next(f for f in flights if f.name == name), k))
-                 if name else math.nan for k, name in worst.items()}
-        lost = [f"{f.name}: {f.lost}" for f in flights if f.lost]
-        out.append(FlyCheck(
-            model=model, steps=steps,
-            max_bank_deg=value["max_bank_deg"],
-            bank_limit_deg=math.degrees(env.usable_bank_rad),
-            max_load_factor=value["max_load_factor"], load_factor_limit=env.load_factor_max,
-            max_turn_rate_deg_s=value["max_turn_rate_deg_s"],
-            turn_rate_limit_deg_s=math.degrees(G0 * math.tan(env.usable_bank_rad) / env.v_min_mps),
-            min_airspeed_margin_mps=value["min_airspeed_margin_mps"], stall_mps=env.v_min_mps,
-            cross_track_p95_m=value["cross_track_p95_m"],
-            cross_track_max_m=value["cross_track_max_m"],
-            visits_flown=sum(f.visits for f in flights) / max(steps, 1),
-            in_box=sum(f.in_box for f in flights) / max(steps, 1),
-            fallbacks=sum(f.fallbacks for f in flights), lost="; ".join(lost) or None,
-            worst=worst, routes=tuple(flights),
-            max_altitude_error_m=value["max_altitude_error_m"],
-        ))
+        out.append(model_check(model, m.envelope, flights))
     return out
+
+
+FIGURES: dict[str, Any] = {
+    "max_bank_deg": max, "max_load_factor": max, "max_turn_rate_deg_s": max,
+    "min_airspeed_margin_mps": min, "cross_track_p95_m": max, "cross_track_max_m": max,
+    "max_altitude_error_m": max,
+}
+"""The figures a :class:`FlyCheck` takes the worst of over its routes, with max or min."""
+
+
+def model_check(model: str, env: Envelope, flights: list[RouteFlight]) -> FlyCheck:
+    """Gather one model's ``flights`` into its :class:`FlyCheck`: the worst figures, the limits."""
+    steps = sum(f.steps for f in flights)
+    worst = {k: _worst_route(flights, k, fn) for k, fn in FIGURES.items()}
+    value = {k: float(getattr(next(f for f in flights if f.name == name), k))
+             if name else math.nan for k, name in worst.items()}
+    lost = [f"{f.name}: {f.lost}" for f in flights if f.lost]
+    return FlyCheck(
+        model=model, steps=steps,
+        max_bank_deg=value["max_bank_deg"],
+        bank_limit_deg=math.degrees(env.usable_bank_rad),
+        max_load_factor=value["max_load_factor"], load_factor_limit=env.load_factor_max,
+        max_turn_rate_deg_s=value["max_turn_rate_deg_s"],
+        turn_rate_limit_deg_s=math.degrees(G0 * math.tan(env.usable_bank_rad) / env.v_min_mps),
+        min_airspeed_margin_mps=value["min_airspeed_margin_mps"], stall_mps=env.v_min_mps,
+        cross_track_p95_m=value["cross_track_p95_m"],
+        cross_track_max_m=value["cross_track_max_m"],
+        visits_flown=sum(f.visits for f in flights) / max(steps, 1),
+        in_box=sum(f.in_box for f in flights) / max(steps, 1),
+        fallbacks=sum(f.fallbacks for f in flights), lost="; ".join(lost) or None,
+        worst=worst, routes=tuple(flights),
+        max_altitude_error_m=value["max_altitude_error_m"],
+    )
 
 
 def _worst_route(flights: list[RouteFlight], key: str, fn: Any) -> str:
@@ -303,16 +223,8 @@ def fly_route(
     wps = np.stack([e, n], 1)
     times = dt * np.arange(route.x.size, dtype=np.float64)
     up = float(frame.layer_altitude(route.layer))
-    stack = VehicleStack(VehicleSetup(
-        vehicle_id=0, model=model.model, aircraft_dir=setup.aircraft_dir,
-        envelope=model.envelope, origin=(frame.origin_lat_deg, frame.origin_lon_deg,
-                                         frame.origin_alt_m),
-        start=(float(ce[0]), float(cn[0]), up),
-        heading_rad=float(frame.course_of_heading(route.o[0])),
-        airspeed_mps=setup.airspeed_mps, trim_range=model.trim_range,
-        authority=model.authority, trajectory=setup.trajectory, wind=setup.wind,
-        keep_in=keep_in_box(frame),
-    ))
+    stack = _route_stack(setup, model, frame, (float(ce[0]), float(cn[0]), up),
+                         float(frame.course_of_heading(route.o[0])))
     reports: list[dict[str, float]] = []
     visits = boxes = fallbacks = steps = 0
     lost = None
@@ -347,71 +259,24 @@ def fly_route(
     )
 
 
-def validate_report(
-    spec: FlightSpec, profile: FlightProfile, checks: list[ModelCheck],
-    flown: list[FlyCheck] | None, remedies: list[dict[str, Any]] | None = None,
-) -> dict[str, Any]:
-    """Build the validate report as JSON-ready data, flown figures under a flown summary's keys.
-
-    ``flight.envelope.realised`` / ``flight.envelope.limits``, ``flight.cross_track_m``
-    (``worst_p95``, ``worst_max``) and ``flight.visit_share_flown`` hold the worst over the
-    models and manoeuvres flown, as in a flown run's ``summary.json``, so the two compare key
-    by key; ``models`` holds each model's figures and routes; ``remedies``: what to change.
-    """
-    out: dict[str, Any] = {
-        "cell_size_m": float(spec.cell_size_m), "dt_step_s": profile.dt_step_s,
-        "airspeed_mps": profile.airspeed_mps, "wind_mps": profile.wind_mps,
-        "layer_spacing_m": float(spec.layer_spacing_m),
-        "min_separation_m": float(spec.min_separation_m),
-        "smallest_cell_m": max(c.min_cell_m for c in checks),
-        "flyable": all(c.flyable for c in checks),
-        "models": {c.model: {"min_cell_m": c.min_cell_m, "flyable": c.flyable,
-                             "planning_bank_deg": c.bank_deg} for c in checks},
-    }
-    if flown is None:
-        return out
-    for c in flown:
-        out["models"][c.model]["flown"] = dataclasses.asdict(c)
-    out["flight"] = {
-        "envelope": {
-            "realised": {
-                "max_bank_deg": max(c.max_bank_deg for c in flown),
-                "max_load_factor": max(c.max_load_factor for c in flown),
-                "max_turn_rate_deg_s": max(c.max_turn_rate_deg_s for c in flown),
-                "min_airspeed_margin_mps": min(c.min_airspeed_margin_mps for c in flown),
-            },
-            "limits": {
-                "bank_deg": min(c.bank_limit_deg for c in flown),
-                "load_factor": min(c.load_factor_limit for c in flown),
-                "stall_mps": min(profile.of(c.model).envelope.v_min_mps for c in flown),
-            },
-        },
-        "cross_track_m": {"worst_p95": max(c.cross_track_p95_m for c in flown),
-                          "worst_max": max(c.cross_track_max_m for c in flown)},
-        "altitude_error_m": {"worst_max": max(c.max_altitude_error_m for c in flown)},
-        "vertical_room_m": vertical_room(spec, flown),
-        "visit_share_flown": min(c.visits_flown for c in flown),
-        "visit_share_in_box": min(c.in_box for c in flown),
-        "fallbacks": {"fallbacks": sum(c.fallbacks for c in flown)},
-        "lost": [{"model": c.model, "reason": c.lost} for c in flown if c.lost],
-        "within_limits": all(c.within_limits for c in flown),
-        "worst_routes": {c.model: c.worst for c in flown},
-    }
-    out["remedies"] = remedies or []
-    return out
-
-
-def vertical_room(spec: FlightSpec, flown: list[FlyCheck]) -> float:
-    """Least vertical distance between adjacent layers if both fly their worst altitude error.
-
-    Aircraft in adjacent layers can pass right over one another (the layers are the paper's
-    only separation), so this is what is left of ``layer_spacing_m`` when one flies its worst
-    error up and the other down; below ``min_separation_m`` their passes may breach it.
-    """
-    return float(spec.layer_spacing_m) - 2.0 * max(c.max_altitude_error_m for c in flown)
+def _route_stack(
+    setup: FlightSetup, model: ModelProfile, frame: GridFrame,
+    start: tuple[float, float, float], heading_rad: float,
+) -> VehicleStack:
+    """Set up one aircraft of ``model`` at ``start`` (east, north, up) as a mission in ``frame``."""
+    return VehicleStack(VehicleSetup(
+        vehicle_id=0, model=model.model, aircraft_dir=setup.aircraft_dir,
+        envelope=model.envelope, origin=(frame.origin_lat_deg, frame.origin_lon_deg,
+                                         frame.origin_alt_m),
+        start=start, heading_rad=heading_rad,
+        airspeed_mps=setup.airspeed_mps, trim_range=model.trim_range,
+        authority=model.authority, trajectory=setup.trajectory, wind=setup.wind,
+        keep_in=keep_in_box(frame),
+    ))
 
 
 def _worst(reports: list[dict[str, float]], key: str, fn: Any) -> float:
+    """Return the worst finite ``key`` of ``reports`` (``fn``: max or min), NaN if none has one."""
     vals = [r[key] for r in reports if key in r and math.isfinite(r[key])]
     return float(fn(vals)) if vals else float("nan")
 
@@ -426,93 +291,3 @@ def report_figures(reports: list[dict[str, float]]) -> dict[str, float]:
         "cross_track_p95_m": _worst(reports, "cross_track_p95_m", max),
         "cross_track_max_m": _worst(reports, "cross_track_max_m", max),
     }
-
-
-def format_checks(checks: list[ModelCheck]) -> str:
-    """Format the geometric checks as a table, one row per model, and a verdict line."""
-    lines = [
-        f"{'model':<10} {'V m/s':>6} {'V_diag':>6} {'band m/s':>13} {'bank plan/max':>13} "
-        f"{'R m':>5} {'R_diag':>6} {'turn cell':>9} {'lag/box m':>10} {'min cell':>8} "
-        f"{'cell':>6}  verdict",
-    ]
-    for c in checks:
-        lines.append(
-            f"{c.model:<10} {c.airspeed_mps:6.1f} {c.diagonal_airspeed_mps:6.1f} "
-            f"{c.v_low_mps:6.1f}-{c.v_max_mps:<6.1f} {c.bank_deg:6.1f}/{c.usable_bank_deg:<6.1f} "
-            f"{c.turn_radius_m:5.0f} "
-            f"{c.turn_radius_diagonal_m:6.0f} {c.turn_cell_m:9.0f} "
-            f"{c.schedule_lag_m:4.0f}/{c.box_m:<5.0f} {c.min_cell_m:8.0f} {c.cell_m:6.0f}  "
-            f"{'flyable' if c.flyable else 'NOT flyable'}"
-        )
-    wind = max(c.wind_mps for c in checks)
-    if wind > 0.0:
-        slow = min(c.airspeed_mps for c in checks) - wind
-        fast = max(c.diagonal_airspeed_mps for c in checks) + wind
-        lines.append(
-            f"in the {wind:g} m/s steady wind steps are flown at {slow:.1f} (straight, downwind) "
-            f"to {fast:.1f} m/s (diagonal, upwind) through the air"
-        )
-    worst = max(c.min_cell_m for c in checks)
-    lines.append(
-        f"smallest flyable cell size for this team: {math.ceil(worst - 1e-6)} m (a 45-degree "
-        "turn per cell at the planning bank, and the straight-to-diagonal speed-up lag inside "
-        "the waypoint box)"
-    )
-    if note := untested_note(checks):
-        lines.append(note)
-    return "\n".join(lines)
-
-
-def tested_in_flight(model: str, spec: FlightSpec) -> bool:
-    """Whether ``model`` flies on tuned limits and gains (a bundled one of ``SUPPORTED_MODELS``)."""
-    return model in SUPPORTED_MODELS and spec.aircraft_dir is None
-
-
-def untested_note(checks: list[ModelCheck]) -> str | None:
-    """Say which models fly on generic limits and untested autopilot gains, if any."""
-    untested = [c.model for c in checks if not c.tested]
-    if not untested:
-        return None
-    return (f"note: {', '.join(untested)} {'is' if len(untested) == 1 else 'are'} not among the "
-            f"models tuned and tested in flight ({', '.join(SUPPORTED_MODELS)}): generic limits "
-            "(30 deg, 15 deg/s, 2.5 g) and autopilot gains untried on it; these checks are "
-            "geometric, `uavsearch validate --fly` flies it")
-
-
-def lost_summary(check: FlyCheck) -> str | None:
-    """One line on the routes ``check`` lost its aircraft on: how many, why, the earliest."""
-    lost = [r for r in check.routes if r.lost]
-    if not lost:
-        return None
-    reasons = sorted({why for r in lost for why in r.lost_reasons})
-    first = min(lost, key=lambda r: r.lost_at_s or 0.0)
-    return (f"lost on {len(lost)} of {len(check.routes)} routes ({', '.join(reasons)}); "
-            f"the earliest: {first.name}, {first.lost}"
-            + (", before its first turn" if first.lost_straight else ""))
-
-
-def format_fly_checks(checks: list[FlyCheck]) -> str:
-    """Format the flown figures against the limits as a table, one row per model."""
-    lines = [
-        f"{'model':<10} {'bank deg':>13} {'load factor':>13} {'turn deg/s':>13} "
-        f"{'v margin':>8} {'xtrack p95/max m':>17} {'alt err m':>9} {'visits':>7} "
-        f"{'in box':>7} {'fb':>3}  result",
-    ]
-    for c in checks:
-        lines.append(
-            f"{c.model:<10} {c.max_bank_deg:5.1f} / {c.bank_limit_deg:5.1f} "
-            f"{c.max_load_factor:5.2f} / {c.load_factor_limit:5.2f} "
-            f"{c.max_turn_rate_deg_s:5.1f} / {c.turn_rate_limit_deg_s:5.1f} "
-            f"{c.min_airspeed_margin_mps:8.1f} "
-            f"{c.cross_track_p95_m:8.1f}/{c.cross_track_max_m:<8.1f} "
-            f"{c.max_altitude_error_m:9.1f} "
-            f"{100 * c.visits_flown:6.1f}% {100 * c.in_box:6.1f}% {c.fallbacks:3d}  "
-            f"{'within limits' if c.within_limits else 'OUTSIDE LIMITS'}"
-            + (f" ({note})" if (note := lost_summary(c)) else "")
-        )
-        lines.append(
-            f"{'':<10} worst: bank {c.worst['max_bank_deg']}, airspeed "
-            f"{c.worst['min_airspeed_margin_mps']}, cross-track {c.worst['cross_track_p95_m']} "
-            f"({len(c.routes)} routes, {c.steps} steps)"
-        )
-    return "\n".join(lines)

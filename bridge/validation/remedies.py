@@ -5,7 +5,7 @@ A margin is used up (:func:`used_up`) when the worst manoeuvre's realised bank c
 own stall protection (``AutopilotGains.stall_protect`` times the stall speed), its p95
 cross-track exceeds :data:`BOX_SHARE` of the waypoint box, a scheduled visit is missed, or (a
 team of more than one) adjacent layers flown at the worst altitude error, one up and one down,
-come closer than ``flight.min_separation_m`` (:func:`bridge.validation.flown_routes.vertical_room`).
+come closer than ``flight.min_separation_m`` (:func:`bridge.validation.report.vertical_room`).
 Each remedy (:func:`remedies`) names a scenario setting and a value, found by flying every route
 that used a margin up again with the setting changed (the cell size by a search upwards, the
 margin one cell wider) or computed from the shortfall (airspeed, tolerance share, layer
@@ -21,13 +21,8 @@ from typing import Any
 
 from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.validation.flown_routes import (
-    FlyCheck,
-    RouteFlight,
-    fly_check,
-    manoeuvres,
-    tested_in_flight,
-)
+from bridge.validation.flown_routes import FlyCheck, RouteFlight, fly_check, manoeuvres
+from bridge.validation.turn_geometry import tested_in_flight
 from flight.envelope import SUPPORTED_MODELS
 from flight.guidance import AutopilotGains
 
