@@ -231,15 +231,21 @@ def test_unusable_output_folders_exit_2_naming_the_path(
 
 
 def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path: Path) -> None:
-    path, out = _scenario(tmp_path, steps=8), tmp_path / "run"
-    first = _start(tmp_path, ["run", str(path), "--out", str(out), "--quiet", "--no-plots"])
-    _wait_for(lambda: _rows(out) >= 2, first)
-    second = _run(["run", str(path), "--out", str(out), "--quiet", "--no-plots"], tmp_path)
+    # 16 steps of 0.4 s: the second process has about 6 s to start while the first still writes
+    # (with 8 steps of 0.15 s, a loaded machine let the first finish before the second looked).
+    path, out = _scenario(tmp_path, steps=16), tmp_path / "run"
+    first = _start(tmp_path, ["run", str(path), "--out", str(out), "--quiet", "--no-plots"],
+                   step_s=0.4)
+    try:
+        _wait_for(lambda: _rows(out) >= 2, first)
+        second = _run(["run", str(path), "--out", str(out), "--quiet", "--no-plots"], tmp_path)
+    finally:
+        status = _finish(first)[0]  # reaped even when the second run fails
     assert second.returncode == 2
     assert second.stderr.strip() == (f"error: --out {out}: another run (pid {first.pid}) is "
                                      "writing into it; wait for it to end or choose another folder")
-    assert _finish(first)[0] == 0
-    assert read_metrics(out)["step"].tolist() == list(range(9))  # one run's rows, in order
+    assert status == 0
+    assert read_metrics(out)["step"].tolist() == list(range(17))  # one run's rows, in order
     assert _summary(out)["status"] == "complete"
 
 
