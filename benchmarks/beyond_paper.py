@@ -19,7 +19,8 @@ import numpy as np
 
 from bridge.build import build_search
 from bridge.config.scenario import load_scenario, scenario_from_dict
-from bridge.studies.benchmark import bounds, interval
+from bridge.studies.benchmark import bounds
+from bridge.studies.stats import interval
 from planner.certainty import steps_to
 from planner.simulation import run_search
 

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bridge.cli.main import main
@@ -70,3 +72,37 @@ def test_unknown_strategy_is_refused(suite: Path, tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="--strategies gredy"):
         run_benchmark(suite=suite, strategies=["gredy"], seeds=1, out=tmp_path / "b",
                       progress_bar=False)
+
+
+def test_interval_uses_student_t_beyond_30_degrees_of_freedom() -> None:
+    from scipy import stats
+
+    from bridge.studies.stats import interval
+
+    values = [float(v) for v in range(40, 72)]  # 32 seeds: 31 degrees of freedom
+    mean, half = interval(values)
+    s = float(np.std(values, ddof=1))
+    expected = stats.t.ppf(0.975, len(values) - 1) * s / math.sqrt(len(values))
+    assert mean == pytest.approx(55.5)
+    assert half == pytest.approx(expected, rel=1e-12)
+    assert half > 1.02 * 1.96 * s / math.sqrt(len(values))  # the normal quantile is too narrow
+
+
+def test_benchmark_intervals_at_32_seeds_are_student_t(suite: Path, tmp_path: Path) -> None:
+    import json
+
+    from scipy import stats
+
+    (suite / "b.toml").unlink()
+    out, rows, _ = run_benchmark(suite=suite, strategies=["random"], seeds=32,
+                                 out=tmp_path / "bench", workers=1, progress_bar=False,
+                                 figure=False)
+    steps = [json.loads(p.read_text())["steps_to_certainty"]["90"]
+             for p in sorted((out / "runs").glob("*/summary.json"))]
+    assert len(steps) == 32 and None not in steps
+    s = float(np.std(steps, ddof=1))
+    assert s > 0
+    expected = stats.t.ppf(0.975, 31) * s / math.sqrt(32)
+    assert rows[0]["seeds"] == 32
+    assert rows[0]["ci95_90"] == round(expected, 2)
+    assert rows[0]["ci95_90"] != round(1.96 * s / math.sqrt(32), 2)

@@ -57,6 +57,8 @@ from bridge.studies.experiment import (
     failed_runs,
     finished,
 )
+from bridge.studies.stats import interval
+from bridge.studies.tables import markdown_table, write_csv
 from planner.certainty import CERTAINTY_LEVELS
 
 SUITE_DIR = Path("scenarios") / "suite"
@@ -78,12 +80,6 @@ DEFAULT_STRATEGIES = ("greedy", "cooperative", "random", "lawnmower", "greedy-q2
 
 LABELS = {"sequential": "sequential (reference: centralised, n-1 exchanges/step)"}
 """Labels of rows that are not decentralised strategies."""
-
-T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
-"""Student's t 0.975 quantiles for 1 .. 30 degrees of freedom (1.96 beyond)."""
-
 
 def strategy_table(name: str) -> dict[str, Any]:
     """Return the ``[strategy]`` table of a benchmark strategy name; ScenarioError if unknown."""
@@ -137,15 +133,6 @@ def bounds(scenario: Scenario) -> dict[int, int | None]:
     z0 = scenario.initial_map()
     return {p: scan_bound_steps(z0, scenario.sensor.eta, p / 100, live)
             for p in CERTAINTY_LEVELS}
-
-
-def interval(values: list[int]) -> tuple[float, float]:
-    """Mean and 95 % half-width (Student's t) of ``values`` (half-width 0 for one value)."""
-    x = np.asarray(values, dtype=np.float64)
-    if x.size < 2:
-        return float(x.mean()), 0.0
-    t = T975[x.size - 2] if x.size - 1 <= len(T975) else 1.96
-    return float(x.mean()), float(t * x.std(ddof=1) / math.sqrt(x.size))
 
 
 def _run_figures(folder: Path) -> tuple[float, float]:
@@ -205,26 +192,22 @@ def aggregate(out_dir: Path, runs: list[RunSpec]) -> list[dict[str, Any]]:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """Render the suite table as markdown: steps (mean +- 95 %), ratio, repeats, speed."""
-    head = ("| scenario | strategy | seeds | "
-            + " | ".join(f"steps to {p} %" for p in CERTAINTY_LEVELS)
-            + " | bound 98 % | ratio 98 % | repeat scans | decisions/s |")
-    lines = [head, "|" + "---|" * (7 + len(CERTAINTY_LEVELS))]
-    for r in rows:
-        cells = []
-        for p in CERTAINTY_LEVELS:
-            if r[f"reached_{p}"] == 0:
-                cells.append("not reached")
-                continue
-            text = f"{r[f'steps_{p}']:.1f} ± {r[f'ci95_{p}']:.1f}"
-            if r[f"reached_{p}"] < r["seeds"]:
-                text += f" ({r[f'reached_{p}']}/{r['seeds']})"
-            cells.append(text)
-        ratio = "" if math.isnan(r["ratio_98"]) else f"{r['ratio_98']:.3f}"
-        lines.append(f"| {r['scenario']} | {r['strategy']} | {r['seeds']} | "
-                     + " | ".join(cells)
-                     + f" | {r['bound_98']} | {ratio} | {100 * r['repeat_share']:.1f} % | "
-                     f"{r['decisions_per_s']:.0f} |")
-    return "\n".join(lines) + "\n"
+    head = ["scenario", "strategy", "seeds", *(f"steps to {p} %" for p in CERTAINTY_LEVELS),
+            "bound 98 %", "ratio 98 %", "repeat scans", "decisions/s"]
+    cells = [[r["scenario"], r["strategy"], r["seeds"],
+              *(_steps_cell(r, p) for p in CERTAINTY_LEVELS), r["bound_98"],
+              "" if math.isnan(r["ratio_98"]) else f"{r['ratio_98']:.3f}",
+              f"{100 * r['repeat_share']:.1f} %", f"{r['decisions_per_s']:.0f}"] for r in rows]
+    return markdown_table(head, cells) + "\n"
+
+
+def _steps_cell(row: dict[str, Any], level: int) -> str:
+    """One table cell: mean steps to ``level`` % +- the 95 % half-width, and how many reached it."""
+    reached = row[f"reached_{level}"]
+    if reached == 0:
+        return "not reached"
+    text = f"{row[f'steps_{level}']:.1f} ± {row[f'ci95_{level}']:.1f}"
+    return text + (f" ({reached}/{row['seeds']})" if reached < row["seeds"] else "")
 
 
 def failures_markdown(failed: list[dict[str, Any]]) -> str:
@@ -298,10 +281,7 @@ def run_benchmark(
     rows = aggregate(out_dir, runs)
     failed = failed_runs(out_dir, runs)
     if rows:
-        with (out_dir / "benchmark.csv").open("w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(out_dir / "benchmark.csv", list(rows[0]), rows)
         if figure:
             plot(rows, out_dir / "benchmark.png")
     if rows or failed:

@@ -18,22 +18,23 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from bridge.studies.report import (
-    Stat,
-    failed_section,
-    read_table,
-    stat,
-    status_line,
-    tabled_status,
-    welch_t,
-)
+from bridge.studies.report import failed_section, read_table, status_line, tabled_status
+from bridge.studies.stats import Stat, stat, welch_t
 from bridge.studies.status import FAILED
+from bridge.studies.tables import markdown_table, write_csv
 
 RANGE_KEY = "param:communication.range_cells"
 LOSS_KEY = "param:communication.loss"
 UNLIMITED = "unlimited"
 LEVELS = (90, 98)
 LEARNED = ("cl", "dl", "ocl-0.5")
+COMM_FIGURES = ("mean_disagreement", "repeat_share", "sent", "delivered", "bytes",
+                "final_believed_mean")
+"""Communication figures of ``runs.csv`` (``comm:<name>``) averaged per condition."""
+DEGRADATION_COLUMNS = ("variant", "range", "loss", "runs",
+                       *(f"{k}_{level}" for level in LEVELS for k in ("steps", "sd", "reached")),
+                       *COMM_FIGURES)
+"""Columns of ``degradation.csv``: one row per strategy, range and loss."""
 
 
 def is_communication_experiment(out_dir: Path) -> bool:
@@ -102,11 +103,10 @@ def write_communication_report(out_dir: str | Path) -> Path:
                     entry[f"steps_{level}"] = s.mean
                     entry[f"sd_{level}"] = s.std
                     entry[f"reached_{level}"] = s.reached
-                for col in ("mean_disagreement", "repeat_share", "sent", "delivered", "bytes",
-                            "final_believed_mean"):
+                for col in COMM_FIGURES:
                     entry[col] = stat(_values(rows, f"comm:{col}")).mean
                 table.append(entry)
-    _write_csv(out / "degradation.csv", table)
+    write_csv(out / "degradation.csv", DEGRADATION_COLUMNS, table)
     figure = _plot(out, groups, variants, ranges, losses)
     lines = [
         f"# Communication experiment: {out.name}",
@@ -147,22 +147,16 @@ def _variant_order(name: str) -> tuple[int, str]:
 def _matrix(groups: dict[Key, list[dict[str, str]]], variants: list[str], ranges: list[str],
             losses: list[str], level: int) -> str:
     """Markdown table: one row per strategy and loss, one column per range."""
-    head = "| strategy | loss | " + " | ".join(f"range {r}" for r in ranges) + " |"
-    rule = "|---|---|" + "---|" * len(ranges)
-    rows = [head, rule]
-    for v in variants:
-        for lo in losses:
-            cells = [_steps(groups[(v, r, lo)], level).text(1) if (v, r, lo) in groups else ""
-                     for r in ranges]
-            rows.append(f"| {v} | {lo} | " + " | ".join(cells) + " |")
-    return "\n".join(rows)
+    rows = [[v, lo, *(_steps(groups[(v, r, lo)], level).text(1) if (v, r, lo) in groups else ""
+                      for r in ranges)]
+            for v in variants for lo in losses]
+    return markdown_table(["strategy", "loss", *(f"range {r}" for r in ranges)], rows)
 
 
 def _side_table(groups: dict[Key, list[dict[str, str]]], variants: list[str],
                 ranges: list[str], losses: list[str]) -> str:
     """Markdown table of disagreement, repeat share and bytes per step for each condition."""
-    rows = ["| strategy | range | loss | disagree | repeat to 50 % | believed (final) | kB / run |",
-            "|---|---|---|---|---|---|---|"]
+    rows = []
     for v in variants:
         for r in ranges:
             for lo in losses:
@@ -173,8 +167,9 @@ def _side_table(groups: dict[Key, list[dict[str, str]]], variants: list[str],
                 rep = stat(_values(g, "overlap_50")).mean
                 bel = stat(_values(g, "comm:final_believed_mean")).mean
                 kb = stat(_values(g, "comm:bytes")).mean / 1e3
-                rows.append(f"| {v} | {r} | {lo} | {dis:.4f} | {rep:.3f} | {bel:.4f} | {kb:.0f} |")
-    return "\n".join(rows)
+                rows.append([v, r, lo, f"{dis:.4f}", f"{rep:.3f}", f"{bel:.4f}", f"{kb:.0f}"])
+    return markdown_table(["strategy", "range", "loss", "disagree", "repeat to 50 %",
+                           "believed (final)", "kB / run"], rows)
 
 
 def _verdicts(groups: dict[Key, list[dict[str, str]]], ranges: list[str],
@@ -244,16 +239,6 @@ def _verdicts(groups: dict[Key, list[dict[str, str]]], ranges: list[str],
     if losses_:
         out += ["Later: " + "; ".join(losses_) + ".", ""]
     return out
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Write ``rows`` (dicts with the same keys) as a CSV table."""
-    with path.open("w", newline="", encoding="utf-8") as f:
-        if not rows:
-            return
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def _plot(out: Path, groups: dict[Key, list[dict[str, str]]], variants: list[str],

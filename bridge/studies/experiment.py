@@ -111,6 +111,7 @@ from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
 from bridge.outputs.signals import raise_if_stopping
 from bridge.studies.status import ALL_LOST, COMPLETE, ERROR_FILE, FAILED, REFUSED, run_status
+from bridge.studies.tables import write_csv
 from flight.fleet import EXECUTORS, Executor
 from planner.certainty import CERTAINTY_LEVELS, steps_to
 
@@ -360,34 +361,15 @@ def write_run_tables(result: ProtocolResult, folder: Path, lx: int, ly: int) -> 
             if r.comms is not None:
                 log.add(r.step, r.certainty, r.comms, r.scans, r.repeat_scans)
         comm = log.summary()
-    with (folder / "eval.csv").open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(EVAL_COLUMNS)
-        for r in result.eval:
-            w.writerow(
-                (
-                    r.step,
-                    f"{r.certainty:.6f}",
-                    f"{r.total_uncertainty:.6f}",
-                    r.scans,
-                    r.repeat_scans,
-                    f"{r.abs_error_sum:.6f}",
-                    r.n_predictions,
-                    f"{r.packed_error_sum:.6f}",
-                    r.n_packed,
-                )
-            )
-    with (folder / "paths.csv").open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(("step", "vehicle_id", "x", "y", "heading", "alive"))
-        for r in result.eval:
-            for i in range(len(r.x)):
-                w.writerow((r.step, i, int(r.x[i]), int(r.y[i]), int(r.o[i]), int(r.alive[i])))
-    with (folder / "train.csv").open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(("step", "certainty", "copies"))
-        for t in result.train:
-            w.writerow((t.step, f"{t.certainty:.6f}", t.copies))
+    write_csv(folder / "eval.csv", EVAL_COLUMNS, (
+        (r.step, f"{r.certainty:.6f}", f"{r.total_uncertainty:.6f}", r.scans, r.repeat_scans,
+         f"{r.abs_error_sum:.6f}", r.n_predictions, f"{r.packed_error_sum:.6f}", r.n_packed)
+        for r in result.eval))
+    write_csv(folder / "paths.csv", ("step", "vehicle_id", "x", "y", "heading", "alive"), (
+        (r.step, i, int(r.x[i]), int(r.y[i]), int(r.o[i]), int(r.alive[i]))
+        for r in result.eval for i in range(len(r.x))))
+    write_csv(folder / "train.csv", ("step", "certainty", "copies"),
+              ((t.step, f"{t.certainty:.6f}", t.copies) for t in result.train))
     return comm
 
 
@@ -828,14 +810,9 @@ def write_tables(out_dir: Path, runs: list[RunSpec]) -> None:
     columns = list(RUN_COLUMNS_FIXED)
     for row in rows:
         columns.extend(k for k in row if k not in columns)
-    with (out_dir / "runs.csv").open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    with (out_dir / "certainty.csv").open("w", newline="", encoding="utf-8") as f:
-        writer_c = csv.writer(f)
-        writer_c.writerow(("run_id", "step", "certainty"))
-        writer_c.writerows((r, s, f"{c:.6f}") for r, s, c in curves)
+    write_csv(out_dir / "runs.csv", columns, rows)
+    write_csv(out_dir / "certainty.csv", ("run_id", "step", "certainty"),
+              ((r, s, f"{c:.6f}") for r, s, c in curves))
 
 
 def failed_in_tables(out_dir: Path) -> list[str]:

@@ -21,7 +21,6 @@ and listed with its error; its point counts it in ``failed`` and is not flyable.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any
 from bridge.config.scenario import Scenario
 from bridge.outputs.run_folder import SUMMARY_NAME
 from bridge.studies.status import FAILED, REFUSED, run_status
+from bridge.studies.tables import markdown_table, write_csv
 
 TARGET_VISITS = 0.995
 """Share of scheduled visits every seed must fly for a cell to count as flyable.
@@ -175,10 +175,7 @@ def smallest_cells(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def _write_csv(path: Path, rows: list[dict[str, Any]], columns: tuple[str, ...] | list[str]
                ) -> None:
     """Write ``rows`` with ``columns`` (floats to 4 significant digits)."""
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns))
-        w.writeheader()
-        w.writerows({k: _fmt(r.get(k)) for k in columns} for r in rows)
+    write_csv(path, columns, ({k: _fmt(r.get(k)) for k in columns} for r in rows))
 
 
 def _fmt(value: Any) -> Any:
@@ -235,10 +232,9 @@ def _cell_text(point: dict[str, Any], key: str) -> str:
     return f"{value:.3f}" + (f"\nlost {point['lost']}" if point["lost"] else "")
 
 
-def _markdown(rows: list[dict[str, Any]], columns: list[str] | tuple[str, ...]) -> list[str]:
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(str(_fmt(r.get(c))) for c in columns) + " |" for r in rows]
-    return lines
+def _markdown(rows: list[dict[str, Any]], columns: list[str] | tuple[str, ...]) -> str:
+    """Render ``rows`` as a markdown table of ``columns`` (floats to 4 significant digits)."""
+    return markdown_table(columns, ([_fmt(r.get(c)) for c in columns] for r in rows))
 
 
 def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path:
@@ -274,8 +270,8 @@ def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path
         f"seed flies at least {100 * TARGET_VISITS:g} % of its scheduled visits and loses no "
         "aircraft; figures are the worst seed's.", "",
         status_line(run_status(s) for s in everything), "",
-        "## Smallest flyable cell per aircraft and wind", "", *_markdown(smallest, small_cols),
-        "", "## Points", "", *_markdown(points, shown), "",
+        "## Smallest flyable cell per aircraft and wind", "", _markdown(smallest, small_cols),
+        "", "## Points", "", _markdown(points, shown), "",
         *(f"![{f.stem}]({f.name})" for f in figures), "",
     ]
     reasons = [p for p in points if p["loss_reasons"]]

@@ -34,12 +34,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from bridge.studies.stats import stat, welch_t
 from bridge.studies.status import COMPLETE, ERROR_FILE, FAILED
+from bridge.studies.tables import markdown_table, write_csv
 from planner.certainty import CERTAINTY_LEVELS
 from planner.strategies import TIE_BREAKS
 
 PATHS_PREFIX = "paths-"
 MAE_COLUMN = "prediction_mae"
+STEPS_COLUMNS = ("tie_break", "variant", "n_train", "level", "mean", "std", "reached", "runs")
+"""Columns of ``steps_to.csv``: steps to each level per rule, variant and training length."""
+MAE_COLUMNS = ("tie_break", "variant", "n_train", "mae_mean", "mae_std", "packed_share",
+               "mae_packed", "mae_unpacked", "runs")
+"""Columns of ``prediction_mae.csv``: the prediction error, all and split by packs."""
 
 
 @dataclass(frozen=True)
@@ -149,53 +156,6 @@ def read_curves(out_dir: Path) -> dict[str, NDArray[np.float64]]:
         pts.sort()
         curves[run_id] = np.array([c for _, c in pts])
     return curves
-
-
-@dataclass(frozen=True)
-class Stat:
-    """Mean, standard deviation and count of the runs that reached a level, and of all runs."""
-
-    mean: float
-    std: float
-    reached: int
-    total: int
-
-    @property
-    def censored(self) -> bool:
-        """Whether some runs never reached the level."""
-        return self.reached < self.total
-
-    def text(self, digits: int = 1) -> str:
-        """Render as ``mean ± std`` (``>`` and the count when censored)."""
-        if self.reached == 0:
-            return f"not reached (0/{self.total})"
-        s = f"{self.mean:.{digits}f} ± {self.std:.{digits}f}"
-        if self.censored:
-            s = f"> {s} ({self.reached}/{self.total} reached)"
-        return s
-
-
-def stat(values: Iterable[float | int | None]) -> Stat:
-    """Statistics over the values that are not None."""
-    vals = list(values)
-    got = np.array([v for v in vals if v is not None], dtype=np.float64)
-    if got.size == 0:
-        return Stat(math.nan, math.nan, 0, len(vals))
-    std = float(got.std(ddof=1)) if got.size > 1 else 0.0
-    return Stat(float(got.mean()), std, int(got.size), len(vals))
-
-
-def welch_t(
-    a: Sequence[float] | NDArray[np.float64], b: Sequence[float] | NDArray[np.float64]
-) -> float:
-    """Welch's t statistic of mean(a) - mean(b) (nan with fewer than two values each)."""
-    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    if x.size < 2 or y.size < 2:
-        return math.nan
-    se = math.sqrt(x.var(ddof=1) / x.size + y.var(ddof=1) / y.size)
-    if se == 0:
-        return math.inf if x.mean() != y.mean() else 0.0
-    return float((x.mean() - y.mean()) / se)
 
 
 def _label(run: Run) -> str:
@@ -544,15 +504,6 @@ def _save(fig: Any, path: Path) -> str:
     return path.name
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    if not rows:
-        return
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
 def _fmt_t(t: float) -> str:
     return "n/a" if math.isnan(t) else f"{t:.1f}"
 
@@ -798,8 +749,8 @@ def write_report(out_dir: str | Path) -> Path:
     figs = rep.figures()
     steps = rep.steps_table()
     mae = rep.mae_table()
-    _write_csv(rep.out / "steps_to.csv", steps)
-    _write_csv(rep.out / "prediction_mae.csv", mae)
+    write_csv(rep.out / "steps_to.csv", STEPS_COLUMNS, steps)
+    write_csv(rep.out / "prediction_mae.csv", MAE_COLUMNS, mae)
     seeds = sorted({r.seed for r in rep.main})
     per_rule = ", ".join(f"{r} {rep.lengths[r]}" for r in rep.rules if rep.lengths[r])
     lines = [
@@ -830,15 +781,12 @@ def write_report(out_dir: str | Path) -> Path:
         *[f"{v}\n" for v in verdicts(rep)],
         "## Steps to 50 / 75 / 90 / 98 % (mean ± sd over runs that reached it)",
         "",
-        "| tie-break | variant | n_train | "
-        + " | ".join(f"{p} %" for p in CERTAINTY_LEVELS)
-        + " |",
-        "|---|---|---|" + "---|" * len(CERTAINTY_LEVELS),
+        markdown_table(["tie-break", "variant", "n_train", *(f"{p} %" for p in CERTAINTY_LEVELS)],
+                       [[rule, label, n_train,
+                         *(stat(r.steps_to[p] for r in rep.group(label, n_train, rule)).text()
+                           for p in CERTAINTY_LEVELS)]
+                        for rule, label, n_train in rep.cells()]),
     ]
-    for rule, label, n_train in rep.cells():
-        group = rep.group(label, n_train, rule)
-        cells = [stat(r.steps_to[p] for r in group).text() for p in CERTAINTY_LEVELS]
-        lines.append(f"| {rule} | {label} | {n_train} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## Prediction error |ν̂ - ν| over the evaluation phase (allowed candidates, live UAVs)",
@@ -850,15 +798,13 @@ def write_report(out_dir: str | Path) -> Path:
         '(`planner.learning`, "Why CL predicts worse"). Share and split MAE are means over '
         "runs.",
         "",
-        "| tie-break | variant | n_train | MAE | share in packs | MAE in packs | MAE elsewhere |",
-        "|---|---|---|---|---|---|---|",
+        markdown_table(
+            ["tie-break", "variant", "n_train", "MAE", "share in packs", "MAE in packs",
+             "MAE elsewhere"],
+            [[row["tie_break"], row["variant"], row["n_train"],
+              f"{row['mae_mean']:.3f} ± {row['mae_std']:.3f}", _pct(row["packed_share"]),
+              _mae_cell(row["mae_packed"]), _mae_cell(row["mae_unpacked"])] for row in mae]),
     ]
-    for row in mae:
-        lines.append(
-            f"| {row['tie_break']} | {row['variant']} | {row['n_train']} | "
-            f"{row['mae_mean']:.3f} ± {row['mae_std']:.3f} | {_pct(row['packed_share'])} | "
-            f"{_mae_cell(row['mae_packed'])} | {_mae_cell(row['mae_unpacked'])} |"
-        )
     lines += ["", *failed_section(rep.table)]
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
     path = rep.out / "report.md"
