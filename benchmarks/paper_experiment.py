@@ -16,7 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bridge.studies.experiment import expand, load_experiment, run_experiment
+from bridge.studies.experiment import run_experiment
+from bridge.studies.experiment_spec import expand, load_experiment
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "paper.toml"
 
@@ -24,7 +25,7 @@ PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "pap
 def timed_run(seeds: int, workers: int) -> float:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        run_experiment(PAPER, out=out, workers=workers, seeds=seeds, progress_bar=False)
+        run_experiment(PAPER, out=out, workers=workers, seeds=seeds)
         return time.perf_counter() - start
 
 

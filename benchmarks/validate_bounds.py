@@ -2,8 +2,8 @@
 
 Over the points of a flown experiment (default ``scenarios/experiments/flyability.toml``),
 validate's worst bank, minimum airspeed margin and p95 cross-track against the worst seed's
-flown mission (:mod:`bridge.studies.bounds`), strictly and within the figures' resolution
-(``bridge.studies.bounds.RESOLUTION``); target 100 % of points bounded.
+flown mission (:mod:`bridge.studies.validate_bounds`), strictly and within the figures' resolution
+(``bridge.studies.validate_bounds.RESOLUTION``); target 100 % of points bounded.
 
 Usage: ``python benchmarks/validate_bounds.py [--experiment PATH] [--runs DIR]
 [--select TEXT] [--workers N] [--missions N]``. ``--runs``: an experiment output folder flown
@@ -16,8 +16,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
 from bridge.studies.experiment import load_experiment, run_experiment
+from bridge.studies.validate_bounds import FIGURES, bound_rows, bounded_shares
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def main() -> None:
     runs = args.runs
     if runs is None:
         runs = ROOT / "runs" / load_experiment(args.experiment).name
-        run_experiment(args.experiment, out=runs, workers=args.workers, progress_bar=False)
+        run_experiment(args.experiment, out=runs, workers=args.workers)
     rows = bound_rows(args.experiment, runs, args.select, args.workers, args.missions)
     keys = list(FIGURES)
     print(f"{'variant':<16} {'wind':>5} " + " ".join(

@@ -61,8 +61,7 @@ def test_benchmark_writes_the_table_and_resumes(suite: Path, tmp_path: Path,
     assert len(runs) == 12
     stamps = [p.stat().st_mtime_ns for p in runs]
     _, again, failed = run_benchmark(suite=suite, strategies=["greedy", "claims", "sequential"],
-                                     seeds=2, out=out, workers=1, progress_bar=False,
-                                     figure=False)
+                                     seeds=2, out=out, workers=1, figure=False)
     assert [p.stat().st_mtime_ns for p in sorted((out / "runs").iterdir())] == stamps
     assert [r["steps_50"] for r in again] == [float(r["steps_50"]) for r in rows]
     assert failed == []
@@ -70,8 +69,7 @@ def test_benchmark_writes_the_table_and_resumes(suite: Path, tmp_path: Path,
 
 def test_unknown_strategy_is_refused(suite: Path, tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="--strategies gredy"):
-        run_benchmark(suite=suite, strategies=["gredy"], seeds=1, out=tmp_path / "b",
-                      progress_bar=False)
+        run_benchmark(suite=suite, strategies=["gredy"], seeds=1, out=tmp_path / "b")
 
 
 def test_interval_uses_student_t_beyond_30_degrees_of_freedom() -> None:
@@ -95,8 +93,7 @@ def test_benchmark_intervals_at_32_seeds_are_student_t(suite: Path, tmp_path: Pa
 
     (suite / "b.toml").unlink()
     out, rows, _ = run_benchmark(suite=suite, strategies=["random"], seeds=32,
-                                 out=tmp_path / "bench", workers=1, progress_bar=False,
-                                 figure=False)
+                                 out=tmp_path / "bench", workers=1, figure=False)
     steps = [json.loads(p.read_text())["steps_to_certainty"]["90"]
              for p in sorted((out / "runs").glob("*/summary.json"))]
     assert len(steps) == 32 and None not in steps

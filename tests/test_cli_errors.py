@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import bridge.cli.commands.run as run_command
 import bridge.cli.main as cli
 import bridge.runners.flown as flight_run
 from bridge.cli.exits import EXIT_INTERRUPTED
@@ -235,10 +236,10 @@ def test_a_trim_failure_is_recognised_by_its_type_not_its_text(tmp_path: Path) -
 
     hint = "the [flight] airspeed_mps or base_altitude_m is outside what the model trims"
     trim = TrimError("JSBSim could not trim 'c172x' level at 9000 m")
-    assert hint in str(cli.run_failure(trim, tmp_path))
+    assert hint in str(run_command.run_failure(trim, tmp_path))
     try:
         raise RuntimeError("vehicle 3 failed to start") from trim
     except RuntimeError as wrapped:
-        assert hint in str(cli.run_failure(wrapped, tmp_path))
+        assert hint in str(run_command.run_failure(wrapped, tmp_path))
     lookalike = RuntimeError("the planner could not trim its list")
-    assert hint not in str(cli.run_failure(lookalike, tmp_path))
+    assert hint not in str(run_command.run_failure(lookalike, tmp_path))

@@ -202,6 +202,7 @@ def test_communication_experiment_writes_its_report(tmp_path: Path) -> None:
     ocl = 'steps = 30, learning = { mode = "ocl", pi = 0.5, n_train = 4 }'
     exp.write_text(f"""
 name = "comm-small"
+report = "communication"
 bases = ["{base}"]
 seeds = 2
 workers = 1
@@ -221,7 +222,7 @@ set = {{ {small}, {learned}, {ocl} }}
     from bridge.studies.communication_report import write_communication_report
     from bridge.studies.experiment import run_experiment
 
-    out = run_experiment(exp, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(exp, out=tmp_path / "out")
     report = write_communication_report(out).read_text(encoding="utf-8")
     assert "## Steps to 90 %" in report and "OCL hold up better than CL" in report
     assert "range 1" in report and (out / "degradation.png").is_file()

@@ -8,12 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge.studies.experiment import (
-    ExperimentError,
-    expand,
-    load_experiment,
-    run_experiment,
-)
+from bridge.studies.experiment import run_experiment
+from bridge.studies.experiment_spec import ExperimentError, expand, load_experiment
 from bridge.studies.report import write_report
 
 SMOKE = Path(__file__).resolve().parents[1] / "scenarios" / "experiments" / "smoke.toml"
@@ -31,7 +27,7 @@ def _summaries(out: Path) -> dict[str, dict]:
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("smoke")
-    run_experiment(SMOKE, out=out, progress_bar=False)
+    run_experiment(SMOKE, out=out)
     return out
 
 
@@ -64,7 +60,7 @@ def test_rerun_skips_finished_and_reproduces(local_run: Path, tmp_path: Path) ->
     removed = sorted(before)[0]
     shutil.rmtree(out / "runs" / removed)
     kept = {p.name: (p / "summary.json").stat().st_mtime_ns for p in (out / "runs").iterdir()}
-    run_experiment(SMOKE, out=out, progress_bar=False, workers=1)
+    run_experiment(SMOKE, out=out, workers=1)
     after = _summaries(out)
     assert after == before  # the rerun run is identical, seed for seed
     for name, mtime in kept.items():
@@ -73,11 +69,11 @@ def test_rerun_skips_finished_and_reproduces(local_run: Path, tmp_path: Path) ->
 
 def test_interrupted_experiment_keeps_what_finished(tmp_path: Path, local_run: Path) -> None:
     out = tmp_path / "partial"
-    run_experiment(SMOKE, out=out, progress_bar=False, workers=1, limit=2)
+    run_experiment(SMOKE, out=out, workers=1, limit=2)
     assert len(list((out / "runs").iterdir())) == 2
     with (out / "runs.csv").open() as f:
         assert len(list(csv.DictReader(f))) == 2
-    run_experiment(SMOKE, out=out, progress_bar=False, workers=2)
+    run_experiment(SMOKE, out=out, workers=2)
     assert _summaries(out) == _summaries(local_run)  # one process == two processes
 
 
@@ -116,11 +112,45 @@ def test_bad_experiment_file_names_the_field(tmp_path: Path) -> None:
         load_experiment(bad)
 
 
+def test_report_key_is_required_and_checked_in_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    head = 'name = "x"\nbases = ["a.toml"]\n'
+    accepted = '"paper", "communication", "flyability"'
+    bad.write_text(head)
+    with pytest.raises(ExperimentError) as info:
+        load_experiment(bad)
+    assert str(info.value) == f"{bad}: report: required key missing; expected one of {accepted}"
+    bad.write_text(head + 'report = "papers"\n')
+    with pytest.raises(ExperimentError) as info:
+        load_experiment(bad)
+    assert str(info.value) == f"{bad}: report = 'papers': expected one of {accepted}"
+    bad.write_text(head + 'report = "flyability"\n')
+    with pytest.raises(ExperimentError, match=r"report = 'flyability': a grid-only experiment"):
+        load_experiment(bad)
+    bad.write_text(head + 'report = "paper"\nflown = true\n')
+    with pytest.raises(ExperimentError, match=r"report = 'paper': a flown experiment .*flyabil"):
+        load_experiment(bad)
+    bad.write_text(head + 'report = "communication"\n[grid]\n"communication.loss" = [0.0]\n')
+    with pytest.raises(ExperimentError, match=r"expects every run to vary communication\.range"):
+        load_experiment(bad)
+    for line in ('report = "paper"', 'report = "communication"\n[grid]\n'
+                 '"communication.loss" = [0.0]\n"communication.range_cells" = [1]'):
+        bad.write_text(f"{head}{line}\n")
+        assert load_experiment(bad).report == line.split('"')[1]
+
+
+def test_every_shipped_experiment_names_its_report() -> None:
+    for path in sorted(SMOKE.parent.glob("*.toml")):
+        spec = load_experiment(path)
+        assert spec.report == ("flyability" if spec.flown else
+                               "communication" if "communication" in path.name else "paper")
+
+
 def test_ray_executor_matches_local(local_run: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray")
     out = tmp_path / "ray"
     # One learning run on one Ray worker: the path is the same for ten (Ray starts in seconds).
-    run_experiment(SMOKE, out=out, progress_bar=False, executor="ray", workers=1, limit=1)
+    run_experiment(SMOKE, out=out, executor="ray", workers=1, limit=1)
     ray_runs = _summaries(out)
     assert len(ray_runs) == 1
     assert ray_runs == {k: v for k, v in _summaries(local_run).items() if k in ray_runs}
@@ -145,6 +175,7 @@ kind = "greedy"
 
 TINY_EXPERIMENT = """\
 name = "tiny"
+report = "paper"
 bases = ["tiny.toml"]
 seeds = 2
 workers = 1
@@ -166,14 +197,14 @@ def test_a_changed_experiment_reruns_only_what_changed(tmp_path: Path) -> None:
     (tmp_path / "tiny.toml").write_text(TINY_BASE)
     path, out = tmp_path / "exp.toml", tmp_path / "out"
     path.write_text(TINY_EXPERIMENT.format(greedy=10))
-    run_experiment(path, out=out, progress_bar=False)
+    run_experiment(path, out=out)
     greedy, random = ["tiny-greedy-s0", "tiny-greedy-s1"], ["tiny-random-s0", "tiny-random-s1"]
     assert _n_eval(out) == dict.fromkeys(greedy + random, 10)
     kept = {r: (out / "runs" / r / "summary.json").stat().st_mtime_ns for r in random}
     path.write_text(TINY_EXPERIMENT.format(greedy=6))  # n_eval 10 -> 6 for greedy only
-    run_experiment(path, out=out, progress_bar=False, limit=1)  # stopped after one run
+    run_experiment(path, out=out, limit=1)  # stopped after one run
     assert _n_eval(out) == {greedy[0]: 6, **dict.fromkeys(random, 10)}  # the old one left out
-    run_experiment(path, out=out, progress_bar=False)
+    run_experiment(path, out=out)
     assert _n_eval(out) == {**dict.fromkeys(greedy, 6), **dict.fromkeys(random, 10)}
     assert {r: (out / "runs" / r / "summary.json").stat().st_mtime_ns for r in random} == kept
     for r in greedy:
@@ -191,5 +222,5 @@ def test_an_experiment_folder_being_written_is_refused(tmp_path: Path) -> None:
     out.mkdir()
     (out / LOCK_NAME).write_text(f"{os.getppid()}\n")  # a live process holds it
     with pytest.raises(OutputFolderError, match=f"another run \\(pid {os.getppid()}\\)"):
-        run_experiment(path, out=out, progress_bar=False)
+        run_experiment(path, out=out)
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]

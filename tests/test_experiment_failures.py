@@ -54,7 +54,8 @@ def experiment(folder: Path, variants: dict[str, str], *, seeds: int = 2,
     """Write the tiny base scenario and an experiment of ``variants`` (name -> set) in it."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "base.toml").write_text(BASE, encoding="utf-8")
-    text = f'name = "fails"\nbases = ["base.toml"]\nseeds = {seeds}\nworkers = {workers}\n'
+    text = (f'name = "fails"\nreport = "paper"\nbases = ["base.toml"]\nseeds = {seeds}\n'
+            f'workers = {workers}\n')
     for name, overrides in variants.items():
         text += f'[[variants]]\nname = "{name}"\n' + (f"set = {overrides}\n" if overrides else "")
     path = folder / "exp.toml"
@@ -93,7 +94,7 @@ def policy_module(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, name: str, so
 def test_a_failed_run_is_recorded_and_the_others_go_on(tmp_path: Path, workers: int) -> None:
     path = experiment(tmp_path / "exp", {"greedy": "", "broken": FAILS_AT_FIRST_DECISION,
                                          "again": '{ "team.count" = 2 }'}, workers=workers)
-    out = run_experiment(path, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(path, out=tmp_path / "out")
     for run_id in ("tiny-greedy-s0", "tiny-greedy-s1", "tiny-again-s0", "tiny-again-s1"):
         done = summary(out, run_id)
         assert "status" not in done and done["final_certainty"] > 0  # complete, as always
@@ -151,7 +152,7 @@ def test_a_transient_failure_is_retried_and_then_complete(
 ) -> None:
     policy = f"{FLAKY_MODULE}:first_allowed"
     path = experiment(tmp_path / "exp", {"greedy": "", "flaky": BROKEN % policy}, workers=1)
-    out = run_experiment(path, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(path, out=tmp_path / "out")
     failed = summary(out, "tiny-flaky-s0")
     assert failed["status"] == "failed" and failed["error_type"] == "ScenarioError"
     assert f"ModuleNotFoundError: No module named '{FLAKY_MODULE}'" in failed["error"]
@@ -160,7 +161,7 @@ def test_a_transient_failure_is_retried_and_then_complete(
                   "import numpy as np\n\n\ndef first_allowed(obs, agent, rng):\n"
                   '    return int(np.flatnonzero(obs["action_mask"])[0])\n')
     before = stamps(out)
-    run_experiment(path, out=out, progress_bar=False)
+    run_experiment(path, out=out)
     after = stamps(out)
     assert {k for k in before if after[k] != before[k]} == {"tiny-flaky-s0", "tiny-flaky-s1"}
     redone = summary(out, "tiny-flaky-s0")
@@ -177,7 +178,7 @@ def test_a_worker_that_dies_fails_only_its_run(tmp_path: Path,
     path = experiment(tmp_path / "exp", {
         "greedy": "", "dies": BROKEN % "uavsearch_test_dying_policy:die",
         "again": '{ "team.count" = 2 }'}, workers=2)
-    out = run_experiment(path, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(path, out=tmp_path / "out")
     table = {r["run_id"]: r for r in rows(out / "runs.csv")}
     assert {k: r["status"] for k, r in table.items()} == {
         "tiny-greedy-s0": "complete", "tiny-greedy-s1": "complete",
@@ -191,7 +192,7 @@ def test_a_worker_that_dies_fails_only_its_run(tmp_path: Path,
 
 def test_a_point_whose_runs_all_failed_leaves_reports_that_say_so(tmp_path: Path) -> None:
     path = experiment(tmp_path / "exp", {"broken": FAILS_AT_FIRST_DECISION}, workers=1)
-    out = run_experiment(path, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(path, out=tmp_path / "out")
     assert [r["status"] for r in rows(out / "runs.csv")] == ["failed", "failed"]
     assert rows(out / "certainty.csv") == []
     report = write_report(out).read_text(encoding="utf-8")
@@ -201,7 +202,7 @@ def test_a_point_whose_runs_all_failed_leaves_reports_that_say_so(tmp_path: Path
 
 def test_run_statuses_are_in_the_table_and_counted(tmp_path: Path) -> None:
     path = experiment(tmp_path / "exp", {"greedy": "", "lost": ALL_LOST}, workers=1)
-    out = run_experiment(path, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(path, out=tmp_path / "out")
     assert summary(out, "tiny-lost-s0")["status"] == "all-lost"
     assert "status" not in summary(out, "tiny-greedy-s0")
     assert [r["status"] for r in rows(out / "runs.csv")] == ["complete"] * 2 + ["all-lost"] * 2
@@ -217,7 +218,7 @@ def test_ctrl_c_in_a_run_still_stops_the_experiment(tmp_path: Path,
     path = experiment(tmp_path / "exp", {
         "greedy": "", "stop": BROKEN % "uavsearch_test_ctrl_c_policy:press"}, workers=1)
     with pytest.raises(KeyboardInterrupt):
-        run_experiment(path, out=tmp_path / "out", progress_bar=False)
+        run_experiment(path, out=tmp_path / "out")
     out = tmp_path / "out"
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["tiny-greedy-s0",
                                                                 "tiny-greedy-s1"]
@@ -225,6 +226,7 @@ def test_ctrl_c_in_a_run_still_stops_the_experiment(tmp_path: Path,
 
 
 FLOWN = """name = "flown-fails"
+report = "flyability"
 bases = ["%s"]
 seeds = 1
 workers = 1

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge.studies.experiment import expand, load_experiment, run_experiment
+from bridge.studies.experiment import run_experiment
+from bridge.studies.experiment_spec import expand, load_experiment
 from bridge.studies.flyability import write_flyability_report
 
 SMOKE = Path(__file__).resolve().parents[1] / "scenarios/experiments/flyability-smoke.toml"
@@ -16,7 +17,7 @@ SMOKE = Path(__file__).resolve().parents[1] / "scenarios/experiments/flyability-
 def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Run the flyability smoke study locally (one process) and write its report."""
     out = tmp_path_factory.mktemp("fly") / "smoke"
-    run_experiment(SMOKE, out=out, progress_bar=False, workers=1)
+    run_experiment(SMOKE, out=out, workers=1)
     write_flyability_report(out)
     return out
 
@@ -63,6 +64,6 @@ def test_report_gives_points_and_smallest_cell(study: Path) -> None:
 
 def test_a_rerun_flies_nothing_again(study: Path) -> None:
     before = {p: p.stat().st_mtime_ns for p in study.glob("runs/*/summary.json")}
-    run_experiment(SMOKE, out=study, progress_bar=False, workers=1)
+    run_experiment(SMOKE, out=study, workers=1)
     after = {p: p.stat().st_mtime_ns for p in study.glob("runs/*/summary.json")}
     assert before == after and len(after) == 4

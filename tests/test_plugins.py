@@ -60,12 +60,12 @@ def test_plugin_runs_in_an_experiment(tmp_path: Path) -> None:
                     'kind = "greedy"\n')
     exp = tmp_path / "exp.toml"
     exp.write_text(
-        'name = "plugexp"\nbases = ["base.toml"]\nseeds = 2\nworkers = 1\n'
+        'name = "plugexp"\nreport = "paper"\nbases = ["base.toml"]\nseeds = 2\nworkers = 1\n'
         '[[variants]]\nname = "greedy"\n'
         '[[variants]]\nname = "bias"\n'
         f'set = {{ strategy = {{ kind = "plugin", plugin = "{EXAMPLE}", '
         'settings = { bonus = 0.1 } } }\n')
-    out = run_experiment(exp, out=tmp_path / "out", progress_bar=False)
+    out = run_experiment(exp, out=tmp_path / "out")
     with (out / "runs.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert sorted(r["mode"] for r in rows) == ["greedy", "greedy", "plugin-StraightBias",

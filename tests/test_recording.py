@@ -184,24 +184,24 @@ def test_view_refuses_a_recording_it_cannot_read(
 def test_view_reports_a_viewer_that_fails_and_one_that_opens(
     rrd: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import bridge.cli.flight as flight_cli
+    import bridge.cli.commands.view as view_command
 
-    monkeypatch.setattr(flight_cli, "has_display", lambda: True)
-    monkeypatch.setattr(flight_cli, "VIEWER_CHECK_S", 5.0)
+    monkeypatch.setattr(view_command, "has_display", lambda: True)
+    monkeypatch.setattr(view_command, "VIEWER_CHECK_S", 5.0)
     fails = [sys.executable, "-c", "import sys; sys.exit('viewer: no GPU found')"]
-    monkeypatch.setattr(flight_cli, "_viewer_command", lambda: fails)
+    monkeypatch.setattr(view_command, "_viewer_command", lambda: fails)
     assert main(["view", str(rrd.parent)]) == 1
     err = capsys.readouterr().err.strip()
     assert err == (f"error: the rerun viewer did not open {rrd}: it exited with status 1: "
                    "viewer: no GPU found")
-    monkeypatch.setattr(flight_cli, "VIEWER_CHECK_S", 0.3)
+    monkeypatch.setattr(view_command, "VIEWER_CHECK_S", 0.3)
     stays = [sys.executable, "-c", "import time; time.sleep(3)"]
-    monkeypatch.setattr(flight_cli, "_viewer_command", lambda: stays)
+    monkeypatch.setattr(view_command, "_viewer_command", lambda: stays)
     assert main(["view", str(rrd.parent)]) == 0
     assert capsys.readouterr().out.strip() == (
         f"opened {rrd} (recording rec-seed5-view) in the rerun viewer")
-    assert [p.args for p in flight_cli.VIEWERS] == [[*stays, str(rrd)]]
-    flight_cli.VIEWERS.pop().wait(timeout=30)  # the viewer outlives the command; reap it here
+    assert [p.args for p in view_command.VIEWERS] == [[*stays, str(rrd)]]
+    view_command.VIEWERS.pop().wait(timeout=30)  # the viewer outlives the command; reap it here
 
 
 def test_recording_marks_the_closest_approaches(record: FlightRecord, tmp_path: Path) -> None:

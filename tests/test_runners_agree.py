@@ -18,7 +18,8 @@ from bridge.config.scenario import Scenario, load_scenario, scenario_from_dict
 from bridge.loop.closed_loop import grid_only_certainty
 from bridge.outputs.run_folder import read_metrics
 from bridge.runners.grid import run_grid
-from bridge.studies.experiment import expand, load_experiment, run_protocol_scenario
+from bridge.studies.experiment_spec import expand, load_experiment
+from bridge.studies.study_run import run_protocol_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))

@@ -27,8 +27,8 @@ from bridge.loop.mined import (
 )
 from bridge.loop.remedies import remedies, used_up, with_settings
 from bridge.loop.validate import FlyCheck, fly_check, manoeuvres
-from bridge.studies.bounds import FIGURES, bound_rows, bounded_shares
 from bridge.studies.experiment import run_experiment
+from bridge.studies.validate_bounds import FIGURES, bound_rows, bounded_shares
 from planner.headings import DELTAS
 from planner.viability import Area
 
@@ -233,7 +233,7 @@ def smoke_runs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     assert windy.count("[4.0]") == 1 and "../" not in windy
     experiment = folder / "flyability-smoke-windy.toml"
     experiment.write_text(windy, encoding="utf-8")
-    run_experiment(experiment, out=folder / "smoke", progress_bar=False, workers=1)
+    run_experiment(experiment, out=folder / "smoke", workers=1)
     return experiment, folder / "smoke"
 
 

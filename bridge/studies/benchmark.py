@@ -30,12 +30,10 @@ Strategy names: ``greedy``, ``cooperative`` (uniform estimator), ``random``, ``l
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -47,16 +45,9 @@ from bridge.config.scenario import (
     load_scenario,
     scenario_from_dict,
 )
-from bridge.studies.experiment import (
-    EXECUTORS,
-    RUNS_DIR,
-    SUMMARY,
-    RunSpec,
-    StudyOutcome,
-    dispatch,
-    failed_runs,
-    finished,
-)
+from bridge.studies.dispatch import Progress, dispatch, no_progress
+from bridge.studies.experiment_spec import RunSpec
+from bridge.studies.run_store import RUNS_DIR, SUMMARY, failed_runs, finished
 from bridge.studies.stats import interval
 from bridge.studies.tables import markdown_table, write_csv
 from planner.certainty import CERTAINTY_LEVELS
@@ -256,7 +247,7 @@ def run_benchmark(
     executor: str = "local",
     workers: int | None = None,
     address: str | None = None,
-    progress_bar: bool = True,
+    progress: Progress = no_progress,
     figure: bool = True,
 ) -> tuple[Path, list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every unfinished run of the suite, then write ``benchmark.csv``, ``.md``, ``.png``.
@@ -265,8 +256,6 @@ def run_benchmark(
     run does not stop the others; it is left out of the table, listed in ``benchmark.md``
     and retried by the next invocation).
     """
-    from tqdm import tqdm
-
     names = list(strategies or DEFAULT_STRATEGIES)
     out_dir = out if out is not None else Path("runs") / "benchmark"
     runs = plan_runs(suite_scenarios(suite), names, seeds)
@@ -274,9 +263,8 @@ def run_benchmark(
     todo = [r for r in runs if r.run_id not in done]
     (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
     n_workers = workers or os.cpu_count() or 1
-    with tqdm(total=len(runs), initial=len(runs) - len(todo), desc="benchmark", unit="run",
-              disable=not progress_bar) as bar:
-        for _ in dispatch(todo, out_dir, executor, n_workers, address, lambda: bar.update(1)):
+    with progress(len(runs), len(runs) - len(todo), "benchmark") as advance:
+        for _ in dispatch(todo, out_dir, executor, n_workers, address, advance):
             pass
     rows = aggregate(out_dir, runs)
     failed = failed_runs(out_dir, runs)
@@ -288,37 +276,3 @@ def run_benchmark(
         (out_dir / "benchmark.md").write_text(markdown(rows) + failures_markdown(failed),
                                               encoding="utf-8")
     return out_dir, rows, failed
-
-
-def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``uavsearch benchmark``."""
-    parser.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
-                        help="strategies to compare (default: " + " ".join(DEFAULT_STRATEGIES)
-                        + "); plugin:package.module:Factory for a plug-in")
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
-    parser.add_argument("--suite", type=Path, default=SUITE_DIR,
-                        help=f"folder of suite scenarios (default {SUITE_DIR})")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default runs/benchmark)")
-    parser.add_argument("--executor", choices=EXECUTORS, default="local",
-                        help="local processes (default) or ray")
-    parser.add_argument("--workers", type=int, default=None, help="parallel runs (default cores)")
-    parser.add_argument("--address", default=None, help="Ray cluster address (default: local)")
-    parser.add_argument("--no-plot", action="store_true", help="skip benchmark.png")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def cmd_benchmark(args: argparse.Namespace) -> StudyOutcome:
-    """Run ``uavsearch benchmark``: the runs, then print the table and where it was written."""
-    if args.seeds < 1:
-        raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError(f"--workers = {args.workers}: expected an integer >= 1")
-    out, rows, failed = run_benchmark(
-        suite=args.suite, strategies=args.strategies, seeds=args.seeds, out=args.out,
-        executor=args.executor, workers=args.workers, address=args.address,
-        progress_bar=not args.quiet, figure=not args.no_plot)
-    sys.stdout.write(markdown(rows) + failures_markdown(failed))
-    sys.stdout.write(f"wrote {out}/benchmark.csv, benchmark.md"
-                     + ("" if args.no_plot else ", benchmark.png") + "\n")
-    return StudyOutcome(out, len(failed), ("benchmark.md",))

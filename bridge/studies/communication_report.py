@@ -12,13 +12,12 @@ failed runs are left out of every figure, counted and listed with their error.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from bridge.studies.report import failed_section, read_table, status_line, tabled_status
+from bridge.studies.run_table import failed_section, read_table, status_line, tabled_status
 from bridge.studies.stats import Stat, stat, welch_t
 from bridge.studies.status import FAILED
 from bridge.studies.tables import markdown_table, write_csv
@@ -35,16 +34,6 @@ DEGRADATION_COLUMNS = ("variant", "range", "loss", "runs",
                        *(f"{k}_{level}" for level in LEVELS for k in ("steps", "sd", "reached")),
                        *COMM_FIGURES)
 """Columns of ``degradation.csv``: one row per strategy, range and loss."""
-
-
-def is_communication_experiment(out_dir: Path) -> bool:
-    """Whether the experiment in ``out_dir`` varies the communication range (its runs.csv)."""
-    path = out_dir / "runs.csv"
-    if not path.is_file():
-        return False
-    with path.open(encoding="utf-8") as f:
-        header = next(csv.reader(f), [])
-    return RANGE_KEY in header
 
 
 def _range_order(value: str) -> float:
@@ -175,10 +164,14 @@ def _side_table(groups: dict[Key, list[dict[str, str]]], variants: list[str],
 def _verdicts(groups: dict[Key, list[dict[str, str]]], ranges: list[str],
               losses: list[str]) -> list[str]:
     """Decide the two verdicts, with the rule and the numbers they rest on."""
-    out: list[str] = []
     perfect = (UNLIMITED, losses[0])
     limited = [(r, lo) for r in ranges for lo in losses if (r, lo) != perfect]
-    level = 98
+    return _ocl_verdict(groups, perfect, limited) + _cooperation_verdict(groups, limited)
+
+
+def _ocl_verdict(groups: dict[Key, list[dict[str, str]]], perfect: tuple[str, str],
+                 limited: list[tuple[str, str]], level: int = 98) -> list[str]:
+    """Decide whether OCL loses fewer steps than CL (each against perfect links) when limited."""
 
     def degradation(variant: str, cond: tuple[str, str]) -> float | None:
         base = groups.get((variant, *perfect))
@@ -190,23 +183,28 @@ def _verdicts(groups: dict[Key, list[dict[str, str]]], ranges: list[str],
 
     pairs = [(c, degradation("ocl-0.5", c), degradation("cl", c)) for c in limited]
     pairs = [(c, a, b) for c, a, b in pairs if a is not None and b is not None]
-    if pairs:
-        better = [c for c, a, b in pairs if a is not None and b is not None and a < b]
-        link = [(c, a, b) for c, a, b in pairs if c[0] != UNLIMITED]
-        lines = ", ".join(f"range {c[0]} loss {c[1]}: OCL {a:+.1f}, CL {b:+.1f}"
-                          for c, a, b in link)
-        holds = len(better) > len(pairs) / 2
-        out += [
-            "**Does OCL hold up better than CL when the link to a central learner is limited?** "
-            + ("**Holds**" if holds else "**Does not hold**")
-            + f": OCL loses fewer steps to {level} % than CL (against each one's own perfect-"
-            f"communication run) in {len(better)} of {len(pairs)} limited conditions "
-            "(rule: holds in more than half; a run that never reaches the level counts as "
-            "n_eval + 1 steps).",
-            "",
-            f"Extra steps to {level} % against perfect communication, limited range: {lines}.",
-            "",
-        ]
+    if not pairs:
+        return []
+    better = [c for c, a, b in pairs if a is not None and b is not None and a < b]
+    link = [(c, a, b) for c, a, b in pairs if c[0] != UNLIMITED]
+    lines = ", ".join(f"range {c[0]} loss {c[1]}: OCL {a:+.1f}, CL {b:+.1f}" for c, a, b in link)
+    holds = len(better) > len(pairs) / 2
+    return [
+        "**Does OCL hold up better than CL when the link to a central learner is limited?** "
+        + ("**Holds**" if holds else "**Does not hold**")
+        + f": OCL loses fewer steps to {level} % than CL (against each one's own perfect-"
+        f"communication run) in {len(better)} of {len(pairs)} limited conditions "
+        "(rule: holds in more than half; a run that never reaches the level counts as "
+        "n_eval + 1 steps).",
+        "",
+        f"Extra steps to {level} % against perfect communication, limited range: {lines}.",
+        "",
+    ]
+
+
+def _cooperation_verdict(groups: dict[Key, list[dict[str, str]]],
+                         limited: list[tuple[str, str]], level: int = 98) -> list[str]:
+    """Decide whether the cooperative strategies reach the level sooner than greedy when limited."""
     coop = [v for v in ("cooperative", *LEARNED) if any(k[0] == v for k in groups)]
     wins: list[str] = []
     losses_: list[str] = []
@@ -225,7 +223,7 @@ def _verdicts(groups: dict[Key, list[dict[str, str]]], ranges: list[str],
             elif t > 2:
                 losses_.append(tag)
     total = len(coop) * len(limited)
-    out += [
+    out = [
         "**Does cooperation still beat greedy when positions are stale?** "
         + ("**Holds**" if len(wins) > total / 2 else "**Does not hold**")
         + f": of {total} (strategy, limited condition) pairs, the cooperative strategy reaches "

@@ -243,7 +243,7 @@ def write_flyability_report(out_dir: str | Path, runs_dir: str = "runs") -> Path
     ``runs_dir``: the experiment's folder of run folders (``experiment.RUNS_DIR``). Failed
     runs are counted, listed with their errors and left out of every figure.
     """
-    from bridge.studies.report import status_line
+    from bridge.studies.run_table import status_line
 
     out = Path(out_dir)
     everything = [json.loads((p / SUMMARY_NAME).read_text(encoding="utf-8"))

@@ -23,7 +23,7 @@ from bridge.loop.missions import mission_flights
 from bridge.loop.preflight import preflight
 from bridge.loop.validate import fly_check
 from bridge.outputs.run_folder import SUMMARY_NAME
-from bridge.studies.experiment import RunSpec, expand, load_experiment
+from bridge.studies.experiment_spec import RunSpec, expand, load_experiment
 
 FIGURES = {
     "max_bank_deg": ("envelope", "max", "bank"),
