@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats as scipy_stats
 
 CONFIDENCE = 0.95
 """Coverage of :func:`interval`'s two-sided intervals."""
@@ -21,6 +20,8 @@ CONFIDENCE = 0.95
 
 def interval(values: Sequence[float | int]) -> tuple[float, float]:
     """Mean and 95 % half-width ``t(0.975, n-1) s / sqrt(n)`` of ``values`` (0 for one value)."""
+    from scipy import stats as scipy_stats  # lazily: ``uavsearch --help`` stays fast
+
     x = np.asarray(values, dtype=np.float64)
     if x.size < 2:
         return float(x.mean()), 0.0
@@ -46,6 +47,8 @@ def welch(a: Sequence[float] | NDArray[np.float64],
     Fewer than two values on a side: nan. Both sides without spread: t is +-inf when the means
     differ (p 0), else 0 (p 1), where scipy would divide by zero.
     """
+    from scipy import stats as scipy_stats  # lazily: ``uavsearch --help`` stays fast
+
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if x.size < 2 or y.size < 2:
         return Welch(math.nan, math.nan)
