@@ -30,12 +30,10 @@ Strategy names: ``greedy``, ``cooperative`` (uniform estimator), ``random``, ``l
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -47,16 +45,11 @@ from bridge.config.scenario import (
     load_scenario,
     scenario_from_dict,
 )
-from bridge.studies.experiment import (
-    EXECUTORS,
-    RUNS_DIR,
-    SUMMARY,
-    RunSpec,
-    StudyOutcome,
-    dispatch,
-    failed_runs,
-    finished,
-)
+from bridge.studies.dispatch import Progress, dispatch, no_progress
+from bridge.studies.experiment_spec import RunSpec
+from bridge.studies.run_store import RUNS_DIR, SUMMARY, failed_runs, finished
+from bridge.studies.stats import interval
+from bridge.studies.tables import markdown_table, write_csv
 from planner.certainty import CERTAINTY_LEVELS
 
 SUITE_DIR = Path("scenarios") / "suite"
@@ -78,12 +71,6 @@ DEFAULT_STRATEGIES = ("greedy", "cooperative", "random", "lawnmower", "greedy-q2
 
 LABELS = {"sequential": "sequential (reference: centralised, n-1 exchanges/step)"}
 """Labels of rows that are not decentralised strategies."""
-
-T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
-"""Student's t 0.975 quantiles for 1 .. 30 degrees of freedom (1.96 beyond)."""
-
 
 def strategy_table(name: str) -> dict[str, Any]:
     """Return the ``[strategy]`` table of a benchmark strategy name; ScenarioError if unknown."""
@@ -137,15 +124,6 @@ def bounds(scenario: Scenario) -> dict[int, int | None]:
     z0 = scenario.initial_map()
     return {p: scan_bound_steps(z0, scenario.sensor.eta, p / 100, live)
             for p in CERTAINTY_LEVELS}
-
-
-def interval(values: list[int]) -> tuple[float, float]:
-    """Mean and 95 % half-width (Student's t) of ``values`` (half-width 0 for one value)."""
-    x = np.asarray(values, dtype=np.float64)
-    if x.size < 2:
-        return float(x.mean()), 0.0
-    t = T975[x.size - 2] if x.size - 1 <= len(T975) else 1.96
-    return float(x.mean()), float(t * x.std(ddof=1) / math.sqrt(x.size))
 
 
 def _run_figures(folder: Path) -> tuple[float, float]:
@@ -205,26 +183,22 @@ def aggregate(out_dir: Path, runs: list[RunSpec]) -> list[dict[str, Any]]:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """Render the suite table as markdown: steps (mean +- 95 %), ratio, repeats, speed."""
-    head = ("| scenario | strategy | seeds | "
-            + " | ".join(f"steps to {p} %" for p in CERTAINTY_LEVELS)
-            + " | bound 98 % | ratio 98 % | repeat scans | decisions/s |")
-    lines = [head, "|" + "---|" * (7 + len(CERTAINTY_LEVELS))]
-    for r in rows:
-        cells = []
-        for p in CERTAINTY_LEVELS:
-            if r[f"reached_{p}"] == 0:
-                cells.append("not reached")
-                continue
-            text = f"{r[f'steps_{p}']:.1f} ± {r[f'ci95_{p}']:.1f}"
-            if r[f"reached_{p}"] < r["seeds"]:
-                text += f" ({r[f'reached_{p}']}/{r['seeds']})"
-            cells.append(text)
-        ratio = "" if math.isnan(r["ratio_98"]) else f"{r['ratio_98']:.3f}"
-        lines.append(f"| {r['scenario']} | {r['strategy']} | {r['seeds']} | "
-                     + " | ".join(cells)
-                     + f" | {r['bound_98']} | {ratio} | {100 * r['repeat_share']:.1f} % | "
-                     f"{r['decisions_per_s']:.0f} |")
-    return "\n".join(lines) + "\n"
+    head = ["scenario", "strategy", "seeds", *(f"steps to {p} %" for p in CERTAINTY_LEVELS),
+            "bound 98 %", "ratio 98 %", "repeat scans", "decisions/s"]
+    cells = [[r["scenario"], r["strategy"], r["seeds"],
+              *(_steps_cell(r, p) for p in CERTAINTY_LEVELS), r["bound_98"],
+              "" if math.isnan(r["ratio_98"]) else f"{r['ratio_98']:.3f}",
+              f"{100 * r['repeat_share']:.1f} %", f"{r['decisions_per_s']:.0f}"] for r in rows]
+    return markdown_table(head, cells) + "\n"
+
+
+def _steps_cell(row: dict[str, Any], level: int) -> str:
+    """One table cell: mean steps to ``level`` % +- the 95 % half-width, and how many reached it."""
+    reached = row[f"reached_{level}"]
+    if reached == 0:
+        return "not reached"
+    text = f"{row[f'steps_{level}']:.1f} ± {row[f'ci95_{level}']:.1f}"
+    return text + (f" ({reached}/{row['seeds']})" if reached < row["seeds"] else "")
 
 
 def failures_markdown(failed: list[dict[str, Any]]) -> str:
@@ -273,7 +247,7 @@ def run_benchmark(
     executor: str = "local",
     workers: int | None = None,
     address: str | None = None,
-    progress_bar: bool = True,
+    progress: Progress = no_progress,
     figure: bool = True,
 ) -> tuple[Path, list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every unfinished run of the suite, then write ``benchmark.csv``, ``.md``, ``.png``.
@@ -282,8 +256,6 @@ def run_benchmark(
     run does not stop the others; it is left out of the table, listed in ``benchmark.md``
     and retried by the next invocation).
     """
-    from tqdm import tqdm
-
     names = list(strategies or DEFAULT_STRATEGIES)
     out_dir = out if out is not None else Path("runs") / "benchmark"
     runs = plan_runs(suite_scenarios(suite), names, seeds)
@@ -291,54 +263,16 @@ def run_benchmark(
     todo = [r for r in runs if r.run_id not in done]
     (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
     n_workers = workers or os.cpu_count() or 1
-    with tqdm(total=len(runs), initial=len(runs) - len(todo), desc="benchmark", unit="run",
-              disable=not progress_bar) as bar:
-        for _ in dispatch(todo, out_dir, executor, n_workers, address, lambda: bar.update(1)):
+    with progress(len(runs), len(runs) - len(todo), "benchmark") as advance:
+        for _ in dispatch(todo, out_dir, executor, n_workers, address, advance):
             pass
     rows = aggregate(out_dir, runs)
     failed = failed_runs(out_dir, runs)
     if rows:
-        with (out_dir / "benchmark.csv").open("w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(out_dir / "benchmark.csv", list(rows[0]), rows)
         if figure:
             plot(rows, out_dir / "benchmark.png")
     if rows or failed:
         (out_dir / "benchmark.md").write_text(markdown(rows) + failures_markdown(failed),
                                               encoding="utf-8")
     return out_dir, rows, failed
-
-
-def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``uavsearch benchmark``."""
-    parser.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
-                        help="strategies to compare (default: " + " ".join(DEFAULT_STRATEGIES)
-                        + "); plugin:package.module:Factory for a plug-in")
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 (default 10)")
-    parser.add_argument("--suite", type=Path, default=SUITE_DIR,
-                        help=f"folder of suite scenarios (default {SUITE_DIR})")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="output folder (default runs/benchmark)")
-    parser.add_argument("--executor", choices=EXECUTORS, default="local",
-                        help="local processes (default) or ray")
-    parser.add_argument("--workers", type=int, default=None, help="parallel runs (default cores)")
-    parser.add_argument("--address", default=None, help="Ray cluster address (default: local)")
-    parser.add_argument("--no-plot", action="store_true", help="skip benchmark.png")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-
-
-def cmd_benchmark(args: argparse.Namespace) -> StudyOutcome:
-    """Run ``uavsearch benchmark``: the runs, then print the table and where it was written."""
-    if args.seeds < 1:
-        raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError(f"--workers = {args.workers}: expected an integer >= 1")
-    out, rows, failed = run_benchmark(
-        suite=args.suite, strategies=args.strategies, seeds=args.seeds, out=args.out,
-        executor=args.executor, workers=args.workers, address=args.address,
-        progress_bar=not args.quiet, figure=not args.no_plot)
-    sys.stdout.write(markdown(rows) + failures_markdown(failed))
-    sys.stdout.write(f"wrote {out}/benchmark.csv, benchmark.md"
-                     + ("" if args.no_plot else ", benchmark.png") + "\n")
-    return StudyOutcome(out, len(failed), ("benchmark.md",))

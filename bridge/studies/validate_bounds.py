@@ -21,7 +21,7 @@ from typing import Any
 from bridge.config.scenario import ScenarioError, scenario_from_dict
 from bridge.loop.preflight import preflight
 from bridge.outputs.run_folder import SUMMARY_NAME
-from bridge.studies.experiment import RunSpec, expand, load_experiment
+from bridge.studies.experiment_spec import RunSpec, expand, load_experiment
 from bridge.validation.flown_routes import fly_check
 from bridge.validation.whole_missions import mission_flights
 
