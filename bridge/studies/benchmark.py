@@ -45,6 +45,7 @@ from bridge.config.scenario import (
     load_scenario,
     scenario_from_dict,
 )
+from bridge.config.strategy_kinds import BENCHMARK_STRATEGIES
 from bridge.studies.dispatch import Progress, dispatch, no_progress
 from bridge.studies.experiment_spec import RunSpec
 from bridge.studies.run_store import RUNS_DIR, SUMMARY, failed_runs, finished
@@ -55,16 +56,8 @@ from planner.certainty import CERTAINTY_LEVELS
 SUITE_DIR = Path("scenarios") / "suite"
 """Default folder of the suite's scenario files (relative to the working directory)."""
 
-STRATEGIES: dict[str, dict[str, Any]] = {
-    "greedy": {"kind": "greedy"},
-    "cooperative": {"kind": "cooperative", "estimator": "uniform"},
-    "random": {"kind": "random"},
-    "lawnmower": {"kind": "lawnmower"},
-    "greedy-q2": {"kind": "greedy", "plan_ahead": 2},
-    "claims": {"kind": "claims", "depth": 3},
-    "sequential": {"kind": "sequential", "depth": 3},
-}
-"""Built-in strategies by benchmark name, as ``[strategy]`` tables."""
+STRATEGIES = BENCHMARK_STRATEGIES
+"""Built-in strategies by benchmark name, as ``[strategy]`` tables: the strategy registry's."""
 
 DEFAULT_STRATEGIES = ("greedy", "cooperative", "random", "lawnmower", "greedy-q2", "claims",
                       "sequential")
