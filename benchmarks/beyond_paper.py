@@ -5,7 +5,7 @@ edge, first move straight, random ties), its ``[strategy]`` replaced by each row
 and q = 2 plan-ahead (the paper's and its stated extension), the claims look-ahead at depths
 2, 3 and 4 (one exchange per step), and the centralised sequential look-ahead (a reference:
 ``n - 1`` exchanges per step). The scan-count bound is 152 steps
-(``planner.analysis.scan_bound_steps``). Deterministic: no wall-clock figure is printed.
+(``planner.search_time.scan_bound_steps``). Deterministic: no wall-clock figure is printed.
 
 Run: ``PYTHONPATH=. python benchmarks/beyond_paper.py [--seeds 20]``.
 """

@@ -3,7 +3,7 @@
 For an ``lx x ly`` area (default the paper's 20 x 20) and margins 0-3, every viable start state
 whose cell is in the area (the paper's ``p_u in E``) is paired with every area cell as goal.
 ``d_C`` is the fewest moves to *enter* the goal through viable states only (vectorized BFS,
-``planner.analysis``). Printed per margin: viable states (all, and starting in the area),
+``planner.distances``). Printed per margin: viable states (all, and starting in the area),
 pairs, the worst ``d_C - d_N``, how many pairs break the bound (goal not enterable counted as
 breaking) and their share, cells that can never be entered, the same figures for the
 turn-straight-turn paths of the proof (constrained to viable states), and wall times (d_C
@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import argparse
 
-from planner.analysis import Prop3Result, prop3_enumeration, search_time_bounds
+from planner.prop3 import Prop3Result, prop3_enumeration
+from planner.search_time import search_time_bounds
 from planner.viability import Area
 
 

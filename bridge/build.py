@@ -29,10 +29,10 @@ from numpy.typing import NDArray
 
 from bridge.config.errors import ScenarioError
 from bridge.config.scenario import Scenario
-from planner.analysis import reachable_cells
 from planner.claims import ClaimsStrategy, SequentialStrategy
 from planner.communication import Communication
 from planner.decision import DecisionContext
+from planner.distances import reachable_cells
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
 from planner.lookahead import LookaheadStrategy

@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 
 from planner.decision import DecisionContext, frame_of
 from planner.estimators import OccupancyEstimator
+from planner.lawnmower import SweepTour
 from planner.rewards import cooperative_reward, greedy_reward
-from planner.sweep import SweepTour
 from planner.team import TeamState
 from planner.uncertainty import check_eta
 from planner.viability import Area

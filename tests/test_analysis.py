@@ -11,23 +11,24 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.analysis import (
-    LAMBDA,
+from planner.distances import (
     UNREACHABLE,
     StateGraph,
     constrained_distances,
     d_c,
     d_c_any_heading,
     d_n,
-    lower_bound_steps,
-    prop3_enumeration,
-    scans_to_full_search,
-    search_time_bounds,
-    turn_straight_turn,
-    turn_straight_turn_paths,
-    upper_bound_steps,
 )
 from planner.headings import MOVE_INDEX, apply_move
+from planner.prop3 import prop3_enumeration
+from planner.search_time import (
+    LAMBDA,
+    lower_bound_steps,
+    scans_to_full_search,
+    search_time_bounds,
+    upper_bound_steps,
+)
+from planner.turn_straight_turn import turn_straight_turn, turn_straight_turn_paths
 from planner.viability import Area
 
 PAPER = Area(20, 20, margin=1)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.analysis import scan_bound_steps, scans_to_certainty
 from planner.claims import ClaimsStrategy, SequentialStrategy
 from planner.decision import build_context
+from planner.search_time import scan_bound_steps, scans_to_certainty
 from planner.simulation import SearchParams, run_search
 from planner.team import make_team
 from planner.uncertainty import initial_map

@@ -183,7 +183,7 @@ def test_a_changed_experiment_reruns_only_what_changed(tmp_path: Path) -> None:
 
 
 def test_an_experiment_folder_being_written_is_refused(tmp_path: Path) -> None:
-    from bridge.outputs.claim import LOCK_NAME, OutputFolderError
+    from bridge.outputs.folder_lock import LOCK_NAME, OutputFolderError
 
     (tmp_path / "tiny.toml").write_text(TINY_BASE)
     path, out = tmp_path / "exp.toml", tmp_path / "out"

@@ -5,8 +5,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from planner.analysis import StateGraph, constrained_distances, prop3_enumeration, reachable_cells
+from planner.distances import StateGraph, constrained_distances, reachable_cells
 from planner.estimators import UniformCompetitorEstimator
+from planner.lawnmower import SweepTour
+from planner.prop3 import prop3_enumeration
 from planner.simulation import SearchParams, run_search
 from planner.strategies import (
     CooperativeStrategy,
@@ -15,7 +17,6 @@ from planner.strategies import (
     PocWeightedStrategy,
     RandomStrategy,
 )
-from planner.sweep import SweepTour
 from planner.team import make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area

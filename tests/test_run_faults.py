@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from bridge.cli.main import main
-from bridge.outputs.claim import LOCK_NAME
+from bridge.outputs.folder_lock import LOCK_NAME
 from bridge.outputs.run_folder import read_metrics, read_paths
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -350,7 +350,7 @@ def test_a_stop_whose_interrupt_was_swallowed_still_stops_at_the_next_step(
     tmp_path: Path,
 ) -> None:
     from bridge.config.scenario import load_scenario
-    from bridge.outputs.signals import StopHandler
+    from bridge.process import StopHandler
     from bridge.runners.grid import run_grid
 
     scenario, out = load_scenario(_scenario(tmp_path, steps=20)), tmp_path / "run"

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from planner.decision import build_context
 from planner.estimators import AloneEstimator, UniformCompetitorEstimator
 from planner.headings import apply_move
+from planner.lawnmower import SweepTour
 from planner.layouts import south_edge_layout
 from planner.lookahead import LookaheadStrategy
 from planner.simulation import SearchParams, run_search
@@ -18,7 +19,6 @@ from planner.strategies import (
     RandomStrategy,
     choose_best,
 )
-from planner.sweep import SweepTour
 from planner.team import make_team
 from planner.uncertainty import initial_map
 from planner.viability import Area

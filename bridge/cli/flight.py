@@ -18,7 +18,7 @@ from pathlib import Path
 
 from bridge.cli.messages import place_lines, result_lines, stopped_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
-from bridge.outputs.claim import Claim
+from bridge.outputs.folder_lock import Claim
 
 VIEW_HINT = "rerun {path}"
 """How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
@@ -29,7 +29,7 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int
     from bridge.cli.exits import stopped_status
     from bridge.loop.preflight import preflight
     from bridge.outputs.flight_records import FLIGHT_FILES
-    from bridge.outputs.signals import stop_signal
+    from bridge.process import stop_signal
     from bridge.runners.flown import run_flight
 
     out = claim.path

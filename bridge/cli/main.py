@@ -5,14 +5,14 @@ modules inside ``cmd_<name>`` so ``--help`` stays fast) and append one :class:`C
 :data:`COMMANDS`.
 
 Errors reach the user as one line on stderr, never a traceback: a
-:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that cannot
-be used, :class:`~bridge.outputs.claim.OutputFolderError`) prints ``error: <message>`` and exits
-2; a run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the
-finished steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status":
-"failed"`` and the error text; Ctrl-C exits 130 and SIGTERM 143, both keeping the finished steps
-(:class:`~bridge.outputs.signals.StopHandler`); any other exception (a bug) prints ``error:
-<type>: <message>`` and exits 1. ``--debug`` or ``UAVSEARCH_DEBUG=1`` re-raises instead, with
-the full traceback.
+:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that cannot be
+used, :class:`~bridge.outputs.folder_lock.OutputFolderError`) prints ``error: <message>`` and exits
+2; a run that fails part way (:class:`RunFailed`) prints ``error: <what failed> (<where the finished
+steps are>)`` and exits 1, its run folder's ``summary.json`` keeping ``"status": "failed"`` and the
+error text; Ctrl-C exits 130 and SIGTERM 143, both keeping the finished steps
+(:class:`~bridge.process.StopHandler`); any other exception (a bug) prints ``error: <type>:
+<message>`` and exits 1. ``--debug`` or ``UAVSEARCH_DEBUG=1`` re-raises instead, with the full
+traceback.
 """
 
 from __future__ import annotations
@@ -138,8 +138,8 @@ def _worker_count(text: str) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a scenario (flown when it has ``[flight]``), write its run folder, say where."""
-    from bridge.outputs.claim import claim_folder
-    from bridge.outputs.signals import stop_signal
+    from bridge.outputs.folder_lock import claim_folder
+    from bridge.process import stop_signal
     from bridge.runners.grid import default_run_dir, run_grid
 
     if args.address is not None and args.executor != "ray":
@@ -188,7 +188,7 @@ def add_bounds(parser: argparse.ArgumentParser) -> None:
 
 def cmd_bounds(args: argparse.Namespace) -> int:
     """Print Eq. 11 (lower) and Eq. 18 (upper) search-time bounds of a scenario as JSON."""
-    from planner.analysis import scans_to_full_search, search_time_bounds
+    from planner.search_time import scans_to_full_search, search_time_bounds
 
     scenario = load_scenario(args.scenario)
     eta, c = scenario.sensor.eta, scenario.sensor.C
@@ -505,7 +505,7 @@ def debugging(args: argparse.Namespace) -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``uavsearch`` console script; return the exit status."""
-    from bridge.outputs.signals import StopHandler
+    from bridge.process import StopHandler
 
     args = build_parser().parse_args(argv)
     stop = StopHandler()  # SIGTERM stops as Ctrl-C does; a second signal cannot cut it short

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bridge.outputs.signals import stop_signal
+from bridge.process import stop_signal
 
 
 def stopped_line(out: Path) -> str:

@@ -49,7 +49,7 @@ from bridge.build import SearchParts, build_search
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
-from bridge.loop.flight_log import FlightLog, FlownStep, StepEvent
+from bridge.loop.flight_log import FlightLog, FlownStepRecord, StepEvent
 from bridge.loop.preflight import FlightProfile
 from bridge.loop.radio import FlownRadio
 from bridge.loop.sensing import SensedStep, scan_counts, scan_looks, scan_shares, sense_step
@@ -102,7 +102,7 @@ def plan(
 def update(
     t1: int, z: NDArray[np.float64], scheduled: TeamState, sensed: SensedStep,
     setup: FlightSetup, parts: SearchParts, z0_total: float,
-) -> tuple[NDArray[np.float64], TeamState, FlownStep]:
+) -> tuple[NDArray[np.float64], TeamState, FlownStepRecord]:
     """Update the map from the flown scans only and the team from the flown states.
 
     Returns the new map, the team at ``t+1`` (off-plan vehicles re-planned from where they
@@ -118,7 +118,7 @@ def update(
     if off_plan.any():
         state = replace_states(state, sensed.x, sensed.y, sensed.o, area)
         state = straight_first_queue(state, area, off_plan)
-    record = FlownStep(
+    record = FlownStepRecord(
         step=t1, z=new_z, certainty=1.0 - total_uncertainty(new_z) / z0_total,
         x=sensed.x, y=sensed.y, o=sensed.o, alive=alive, counts=counts,
         scheduled=scheduled, visit=visit, in_box=in_box,
@@ -183,7 +183,7 @@ class FlownWorld:
         return StepEvent(0, self.z, log.certainty[0], state.x, state.y, state.o, state.alive,
                          counts0, comms=comms0)
 
-    def step(self, moves: NDArray[np.int64]) -> FlownStep:
+    def step(self, moves: NDArray[np.int64]) -> FlownStepRecord:
         """Queue ``moves`` (n,), fly ``t -> t+1`` and update from the flown scans; the record.
 
         ``moves`` are the decision of step ``t``, for ``t+q -> t+q+1`` (checked by the caller).

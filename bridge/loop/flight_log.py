@@ -1,7 +1,7 @@
 """The record of a flown run as it is flown: each finished step committed whole, summaries.
 
 :func:`bridge.loop.closed_loop.fly_search` fills a :class:`FlightLog` step by step (one
-:class:`StepFlown` per step, gathered while the step's results come in), so a caller holding the
+:class:`StepTracks` per step, gathered while the step's results come in), so a caller holding the
 log keeps the finished steps when a flight is interrupted or fails; :meth:`FlightLog.record`
 builds the :class:`~bridge.outputs.flight_records.FlightRecord`
 with the summary figures (fallbacks by
@@ -123,7 +123,7 @@ class StepEvent:
 
 
 @dataclass(frozen=True)
-class FlownStep(StepEvent):
+class FlownStepRecord(StepEvent):
     """One finished flown step, the loop's record of it: scheduled, flown, scanned, adhered.
 
     ``scheduled``: the team at ``t+1`` as planned; ``visit`` / ``in_box`` / ``off_plan``: (n,)
@@ -137,11 +137,11 @@ class FlownStep(StepEvent):
     in_box: NDArray[np.bool_]
     off_plan: NDArray[np.bool_]
     ordered: NDArray[np.bool_]
-    flown: StepFlown
+    flown: StepTracks
     rewards: NDArray[np.float64]
 
 
-class StepFlown:
+class StepTracks:
     """What the aircraft flew in one step, gathered before the step is committed to the log."""
 
     def __init__(self, frame: GridFrame, n: int) -> None:
@@ -218,7 +218,7 @@ class FlightLog:
         self.steps = 0
         self.started = True
 
-    def add(self, step: FlownStep) -> None:
+    def add(self, step: FlownStepRecord) -> None:
         """Commit a finished step (``step.step - 1 -> step.step``); it counts once this returns."""
         t1, sched, flown = step.step, step.scheduled, step.flown
         self.z.append(step.z.copy())

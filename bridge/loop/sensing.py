@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from bridge.frames import GridFrame, track_heading
-from bridge.loop.flight_log import StepFlown
+from bridge.loop.flight_log import StepTracks
 from bridge.outputs.flight_records import LossRecord
 from flight.fleet import StepResult
 from planner.team import TeamState
@@ -110,7 +110,7 @@ class SensedStep:
     (n,) the flown cells and headings (the scheduled ones for vehicles not flying).
     """
 
-    flown: StepFlown
+    flown: StepTracks
     alive: NDArray[np.bool_]
     east: NDArray[np.float64]
     north: NDArray[np.float64]
@@ -126,7 +126,7 @@ def sense_step(
     """Turn the fleet's results of step ``t`` into flown states and losses (tracks cut there)."""
     n = scheduled.n
     out = SensedStep(
-        StepFlown(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
+        StepTracks(frame, n), scheduled.alive.copy(), np.full(n, np.nan), np.full(n, np.nan),
         scheduled.x.copy(), scheduled.y.copy(), scheduled.o.copy(),
     )
     for i in range(n):

@@ -14,7 +14,7 @@ Files (all in one folder):
   ``"90"``, ``"98"``: first step whose certainty reaches that percentage, or null),
   ``final_certainty``, and more.
 
-The folder is claimed first (:mod:`bridge.outputs.claim`: never another run's folder, one
+The folder is claimed first (:mod:`bridge.outputs.folder_lock`: never another run's folder, one
 writer at a time). ``summary.json`` says ``"running"`` (with the pid, the start time and the
 steps so far, refreshed at most every :data:`RUNNING_REFRESH_S`) from the start, so a run killed
 outright (SIGKILL) leaves a summary that says it is partial; when the run ends it becomes
@@ -44,8 +44,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bridge.outputs.atomic import replacing, write_text
-from bridge.outputs.claim import Claim, claim_folder
-from bridge.outputs.signals import deferred_signals, stop_signal, stopped_by_signal
+from bridge.outputs.folder_lock import Claim, claim_folder
+from bridge.process import deferred_signals, stop_signal, stopped_by_signal
 from planner.certainty import CERTAINTY_LEVELS, reaches
 
 METRICS_COLUMNS = (
@@ -75,7 +75,7 @@ class RunFolder:
     stay on disk either way. Runners with end-of-run outputs call :meth:`close` (or
     :meth:`stop`) themselves with them.
 
-    ``path``: a folder claimed by the caller (:func:`~bridge.outputs.claim.claim_folder`; the
+    ``path``: a folder claimed by the caller (:func:`~bridge.outputs.folder_lock.claim_folder`; the
     caller releases it), or a path claimed here (an existing folder must be empty) and released
     on close. ``expected``: the files the run should leave, checked at the end.
     """

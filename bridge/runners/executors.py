@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from types import ModuleType
 
 from bridge.config.errors import ScenarioError
-from bridge.outputs.signals import STOP_SIGNALS
+from bridge.process import STOP_SIGNALS
 
 RAY_EXTRA = "--executor ray needs the optional ray extra: pip install 'uavsearch[ray]'"
 """What a user without Ray installed is told."""
@@ -56,7 +56,7 @@ def _stop_handlers_kept() -> Iterator[None]:
 
     Starting a local cluster installs Ray's own SIGTERM handler in this process (it kills the
     cluster and exits 1), which would replace a run's
-    :class:`~bridge.outputs.signals.StopHandler` and lose the finished steps' outputs.
+    :class:`~bridge.process.StopHandler` and lose the finished steps' outputs.
     """
     if threading.current_thread() is not threading.main_thread():
         yield

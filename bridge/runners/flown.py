@@ -29,7 +29,6 @@ from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.outputs.claim import Claim
 from bridge.outputs.communication import CommLog
 from bridge.outputs.flight_records import (
     FLIGHT_FILES,
@@ -38,10 +37,11 @@ from bridge.outputs.flight_records import (
     write_scheduled,
     write_tracks,
 )
+from bridge.outputs.folder_lock import Claim
 from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
-from bridge.outputs.signals import raise_if_stopping, stopped_by_signal
 from bridge.outputs.targets import TARGET_FILES, write_targets
+from bridge.process import raise_if_stopping, stopped_by_signal
 from bridge.runners.export import mission_of_record
 from bridge.runners.grid import PLOT_FILES, begin_run, plot_run
 from flight.fleet import Executor

@@ -13,12 +13,12 @@ from typing import Any
 
 from bridge.build import SearchParts, area_report, build_search
 from bridge.config.scenario import Scenario
-from bridge.outputs.claim import Claim
 from bridge.outputs.communication import CommLog
+from bridge.outputs.folder_lock import Claim
 from bridge.outputs.run_folder import Output, RunFolder
-from bridge.outputs.signals import raise_if_stopping, stopped_by_signal
 from bridge.outputs.targets import TARGET_FILES, write_targets
 from bridge.outputs.training import write_training
+from bridge.process import raise_if_stopping, stopped_by_signal
 from planner.simulation import run_search
 from planner.uncertainty import probability_of_success
 

@@ -14,7 +14,7 @@ Per scenario and strategy (``benchmark.csv``, ``benchmark.md``, ``benchmark.png`
   interval ``mean +- t(0.975, n-1) s / sqrt(n)`` (and how many reached it when not all did);
 - ``ratio_98``: that mean over the *scan-count bound*, the first step by which the live team
   could have made the fewest scans that reach the level at all
-  (:func:`planner.analysis.scan_bound_steps`: one scan per live vehicle per step, the start
+  (:func:`planner.search_time.scan_bound_steps`: one scan per live vehicle per step, the start
   scan included, scans spent on the largest ``z`` first);
 - ``repeat_share``: repeat scans over all scans up to the step reaching 98 % (the whole run
   when not reached), a repeat being a scan of a cell scanned before or a second simultaneous
@@ -129,7 +129,7 @@ def plan_runs(files: list[Path], strategies: list[str], seeds: int) -> list[RunS
 
 def bounds(scenario: Scenario) -> dict[int, int | None]:
     """Scan-count bound (steps) per certainty level of a scenario's live team."""
-    from planner.analysis import scan_bound_steps
+    from planner.search_time import scan_bound_steps
 
     live = np.full(scenario.steps + 1, scenario.team.n_vehicles, dtype=np.int64)
     for loss in scenario.losses:

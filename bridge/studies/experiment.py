@@ -107,9 +107,9 @@ from bridge.config.scenario import (
     scenario_from_dict,
 )
 from bridge.outputs.atomic import write_text
-from bridge.outputs.claim import claim_folder
 from bridge.outputs.communication import CommLog
-from bridge.outputs.signals import raise_if_stopping
+from bridge.outputs.folder_lock import claim_folder
+from bridge.process import raise_if_stopping
 from bridge.studies.status import ALL_LOST, COMPLETE, ERROR_FILE, FAILED, REFUSED, run_status
 from flight.fleet import EXECUTORS, Executor
 from planner.certainty import CERTAINTY_LEVELS, steps_to
