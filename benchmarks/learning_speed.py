@@ -24,9 +24,10 @@ from numpy.typing import NDArray
 from planner.decision import DecisionContext
 from planner.estimators import LearningMode, Observation
 from planner.learning import LearnedEstimator, LearningSettings
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.strategies import CooperativeStrategy
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

@@ -1,7 +1,7 @@
 """Planner speed: vehicle-decisions per second for greedy and cooperative strategies.
 
 A *vehicle-decision* is one vehicle choosing its next move; one call of
-``planner.simulation.decide`` makes ``n`` of them at once (context building with flat indices
+``planner.team_step.decide`` makes ``n`` of them at once (context building with flat indices
 and ``np.bincount``, then the strategy). Measured at (15 vehicles, 20 x 20), (100, 100 x 100)
 and (1000, 300 x 300), margin 1, eta 0.5, C 0.02, vehicles at random viable states, after a
 few warm-up steps. Also measured: the whole team step (decide, move, scan). The scaling table
@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 from planner.estimators import UniformCompetitorEstimator
-from planner.simulation import SearchParams, decide, team_step
 from planner.strategies import CooperativeStrategy, GreedyStrategy
 from planner.team import make_team
+from planner.team_step import SearchParams, decide, team_step
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

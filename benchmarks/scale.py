@@ -38,11 +38,11 @@ from pathlib import Path
 
 from bridge.config.scenario import Scenario, scenario_from_dict
 from bridge.loop.closed_loop import fly_search
-from bridge.loop.flight_log import StepEvent
 from bridge.loop.preflight import preflight
 from bridge.runners.executors import ray_session
 from flight.fleet import EXECUTORS, Executor
 from flight.worker_process import BOOT
+from planner.simulation import StepEvent
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE_KB = os.sysconf("SC_PAGE_SIZE") / 1024.0

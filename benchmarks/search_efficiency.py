@@ -31,7 +31,7 @@ import numpy as np
 from planner.certainty import CERTAINTY_LEVELS, reaches, steps_to
 from planner.estimators import UniformCompetitorEstimator
 from planner.layouts import south_edge_layout
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -40,6 +40,7 @@ from planner.strategies import (
     Strategy,
 )
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

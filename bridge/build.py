@@ -37,7 +37,6 @@ from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompet
 from planner.evidential import SensorBPA
 from planner.lookahead import LookaheadStrategy
 from planner.protocol import ProtocolSettings, TrainStep, train
-from planner.simulation import Loss, SearchParams
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -48,6 +47,7 @@ from planner.strategies import (
 )
 from planner.targets import DetectionModel, TargetTracker
 from planner.team import TeamState, make_team
+from planner.team_step import Loss, SearchParams
 from planner.viability import Area
 
 
@@ -59,7 +59,8 @@ class SearchParts:
     before the start scan; ``steps``: the search's length (``learning.n_eval`` with a protocol);
     ``protocol``: the Sec. 8 phases, None without ``[learning]``; ``rng`` the planner's
     generator and ``sense_rng`` the targets' sensor stream; ``communication`` the
-    ``[communication]`` settings with their own stream (None without the section).
+    ``[communication]`` settings with their own stream (None without the section);
+    ``containment``: the normalised POC map of the metrics' POS column (None without one).
     """
 
     team: TeamState
@@ -74,6 +75,7 @@ class SearchParts:
     rng: np.random.Generator
     sense_rng: np.random.Generator
     communication: Communication | None = None
+    containment: NDArray[np.float64] | None = None
     trained: list[TrainStep] | None = None
 
     def train(self) -> list[TrainStep]:
@@ -117,6 +119,7 @@ def build_search(scenario: Scenario) -> SearchParts:
         rng=rng,
         sense_rng=sense_rng,
         communication=communication,
+        containment=scenario.containment,
     )
 
 

@@ -66,12 +66,11 @@ from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.loop.closed_loop import FlownWorld
 from bridge.loop.preflight import FlightProfile, preflight
 from planner.certainty import reaches
-from planner.decision import DecisionContext, build_context
+from planner.decision import DecisionContext
 from planner.headings import MOVE_NAMES
-from planner.simulation import advance, lose, scan_team, start_search
+from planner.simulation import GridWorld, StepEvent
 from planner.strategies import Strategy
 from planner.team import TeamState
-from planner.uncertainty import fully_searched, probability_of_success, total_uncertainty
 
 Obs = dict[str, Any]
 Infos = dict[str, dict[str, Any]]
@@ -160,7 +159,7 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         self.target = target
         self.profile: FlightProfile | None = (
             None if scenario.flight is None else preflight(scenario, source=scenario.name))
-        self.world: FlownWorld | None = None
+        self.world: GridWorld | FlownWorld | None = None
         n = scenario.team.n_vehicles
         self.possible_agents = [agent_name(k) for k in range(n)]
         self.agents: list[str] = []
@@ -200,8 +199,10 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         self.close()
         self.t = 0
         self.metrics = []
-        self.parts = (self._start_grid(scenario) if self.profile is None
-                      else self._start_flown(scenario, self.profile))
+        world, parts = self._make_world(scenario)
+        self.world = world
+        self._record(self._closing_on_failure(world.start))
+        self.parts = parts
         self.np_random = self.parts.rng
         self._decide_context()
         self.agents = [agent_name(int(k)) for k in self.team.ids[self.team.alive]]
@@ -212,14 +213,15 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         self, actions: dict[str, int]
     ) -> tuple[dict[str, Obs], dict[str, float], dict[str, bool], dict[str, bool], Infos]:
         """Fly every live vehicle to its ``t+1`` cell and scan; ``actions`` are moves t+1 -> t+2."""
-        if self.parts is None:
+        if self.parts is None or self.world is None:
             raise RuntimeError("call reset() before step()")
         acting = list(self.agents)
         moves = self._moves(actions)
-        rewards, n_alive = (self._move(self.parts, moves) if self.world is None
-                            else self._fly(self.world, moves))
+        event = self._closing_on_failure(partial(self.world.step, moves))
         self.t += 1
-        certainty = self._record(n_alive)
+        certainty = self._record(event)
+        rewards = event.rewards
+        assert rewards is not None  # every step after the start has its scans' shares
         done = self.target is not None and reaches(certainty, 100.0 * self.target)
         out_of_steps = self.t >= self.parts.steps
         index = {agent_name(int(k)): i for i, k in enumerate(self.team.ids)}
@@ -244,59 +246,35 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
 
     # ----- internals -----------------------------------------------------------------------
 
-    def _start_grid(self, scenario: Scenario) -> SearchParts:
-        """Start the search on the grid: start scan at ``t = 0``, losses at 0 and 1 applied."""
+    def _make_world(self, scenario: Scenario) -> tuple[GridWorld | FlownWorld, SearchParts]:
+        """Build the world of ``scenario``: on the grid, or flown (a ``[flight]`` section).
+
+        On the grid the agents' moves are the decision: no learning from them and the shared map.
+        """
+        if self.profile is not None:
+            flown = FlownWorld(scenario, profile=self.profile)
+            return flown, flown.parts
         parts = build_search(scenario)
         parts.train()
-        self._loss_at: dict[int, list[int]] = {}
-        for loss in parts.losses:
-            self._loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
-        self._z0 = total_uncertainty(parts.z_prior)
-        self.team = lose(parts.team, self._loss_at.get(0, ()))
-        self.z, _ = start_search(self.team, parts.z_prior, parts.params)
-        self._record(self.team.n_alive)
-        self.team = lose(self.team, self._loss_at.get(1, ()))
-        return parts
+        grid = GridWorld(parts.team, parts.z_prior, parts.params, parts.rng, parts.steps,
+                         losses=parts.losses, containment=parts.containment)
+        return grid, parts
 
-    def _start_flown(self, scenario: Scenario, profile: FlightProfile) -> SearchParts:
-        """Start the flown search: aircraft trimmed over their start cells, start scan."""
-        world = FlownWorld(scenario, profile=profile)
-        self.world = world
+    def _closing_on_failure(self, call: Callable[[], StepEvent]) -> StepEvent:
+        """Start or step the world (its fleet closed if that raises); take its team and map."""
+        assert self.world is not None
         try:
-            start = world.start()
+            event = call()
         except BaseException:
-            world.close()
+            self.world.close()
             raise
-        self._z0 = world.z0_total
-        self.z = world.z
-        self._record(int(start.alive.sum()))
-        self.team = world.state
-        return world.parts
-
-    def _fly(
-        self, world: FlownWorld, moves: NDArray[np.int64]
-    ) -> tuple[NDArray[np.float64], int]:
-        """Fly the step ``t -> t+1`` (closing the fleet if it fails); rewards, live count."""
-        try:
-            flown = world.step(moves)
-        except BaseException:
-            world.close()
-            raise
-        self.z, self.team = world.z, world.state
-        return flown.rewards, int(flown.alive.sum())
-
-    def _move(
-        self, parts: SearchParts, moves: NDArray[np.int64]
-    ) -> tuple[NDArray[np.float64], int]:
-        """Move the team to its ``t+1`` cells on the grid and scan; rewards, live count."""
-        team = advance(self.team, moves)
-        self.z, _, rewards = scan_team(self.z, team, parts.params.area, parts.params.eta)
-        self.team = lose(team, self._loss_at.get(self.t + 2, ()))
-        return rewards, team.n_alive
+        self.z, self.team = self.world.z, self.world.state
+        return event
 
     def _decide_context(self) -> None:
         """Build the q = 1 decision context of step ``t`` (vehicles' ``t+1`` states, ``z(t)``)."""
-        self.context = build_context(self.team, self.z, self.scenario.grid)
+        assert self.world is not None
+        self.context = self.world.context()
 
     def _mask_of(self, vehicle_id: int) -> NDArray[np.int8]:
         """Return a vehicle's action mask now (all 0 before reset or once it is not live)."""
@@ -339,19 +317,16 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
             out[a] = by_name[a] if a in by_name else _zeros(space)
         return out
 
-    def _record(self, n_alive: int) -> float:
-        """Append step ``t``'s metrics row (as in ``metrics.csv``); return the certainty."""
-        total = total_uncertainty(self.z)
-        certainty = 1.0 - total / self._z0
-        full = int(np.count_nonzero(fully_searched(self.z, self.scenario.sensor.C)))
-        row: dict[str, Any] = {"step": self.t, "total_uncertainty": total,
-                               "certainty": certainty, "fully_searched_cells": full,
-                               "live_vehicles": n_alive}
-        poc = self.scenario.containment
-        if poc is not None:
-            row["pos"] = probability_of_success(self.z, poc)
+    def _record(self, event: StepEvent) -> float:
+        """Append the event's metrics row (as in ``metrics.csv``); return the certainty."""
+        m = event.metrics
+        row: dict[str, Any] = {"step": event.step, "total_uncertainty": m.total_uncertainty,
+                               "certainty": m.certainty, "fully_searched_cells": m.fully_searched,
+                               "live_vehicles": m.n_alive}
+        if m.pos is not None:
+            row["pos"] = m.pos
         self.metrics.append(row)
-        return certainty
+        return m.certainty
 
     def _info(self) -> dict[str, Any]:
         """Per-agent info: step and certainty."""

@@ -82,22 +82,8 @@ def prop3_enumeration(
     t0 = time.perf_counter()
     graph = StateGraph.build(area)
     m = area.margin
-    wx, wy = area.flyable_shape
-    sx, sy, so = (
-        a.ravel()
-        for a in np.meshgrid(
-            np.arange(wx) - m, np.arange(wy) - m, np.arange(N_HEADINGS), indexing="ij"
-        )
-    )
-    start_mask = graph.viable.copy()
-    if starts == "area":
-        start_mask &= area.inside(sx, sy)
-    s_idx = np.flatnonzero(start_mask)
-    goal_x, goal_y = (
-        a.ravel() for a in np.meshgrid(np.arange(area.lx), np.arange(area.ly), indexing="ij")
-    )
-    open_goal = area.flyable(goal_x, goal_y)  # blocked cells are never goals
-    goal_x, goal_y = goal_x[open_goal], goal_y[open_goal]
+    sx, sy, so, s_idx = _start_states(area, graph, starts)
+    goal_x, goal_y = _goal_cells(area)
     worst: int | None = None
     n_breaking = n_unreachable = 0
     tst_found = tst_breaking = 0
@@ -159,3 +145,30 @@ def _tst_excess(
     tst = turn_straight_turn_paths(px, py, po, qx, qy, area=area, keep_moves=False)
     found = tst.length != UNREACHABLE
     return int(found.sum()), tst.length[found] - dn.ravel()[found]
+
+
+def _start_states(
+    area: Area, graph: StateGraph, starts: str
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Every flyable state ``(x, y, o)`` (graph order) and the indices of the start states."""
+    m = area.margin
+    wx, wy = area.flyable_shape
+    sx, sy, so = (
+        a.ravel()
+        for a in np.meshgrid(
+            np.arange(wx) - m, np.arange(wy) - m, np.arange(N_HEADINGS), indexing="ij"
+        )
+    )
+    start_mask = graph.viable.copy()
+    if starts == "area":
+        start_mask &= area.inside(sx, sy)
+    return sx, sy, so, np.flatnonzero(start_mask)
+
+
+def _goal_cells(area: Area) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Return the goal cells ``(x, y)``: every searched cell that is not blocked."""
+    goal_x, goal_y = (
+        a.ravel() for a in np.meshgrid(np.arange(area.lx), np.arange(area.ly), indexing="ij")
+    )
+    open_goal = area.flyable(goal_x, goal_y)  # blocked cells are never goals
+    return goal_x[open_goal], goal_y[open_goal]

@@ -24,9 +24,10 @@ from planner.certainty import reaches
 from planner.communication import CommStats, Communication
 from planner.decision import DecisionContext
 from planner.estimators import AloneEstimator, Observation, OccupancyEstimator
-from planner.simulation import Loss, SearchParams, StepRecord, run_search
+from planner.simulation import StepEvent, run_search
 from planner.strategies import Strategy
 from planner.team import TeamState
+from planner.team_step import Loss, SearchParams
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,7 @@ class ProtocolResult:
         return None
 
 
-def _scans(record: StepRecord, seen: NDArray[np.bool_]) -> tuple[int, int]:
+def _scans(record: StepEvent, seen: NDArray[np.bool_]) -> tuple[int, int]:
     """Count scans and repeat scans in the record's ``counts``; mark the cells in ``seen``."""
     hit = record.counts > 0
     total = int(record.counts.sum())
@@ -218,7 +219,7 @@ def run_protocol(
     settings: ProtocolSettings,
     estimator: OccupancyEstimator | None = None,
     losses: tuple[Loss, ...] = (),
-    observe: Callable[[StepRecord], None] | None = None,
+    observe: Callable[[StepEvent], None] | None = None,
     communication: Communication | None = None,
 ) -> ProtocolResult:
     """Run the training then the evaluation phase; ``estimator`` is the strategy's, if any.

@@ -1,16 +1,15 @@
-"""The synchronous team step (docs/model/timing.md) as pure functions, and ``run_search``.
+"""The grid world (a search held between steps, its caller choosing the moves) and ``run_search``.
 
-At step ``t`` (plan-ahead ``q``, the paper's case ``q = 1``): every vehicle decides the move out of
-its queued state at ``t+q`` from the map ``z(t)`` (:func:`decide`); all fly the first queued
-move to their ``t+1`` cells (:func:`advance`) and those cells are scanned (Eqs. 2-3). The
-start cells are scanned at ``t = 0`` (:func:`start_search`); the first ``q`` moves are given.
-The flown loop calls :func:`decide`, :func:`advance`, :func:`replace_states` and
-``uncertainty.scan`` separately; :func:`team_step` chains them for the grid-only search.
+:class:`GridWorld` has the verbs of the flown world (:class:`bridge.loop.closed_loop.FlownWorld`):
+:meth:`~GridWorld.start` (the start scan at ``t = 0``), :meth:`~GridWorld.step` (the moves of
+the decision of step ``t``: fly to ``t+1`` and scan, Eqs. 2-3) and :meth:`~GridWorld.close`.
+Both report a step as one :class:`StepEvent`, its metrics row made by :func:`step_metrics`,
+and both apply the scheduled losses by :func:`losses_by_step` (docs/model/timing.md).
+:func:`run_search` drives it with a strategy, :mod:`bridge.env` with its agents' actions.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 
@@ -18,231 +17,233 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner.communication import CommStats, Communication, perfect_stats
-from planner.decision import DecisionContext, build_context, frame_of
-from planner.estimators import Observation, OccupancyEstimator
+from planner.decision import DecisionContext, build_context
+from planner.estimators import OccupancyEstimator
 from planner.exchange import Exchange
-from planner.headings import N_HEADINGS
 from planner.strategies import Strategy
-from planner.team import TeamState, queued_state
-from planner.uncertainty import (
-    check_eta,
-    check_threshold,
-    fully_searched,
-    scan_cells,
-    total_uncertainty,
-    visit_counts,
+from planner.team import TeamState
+from planner.team_step import (
+    Loss,
+    PendingDecisions,
+    SearchParams,
+    StepInfo,
+    advance,
+    choose,
+    lose,
+    observation,
+    reset_visited,
+    scan_team,
+    start_search,
 )
-from planner.viability import Area
+from planner.uncertainty import fully_searched, probability_of_success, total_uncertainty
 
 
 @dataclass(frozen=True)
-class SearchParams:
-    """Settings of a grid search: area, sensor ``eta`` (0, 1], threshold ``C`` (0, 1).
+class StepMetrics:
+    """The metrics row of a step (as in ``metrics.csv``): ``Z``, certainty, full cells, live, POS.
 
-    ``reset_after_visits``: training-phase rule of Sec. 8: once a cell has been visited this
-    many times its ``z`` is reset to 1 and its count restarts (None: never).
+    ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior`` the a priori map's total (before
+    the start scan); ``pos`` the probability of success (Eq. of docs/model/places.md) or None.
     """
 
-    area: Area
-    eta: float
-    C: float
-    reset_after_visits: int | None = None
-
-    def __post_init__(self) -> None:
-        check_eta(self.eta)
-        check_threshold(self.C)
-        if self.reset_after_visits is not None and self.reset_after_visits < 1:
-            raise ValueError(
-                f"reset_after_visits must be >= 1 or None, got {self.reset_after_visits}"
-            )
-
-
-@dataclass(frozen=True)
-class Loss:
-    """Vehicle ``vehicle_id`` is lost at step ``step``: absent from the team from that step on.
-
-    It is removed before the team step that reaches ``step``: it neither scans at ``step``
-    nor decides or flies from then on (step 0: it is lost before the start scan).
-    """
-
-    vehicle_id: int
-    step: int
-
-
-@dataclass(frozen=True)
-class StepInfo:
-    """What happened in one team step ``t -> t+1``.
-
-    ``ctx``/``moves``: the decision made at ``t`` (for the cells entered at ``t+q+1``);
-    ``x, y, o`` (n,): the cells entered at ``t+1``; ``counts`` (lx, ly) scans at ``t+1``;
-    ``rewards`` (n,): Eq. 7 reward received at ``t+1`` with the true occupancies
-    (``z`` before the scan times ``(1 - eta**m) / m`` for ``m`` vehicles in the cell; 0 for
-    lost vehicles and margin cells).
-    """
-
-    ctx: DecisionContext
-    moves: NDArray[np.int64]
-    x: NDArray[np.int64]
-    y: NDArray[np.int64]
-    o: NDArray[np.int64]
-    counts: NDArray[np.int64]
-    rewards: NDArray[np.float64]
-
-
-def decide(
-    state: TeamState,
-    z: NDArray[np.float64],
-    strategy: Strategy,
-    area: Area,
-    rng: np.random.Generator,
-    eta: float | None = None,
-) -> tuple[NDArray[np.int64], DecisionContext]:
-    """Decide at step ``t`` the moves out of the queued states at ``t+q``; return moves and context.
-
-    ``eta`` is needed only for ``q > 1`` (see :func:`planner.decision.build_context`).
-    """
-    return choose(build_context(state, z, area, eta), state, strategy, rng)
-
-
-def choose(
-    ctx: DecisionContext, state: TeamState, strategy: Strategy, rng: np.random.Generator
-) -> tuple[NDArray[np.int64], DecisionContext]:
-    """Let ``strategy`` decide from ``ctx``, checking its moves; return moves and context."""
-    moves = np.asarray(strategy.decide(ctx, state, rng), dtype=np.int64)
-    name = type(strategy).__name__
-    if moves.shape != (ctx.n,):
-        raise ValueError(f"strategy {name} returned moves of shape {moves.shape}, not ({ctx.n},)")
-    bad = ctx.alive & ~ctx.allowed[np.arange(ctx.n), np.clip(moves, 0, 2)]
-    if np.any(bad):
-        raise ValueError(f"strategy {name} chose a move that is not allowed")
-    return moves, ctx
-
-
-def advance(state: TeamState, moves: NDArray[np.int64]) -> TeamState:
-    """Fly ``planned[:, 0]`` to ``t+1`` and queue ``moves`` at the end; lost vehicles stay put."""
-    x1, y1, o1 = queued_state(state, 1)
-    planned = np.concatenate([state.planned[:, 1:], np.asarray(moves, np.int64)[:, None]], axis=1)
-    return TeamState(x1, y1, o1, planned, state.alive.copy(), state.ids.copy())
-
-
-def scan_team(
-    z: NDArray[np.float64], state: TeamState, area: Area, eta: float
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
-    """Scan the live vehicles' cells: new map, (lx, ly) counts and each vehicle's Eq. 7 reward."""
-    inside = area.inside(state.x, state.y) & state.alive
-    flat = state.x * area.ly + state.y
-    counts = visit_counts(area, state.x, state.y, state.alive)
-    cell = np.where(inside, flat, 0)
-    m = np.maximum(counts.reshape(-1)[cell], 1)
-    rewards = np.where(inside, z.reshape(-1)[cell] * (1.0 - np.power(eta, m)) / m, 0.0)
-    new_z = scan_cells(z, flat[inside], eta)
-    return new_z, counts, rewards
-
-
-def team_step(
-    state: TeamState,
-    z: NDArray[np.float64],
-    strategy: Strategy,
-    params: SearchParams,
-    rng: np.random.Generator,
-) -> tuple[TeamState, NDArray[np.float64], StepInfo]:
-    """One synchronous step ``t -> t+1``: decide (from ``z(t)``), move, scan the ``t+1`` cells."""
-    moves, ctx = decide(state, z, strategy, params.area, rng, params.eta)
-    new_state = advance(state, moves)
-    new_z, counts, rewards = scan_team(z, new_state, params.area, params.eta)
-    info = StepInfo(ctx, moves, new_state.x, new_state.y, new_state.o, counts, rewards)
-    return new_state, new_z, info
-
-
-def start_search(
-    state: TeamState, z_prior: NDArray[np.float64], params: SearchParams
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Scan of the start cells at ``t = 0``: map ``z(0)`` after it and the (lx, ly) counts."""
-    z, counts, _ = scan_team(z_prior, state, params.area, params.eta)
-    return z, counts
-
-
-def lose(state: TeamState, vehicle_ids: Iterable[int]) -> TeamState:
-    """Copy of ``state`` with the given vehicles marked lost (unknown ids raise ValueError)."""
-    ids = np.asarray(list(vehicle_ids), dtype=np.int64)
-    unknown = np.setdiff1d(ids, state.ids)
-    if unknown.size:
-        raise ValueError(f"unknown vehicle id(s) {unknown.tolist()}; ids are {state.ids.tolist()}")
-    out = state.copy()
-    out.alive &= ~np.isin(state.ids, ids)
-    return out
-
-
-def replace_states(
-    state: TeamState,
-    x: NDArray[np.int64],
-    y: NDArray[np.int64],
-    o: NDArray[np.int64],
-    area: Area,
-) -> TeamState:
-    """Put the live vehicles in the flown cells/headings, kept viable, with a flyable queue.
-
-    A non-viable flown state is replaced by the nearest viable one (same cell, nearest
-    heading; else the nearest flyable cell towards the area). Queued moves that are no longer
-    allowed from the new states become the allowed move nearest to straight.
-    """
-    x = np.where(state.alive, np.asarray(x, dtype=np.int64), state.x)
-    y = np.where(state.alive, np.asarray(y, dtype=np.int64), state.y)
-    o = np.where(state.alive, np.asarray(o, dtype=np.int64) % N_HEADINGS, state.o)
-    bad = np.flatnonzero(~area.is_viable(x, y, o))
-    for i in bad:  # rare recovery path, not part of the hot loop
-        x[i], y[i], o[i] = _nearest_viable(area, int(x[i]), int(y[i]), int(o[i]))
-    out = TeamState(x, y, o, state.planned.copy(), state.alive.copy(), state.ids.copy())
-    fr = frame_of(area)
-    for j in range(out.plan_ahead):
-        xj, yj, oj = queued_state(out, j)
-        allowed = fr.allowed(xj, yj, oj)
-        col = out.planned[:, j]
-        ok = allowed[np.arange(out.n), col]
-        fallback = np.argmax(allowed[:, [1, 0, 2]], axis=1)
-        fallback = np.array([1, 0, 2])[fallback]
-        out.planned[:, j] = np.where(ok, col, fallback)
-    return out
-
-
-def _nearest_viable(area: Area, x: int, y: int, o: int) -> tuple[int, int, int]:
-    """Nearest viable state to ``(x, y, o)``: closest cell (Chebyshev), then closest heading."""
-    m = area.margin
-    cx = min(max(x, -m), area.lx + m - 1)
-    cy = min(max(y, -m), area.ly + m - 1)
-    for radius in range(max(area.flyable_shape)):
-        for dx in range(-radius, radius + 1):
-            for dy in range(-radius, radius + 1):
-                if max(abs(dx), abs(dy)) != radius:
-                    continue
-                for dh in (0, 1, -1, 2, -2, 3, -3, 4):
-                    h = (o + dh) % N_HEADINGS
-                    if bool(area.is_viable(np.array(cx + dx), np.array(cy + dy), np.array(h))):
-                        return cx + dx, cy + dy, h
-    raise ValueError(f"area {area} has no viable state")
-
-
-@dataclass(frozen=True)
-class StepRecord:
-    """One row of a search: the team and map after step ``step`` (step 0: after the start scan).
-
-    ``info`` is None for step 0; ``counts`` (lx, ly) are the scans made at ``step``.
-    ``certainty`` is ``1 - Z(step) / Z_prior`` with ``Z_prior`` the a priori map's total
-    (before the start scan): the team's true certainty, from all scans. ``comms``: the step's
-    communication measures (each vehicle's believed certainty, messages, ...).
-    """
-
-    step: int
-    state: TeamState
-    z: NDArray[np.float64]
-    info: StepInfo | None
     total_uncertainty: float
     certainty: float
     fully_searched: int
     n_alive: int
+    pos: float | None = None
+
+
+def step_metrics(
+    z: NDArray[np.float64], alive: NDArray[np.bool_], z0_total: float, C: float,
+    containment: NDArray[np.float64] | None = None,
+) -> StepMetrics:
+    """Compute the metrics row of map ``z`` and live flags ``alive`` (the one place it is)."""
+    total = total_uncertainty(z)
+    return StepMetrics(
+        total_uncertainty=total,
+        certainty=1.0 - total / z0_total,
+        fully_searched=int(np.count_nonzero(fully_searched(z, C))),
+        n_alive=int(np.count_nonzero(alive)),
+        pos=None if containment is None else probability_of_success(z, containment),
+    )
+
+
+@dataclass(frozen=True)
+class StepEvent:
+    """What one step of a search produced (step 0: the start scan), grid or flown.
+
+    ``z``: (lx, ly) map after the step's scans; ``x, y, o, alive``: (n,) the cells and headings
+    entered (flown: where the aircraft were) and the live flags; ``counts``: (lx, ly) the step's
+    scans; ``metrics``: its row; ``lost``: ids whose scheduled loss is this step; ``state``: the
+    team the world holds after the step (its queue; grid: the cells above); ``info``: the grid
+    step's decision, cells and Eq. 7 rewards (None at step 0 and flown); ``comms``: the step's
+    communication measures; ``rewards``: (n,) each vehicle's share of what its scans removed.
+    """
+
+    step: int
+    z: NDArray[np.float64]
+    x: NDArray[np.int64]
+    y: NDArray[np.int64]
+    o: NDArray[np.int64]
+    alive: NDArray[np.bool_]
     counts: NDArray[np.int64]
+    metrics: StepMetrics
+    state: TeamState
     lost: tuple[int, ...] = field(default=())
+    info: StepInfo | None = None
     comms: CommStats | None = None
+    rewards: NDArray[np.float64] | None = None
+
+    @property
+    def certainty(self) -> float:
+        """The team's true certainty after the step (``metrics.certainty``)."""
+        return self.metrics.certainty
+
+    @property
+    def total_uncertainty(self) -> float:
+        """``Z(step)``, Eq. 6 (``metrics.total_uncertainty``)."""
+        return self.metrics.total_uncertainty
+
+    @property
+    def fully_searched(self) -> int:
+        """Cells with ``z <= C`` (``metrics.fully_searched``)."""
+        return self.metrics.fully_searched
+
+    @property
+    def n_alive(self) -> int:
+        """Live vehicles after the step (``metrics.n_alive``)."""
+        return self.metrics.n_alive
+
+
+def losses_by_step(losses: Iterable[Loss]) -> dict[int, tuple[int, ...]]:
+    """Scheduled losses as ``{step: vehicle ids}``.
+
+    The rule, for both worlds: a vehicle lost at step ``s`` is removed from the team once step
+    ``s - 1`` is reached (before the decision of step ``s - 1``), so it neither flies the step
+    ``s - 1 -> s`` nor scans at ``s``; at ``s = 0`` it is removed before the start scan.
+    """
+    out: dict[int, list[int]] = {}
+    for loss in losses:
+        out.setdefault(loss.step, []).append(loss.vehicle_id)
+    return {step: tuple(ids) for step, ids in out.items()}
+
+
+def losses_due(loss_at: dict[int, tuple[int, ...]], reached: int, n_steps: int) -> tuple[int, ...]:
+    """Vehicles to remove once step ``reached`` is: those lost at ``reached + 1``, if it is run."""
+    return loss_at.get(reached + 1, ()) if reached < n_steps else ()
+
+
+class GridWorld:
+    """The grid search between steps: ``state`` is the team at ``t`` and ``z`` the map ``z(t)``.
+
+    The scheduled losses reaching ``t+1`` are applied once ``t`` is reached. With ``estimator``
+    the decision of step ``t`` is learnt from once its cells are entered (``t + q``); with
+    ``params.reset_after_visits`` the training-phase reset rule applies after each scan. Under
+    limited ``communication`` the decision context is each vehicle's own knowledge
+    (``planner.knowledge``, messages drawn from ``communication.rng``; ``q = 1`` only).
+    """
+
+    def __init__(
+        self,
+        state: TeamState,
+        z_prior: NDArray[np.float64],
+        params: SearchParams,
+        rng: np.random.Generator,
+        steps: int,
+        *,
+        estimator: OccupancyEstimator | None = None,
+        losses: Iterable[Loss] = (),
+        communication: Communication | None = None,
+        containment: NDArray[np.float64] | None = None,
+    ) -> None:
+        local = communication is not None and not communication.settings.perfect
+        if local and state.plan_ahead != 1:
+            raise ValueError("limited communication supports plan_ahead (q) = 1 only")
+        self.params, self.rng, self.n_steps = params, rng, steps
+        self.estimator, self.containment = estimator, containment
+        self.comm = communication if local else None
+        self.loss_at = losses_by_step(losses)
+        self.z0_total = total_uncertainty(z_prior)
+        if self.z0_total <= 0.0:
+            raise ValueError("the a priori map has no uncertainty to search")
+        self.z_prior, self.z, self.state = z_prior, z_prior, state
+        self.t = 0
+        self.net: Exchange | None = None
+        self.pending = PendingDecisions(state.plan_ahead)
+        self.visits: NDArray[np.int64] = np.zeros((params.area.lx, params.area.ly), np.int64)
+        self._ctx: DecisionContext | None = None
+
+    def start(self) -> StepEvent:
+        """Scan the start cells at ``t = 0`` (the vehicles lost at 0 removed first)."""
+        if 0 in self.loss_at:
+            self.state = lose(self.state, self.loss_at[0])
+        params = self.params
+        if self.comm is not None:
+            self.net = Exchange(self.comm, params.area, self.z_prior, params.eta, self.state,
+                                self.n_steps + 1, self.z0_total)
+        self.z, counts = start_search(self.state, self.z_prior, params)
+        self.visits = counts.copy()
+        stats = None if self.net is None else self.net.step(0, self.state)
+        self._reset(0)
+        return self._finish(0, counts, None, stats)
+
+    def context(self) -> DecisionContext:
+        """Return the decision context of step ``t`` (once per step; own knowledge if limited)."""
+        if self._ctx is None:
+            ctx = build_context(self.state, self.z, self.params.area, self.params.eta)
+            self._ctx = ctx if self.net is None else self.net.context(ctx, self.t)
+        return self._ctx
+
+    def step(self, moves: NDArray[np.int64]) -> StepEvent:
+        """Queue ``moves`` (the decision of step ``t``, :meth:`context`), go to ``t+1``, scan."""
+        ctx, area, eta = self.context(), self.params.area, self.params.eta
+        t1 = self.t + 1
+        self.state = advance(self.state, moves)
+        self.z, counts, rewards = scan_team(self.z, self.state, area, eta)
+        stats = None if self.net is None else self.net.step(t1, self.state)
+        due = self.pending.push(ctx, moves)
+        if due is not None and self.estimator is not None:
+            obs = observation(*due, self.state, rewards)
+            if self.net is not None:
+                obs = replace(obs, links=self.net.links)
+            self.estimator.learn(obs, self.rng)
+        if self.params.reset_after_visits is not None:
+            self.visits = self.visits + counts
+        self._reset(t1)
+        st = self.state
+        info = StepInfo(ctx, moves, st.x, st.y, st.o, counts, rewards)
+        self.t, self._ctx = t1, None
+        return self._finish(t1, counts, info, stats)
+
+    def close(self) -> None:
+        """Nothing to release on the grid (the flown world's verb, for one driver of both)."""
+
+    def _reset(self, step: int) -> None:
+        """Apply the reset rule (:func:`reset_visited`) to the true map and every vehicle's map."""
+        after = self.params.reset_after_visits
+        if after is None:
+            return
+        if self.net is not None:
+            self.net.reset(self.visits >= after, step)
+        self.z, self.visits = reset_visited(self.z, self.visits, after)
+
+    def _finish(
+        self, step: int, counts: NDArray[np.int64], info: StepInfo | None,
+        stats: CommStats | None,
+    ) -> StepEvent:
+        """Make the event of ``step`` (the team before the next losses), then apply those losses."""
+        st = self.state
+        metrics = step_metrics(self.z, st.alive, self.z0_total, self.params.C, self.containment)
+        if stats is None:  # perfect communication: every map is the shared one
+            scanned = st.alive & self.params.area.inside(st.x, st.y)
+            stats = perfect_stats(metrics.certainty, st.alive, scanned, st.plan_ahead)
+        event = StepEvent(step, self.z, st.x, st.y, st.o, st.alive, counts, metrics, st,
+                          lost=self.loss_at.get(step, ()), info=info, comms=stats,
+                          rewards=None if info is None else info.rewards)
+        gone = losses_due(self.loss_at, step, self.n_steps)
+        if gone:
+            self.state = lose(self.state, gone)
+        return event
 
 
 def run_search(
@@ -256,203 +257,19 @@ def run_search(
     estimator: OccupancyEstimator | None = None,
     losses: Iterable[Loss] = (),
     communication: Communication | None = None,
-) -> Iterator[StepRecord]:
-    """Drive ``steps`` team steps from the a priori map, yielding a record per step (0 first).
+    containment: NDArray[np.float64] | None = None,
+) -> Iterator[StepEvent]:
+    """Drive ``steps`` team steps of a :class:`GridWorld` with ``strategy``, an event per step.
 
-    A scheduled loss at step ``s`` removes the vehicle before step ``s`` is reached (see
-    :class:`Loss`); the record of step ``s`` lists it in ``lost``. When ``estimator`` is given,
-    the observation of the decision of step ``t`` is passed to ``estimator.learn`` once its
-    cells have been entered (after step ``t + q``, i.e. at ``t + 2`` for ``q = 1``).
-    With ``params.reset_after_visits`` set, the training-phase reset rule applies after each scan.
+    Step 0 (the start scan) first; a scheduled loss at step ``s`` removes the vehicle before
+    step ``s`` is reached and the event of ``s`` lists it in ``lost`` (:func:`losses_by_step`).
     Without ``communication``, or with perfect communication, this is the paper's shared map
-    (Sec. 4.3) and nothing else; otherwise :func:`run_local_search` decides from each vehicle's
-    own knowledge.
+    (Sec. 4.3); otherwise each vehicle decides from its own knowledge. ``containment``: the
+    POC map of the events' POS (None: no POS).
     """
-    if communication is not None and not communication.settings.perfect:
-        yield from run_local_search(state, z_prior, strategy, params, rng, steps,
-                                    estimator=estimator, losses=losses, comm=communication)
-        return
-    loss_at, z0_total, state = _search_start(state, z_prior, losses)
-    z, counts = start_search(state, z_prior, params)
-    visits = counts.copy()
-    if params.reset_after_visits is not None:
-        z, visits = reset_visited(z, visits, params.reset_after_visits)
-    yield _perfect(_record(0, state, z, None, counts, z0_total, params,
-                           tuple(loss_at.get(0, ()))), params.area)
-    pending = PendingDecisions(state.plan_ahead)
-    for t in range(steps):
-        lost_now = tuple(loss_at.get(t + 1, ()))
-        if lost_now:
-            state = lose(state, lost_now)
-        state, z_new, info = team_step(state, z, strategy, params, rng)
-        z = z_new
-        due = pending.push(info.ctx, info.moves)
-        if due is not None and estimator is not None:
-            estimator.learn(observation(*due, state, info.rewards), rng)
-        if params.reset_after_visits is not None:
-            visits = visits + info.counts
-            z, visits = reset_visited(z, visits, params.reset_after_visits)
-        yield _perfect(_record(t + 1, state, z, info, info.counts, z0_total, params, lost_now),
-                       params.area)
-
-
-def _search_start(
-    state: TeamState, z_prior: NDArray[np.float64], losses: Iterable[Loss]
-) -> tuple[dict[int, list[int]], float, TeamState]:
-    """Losses by step, the prior's total ``Z_prior`` and the team less the vehicles lost at 0."""
-    loss_at: dict[int, list[int]] = {}
-    for loss in losses:
-        loss_at.setdefault(loss.step, []).append(loss.vehicle_id)
-    z0_total = total_uncertainty(z_prior)
-    if z0_total <= 0.0:
-        raise ValueError("the a priori map has no uncertainty to search")
-    if 0 in loss_at:
-        state = lose(state, loss_at[0])
-    return loss_at, z0_total, state
-
-
-def run_local_search(
-    state: TeamState,
-    z_prior: NDArray[np.float64],
-    strategy: Strategy,
-    params: SearchParams,
-    rng: np.random.Generator,
-    steps: int,
-    *,
-    estimator: OccupancyEstimator | None,
-    losses: Iterable[Loss],
-    comm: Communication,
-) -> Iterator[StepRecord]:
-    """:func:`run_search` under limited communication: each vehicle decides from its own knowledge.
-
-    The world is the same (true map from all scans, true occupancies for learning, the
-    reset rule on true visits, broadcast to every map); the decisions read each vehicle's
-    own map and aged picture (``planner.knowledge``), and the messages are drawn from
-    ``comm.rng`` after every step's scans (``planner.exchange``). Plan-ahead ``q > 1`` is not
-    supported here.
-    """
-    if state.plan_ahead != 1:
-        raise ValueError("limited communication supports plan_ahead (q) = 1 only")
-    loss_at, z0_total, state = _search_start(state, z_prior, losses)
-    area, eta, after = params.area, params.eta, params.reset_after_visits
-    net = Exchange(comm, area, z_prior, eta, state, steps + 1, z0_total)
-    z, counts = start_search(state, z_prior, params)
-    visits = counts.copy()
-    stats = net.step(0, state)
-    if after is not None:
-        z, visits = _reset(z, visits, after, net, 0)
-    rec = _record(0, state, z, None, counts, z0_total, params, tuple(loss_at.get(0, ())))
-    yield replace(rec, comms=stats)
-    pending = PendingDecisions(state.plan_ahead)
-    for t in range(steps):
-        lost_now = tuple(loss_at.get(t + 1, ()))
-        if lost_now:
-            state = lose(state, lost_now)
-        moves, ctx = choose(net.context(build_context(state, z, area), t), state, strategy, rng)
-        state = advance(state, moves)
-        z, counts, rewards = scan_team(z, state, area, eta)
-        stats = net.step(t + 1, state)
-        due = pending.push(ctx, moves)
-        if due is not None and estimator is not None:
-            obs = replace(observation(*due, state, rewards), links=net.links)
-            estimator.learn(obs, rng)
-        if after is not None:
-            visits = visits + counts
-            z, visits = _reset(z, visits, after, net, t + 1)
-        info = StepInfo(ctx, moves, state.x, state.y, state.o, counts, rewards)
-        rec = _record(t + 1, state, z, info, counts, z0_total, params, lost_now)
-        yield replace(rec, comms=stats)
-
-
-def _reset(
-    z: NDArray[np.float64], visits: NDArray[np.int64], after: int, net: Exchange, step: int
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Apply the reset rule (:func:`reset_visited`) to the true map and every vehicle's map."""
-    net.reset(visits >= after, step)
-    return reset_visited(z, visits, after)
-
-
-def _perfect(rec: StepRecord, area: Area) -> StepRecord:
-    """``rec`` with the measures of perfect communication (every map is the shared one)."""
-    scanned = rec.state.alive & area.inside(rec.state.x, rec.state.y)
-    return replace(rec, comms=perfect_stats(rec.certainty, rec.state.alive, scanned,
-                                            rec.state.plan_ahead))
-
-
-class PendingDecisions:
-    """Decisions awaiting their observation, shared by the grid and the flown drivers.
-
-    The decision of step ``t`` (its context and moves) can be learnt from once its cells have
-    been entered, after step ``t + q``: :meth:`push` queues a decision and returns the one that
-    is now due, or None while fewer than ``q + 1`` are queued.
-    """
-
-    def __init__(self, q: int) -> None:
-        self.q = q
-        self._queue: deque[tuple[DecisionContext, NDArray[np.int64]]] = deque()
-
-    def push(
-        self, ctx: DecisionContext, moves: NDArray[np.int64]
-    ) -> tuple[DecisionContext, NDArray[np.int64]] | None:
-        """Queue the decision just made; return the decision whose cells were just entered."""
-        self._queue.append((ctx, moves))
-        return self._queue.popleft() if len(self._queue) > self.q else None
-
-
-def reset_visited(
-    z: NDArray[np.float64], visits: NDArray[np.int64], after: int
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Training-phase rule (Sec. 8): cells visited ``after`` times get ``z = 1`` and count 0."""
-    full = visits >= after
-    return np.where(full, 1.0, z), np.where(full, 0, visits)
-
-
-def observation(
-    ctx: DecisionContext,
-    moves: NDArray[np.int64],
-    state: TeamState,
-    rewards: NDArray[np.float64],
-) -> Observation:
-    """Observation of ``ctx``'s decision, now that its cells were entered (``state``).
-
-    ``rewards``: (n,) the Eq. 7 rewards of the step that entered them (``StepInfo.rewards``).
-    """
-    fr = frame_of(ctx.area)
-    alive = state.alive
-    occ = np.bincount(fr.flat(state.x[alive], state.y[alive]), minlength=fr.size)
-    own = (np.arange(3)[None, :] == moves[:, None]) & alive[:, None]
-    nu2 = 1 + occ[ctx.cand_flat] - own
-    return Observation(
-        ctx=ctx,
-        moves=moves,
-        nu2_true=nu2.astype(np.int64),
-        reward=np.where(alive, rewards, 0.0),
-        x=state.x.copy(),
-        y=state.y.copy(),
-        alive=alive.copy(),
-    )
-
-
-def _record(
-    step: int,
-    state: TeamState,
-    z: NDArray[np.float64],
-    info: StepInfo | None,
-    counts: NDArray[np.int64],
-    z0_total: float,
-    params: SearchParams,
-    lost: tuple[int, ...],
-) -> StepRecord:
-    total = total_uncertainty(z)
-    return StepRecord(
-        step=step,
-        state=state,
-        z=z,
-        info=info,
-        total_uncertainty=total,
-        certainty=1.0 - total / z0_total,
-        fully_searched=int(np.count_nonzero(fully_searched(z, params.C))),
-        n_alive=state.n_alive,
-        counts=counts,
-        lost=lost,
-    )
+    world = GridWorld(state, z_prior, params, rng, steps, estimator=estimator, losses=losses,
+                      communication=communication, containment=containment)
+    yield world.start()
+    for _ in range(steps):
+        moves, _ = choose(world.context(), world.state, strategy, rng)
+        yield world.step(moves)

@@ -8,8 +8,9 @@ import pytest
 from planner.claims import ClaimsStrategy, SequentialStrategy
 from planner.decision import build_context
 from planner.search_time import scan_bound_steps, scans_to_certainty
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

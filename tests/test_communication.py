@@ -13,9 +13,10 @@ from planner.communication import Communication, CommunicationSettings, GroundSt
 from planner.decision import build_context
 from planner.knowledge import TeamKnowledge, disagreement
 from planner.layouts import south_edge_layout
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.strategies import GreedyStrategy
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.viability import Area
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -68,7 +69,7 @@ def _knowledge() -> tuple[TeamKnowledge, Area]:
     z = np.ones((6, 5))
     for step in range(5):
         kn.scan(step, state)
-        from planner.simulation import advance, decide
+        from planner.team_step import advance, decide
 
         moves, _ = decide(state, z, strat, area, rng)
         state = advance(state, moves)

@@ -9,7 +9,7 @@ from planner.distances import StateGraph, constrained_distances, reachable_cells
 from planner.estimators import UniformCompetitorEstimator
 from planner.lawnmower import SweepTour
 from planner.prop3 import prop3_enumeration
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -18,6 +18,7 @@ from planner.strategies import (
     RandomStrategy,
 )
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

@@ -216,8 +216,8 @@ def test_settings_refuse_bad_values() -> None:
 
 def _protocol_parts(n_train: int, reset: int, seed: int = 0, mode: str = "ocl") -> tuple:
     from planner.protocol import ProtocolSettings
-    from planner.simulation import SearchParams
     from planner.strategies import CooperativeStrategy
+    from planner.team_step import SearchParams
     from planner.uncertainty import initial_map
 
     area = Area(8, 6, margin=1)

@@ -49,12 +49,12 @@ import planner.simulation as simulation
 import bridge.runners.grid as grid
 
 step_s, plot_s = float(sys.argv[1]), float(sys.argv[2])
-team_step, plot_run = simulation.team_step, grid.plot_run
+world_step, plot_run = simulation.GridWorld.step, grid.plot_run
 
 
 def slow_step(*args, **kwargs):
     time.sleep(step_s)
-    return team_step(*args, **kwargs)
+    return world_step(*args, **kwargs)
 
 
 def slow_plot(path):
@@ -62,7 +62,7 @@ def slow_plot(path):
     plot_run(path)
 
 
-simulation.team_step, grid.plot_run = slow_step, slow_plot
+simulation.GridWorld.step, grid.plot_run = slow_step, slow_plot
 from bridge.cli.main import main
 
 sys.exit(main(sys.argv[3:]))

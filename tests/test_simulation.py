@@ -7,16 +7,7 @@ from planner.decision import build_context
 from planner.estimators import Observation, UniformCompetitorEstimator
 from planner.layouts import south_edge_layout
 from planner.lookahead import LookaheadStrategy
-from planner.simulation import (
-    Loss,
-    SearchParams,
-    advance,
-    decide,
-    replace_states,
-    run_search,
-    scan_team,
-    team_step,
-)
+from planner.simulation import run_search
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -24,6 +15,15 @@ from planner.strategies import (
     RandomStrategy,
 )
 from planner.team import make_team
+from planner.team_step import (
+    Loss,
+    SearchParams,
+    advance,
+    decide,
+    replace_states,
+    scan_team,
+    team_step,
+)
 from planner.uncertainty import initial_map, scan, visit_counts
 from planner.viability import Area
 

@@ -11,7 +11,7 @@ from planner.headings import apply_move
 from planner.lawnmower import SweepTour
 from planner.layouts import south_edge_layout
 from planner.lookahead import LookaheadStrategy
-from planner.simulation import SearchParams, run_search
+from planner.simulation import run_search
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -20,6 +20,7 @@ from planner.strategies import (
     choose_best,
 )
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

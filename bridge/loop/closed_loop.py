@@ -25,7 +25,7 @@ Under limited ``[communication]`` the plan step decides from each vehicle's own 
 the update feeds the flown scans to the messages (:mod:`bridge.loop.radio`, ranges in metres
 from the flown positions); perfect communication is the shared map above, unchanged.
 
-Scheduled ``[[losses]]`` take effect as in the grid model (:class:`planner.simulation.Loss`):
+Scheduled ``[[losses]]`` take effect as in the grid model (:class:`planner.team_step.Loss`):
 a vehicle lost at step ``s`` is removed before the step that reaches ``s``, so it neither flies
 nor scans from ``s`` on. With ``[learning]`` the protocol's training phase runs on the grid
 first (:mod:`bridge.build`), and the flight is its evaluation phase, learning off.
@@ -49,7 +49,7 @@ from bridge.build import SearchParts, build_search
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
-from bridge.loop.flight_log import FlightLog, FlownStepRecord, StepEvent
+from bridge.loop.flight_log import FlightLog, FlownStepRecord
 from bridge.loop.preflight import FlightProfile
 from bridge.loop.radio import FlownRadio
 from bridge.loop.sensing import SensedStep, scan_counts, scan_looks, scan_shares, sense_step
@@ -58,8 +58,10 @@ from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
 from bridge.loop.waypoints import step_orders
 from bridge.outputs.flight_records import FlightRecord, LossRecord
 from flight.fleet import Executor, Fleet
-from planner.simulation import advance, decide, lose, replace_states, run_search
+from planner.decision import DecisionContext, build_context
+from planner.simulation import StepEvent, losses_by_step, losses_due, run_search, step_metrics
 from planner.team import TeamState
+from planner.team_step import advance, decide, lose, replace_states
 from planner.uncertainty import scan, total_uncertainty
 
 __all__ = ["KEEP_IN_M", "FlownWorld", "StepEvent", "fly_search", "grid_only_certainty"]
@@ -109,6 +111,7 @@ def update(
     are, their queue the allowed move nearest to straight on) and the record of the step.
     """
     frame, area, eta = setup.frame, parts.params.area, parts.params.eta
+    poc = parts.containment
     alive = sensed.alive
     looked = scan_looks(frame, sensed.east, sensed.north, alive, setup.footprint_radius_m)
     counts = np.asarray(looked.sum(axis=0, dtype=np.int64))
@@ -119,8 +122,8 @@ def update(
         state = replace_states(state, sensed.x, sensed.y, sensed.o, area)
         state = straight_first_queue(state, area, off_plan)
     record = FlownStepRecord(
-        step=t1, z=new_z, certainty=1.0 - total_uncertainty(new_z) / z0_total,
-        x=sensed.x, y=sensed.y, o=sensed.o, alive=alive, counts=counts,
+        step=t1, z=new_z, x=sensed.x, y=sensed.y, o=sensed.o, alive=alive, counts=counts,
+        metrics=step_metrics(new_z, alive, z0_total, parts.params.C, poc), state=state,
         scheduled=scheduled, visit=visit, in_box=in_box,
         off_plan=off_plan, ordered=scheduled.alive.copy(), flown=sensed.flown,
         rewards=scan_shares(z, looked, eta),
@@ -162,6 +165,7 @@ class FlownWorld:
         self.z = self.parts.z_prior
         self.z0_total = total_uncertainty(self.parts.z_prior)
         self.up = self.setup.frame.layer_altitude(np.arange(self.state.n))
+        self.loss_at = losses_by_step(self.parts.losses)
         self.t = 0
         self.fleet: Fleet | None = None
         self.radio: FlownRadio | None = None
@@ -179,9 +183,11 @@ class FlownWorld:
         self.fleet = Fleet(vehicle_setups(setup, state), workers=setup.workers,
                            executor=setup.executor)
         log.flying_start = time.perf_counter()
-        self._lose_scheduled(1)
-        return StepEvent(0, self.z, log.certainty[0], state.x, state.y, state.o, state.alive,
-                         counts0, comms=comms0)
+        metrics = step_metrics(self.z, state.alive, self.z0_total, self.parts.params.C,
+                               self.parts.containment)
+        self._lose_scheduled(0)
+        return StepEvent(0, self.z, state.x, state.y, state.o, state.alive, counts0, metrics,
+                         state, comms=comms0)
 
     def step(self, moves: NDArray[np.int64]) -> FlownStepRecord:
         """Queue ``moves`` (n,), fly ``t -> t+1`` and update from the flown scans; the record.
@@ -202,8 +208,12 @@ class FlownWorld:
             t + 1, self.state, sensed, results, record.certainty))
         self.log.add(record)
         self.t = t + 1
-        self._lose_scheduled(t + 2)
+        self._lose_scheduled(t + 1)
         return record
+
+    def context(self) -> DecisionContext:
+        """Return the shared-map decision context of step ``t`` (what the env's agents see)."""
+        return build_context(self.state, self.z, self.parts.params.area, self.parts.params.eta)
 
     def close(self) -> None:
         """Shut the aircraft (and worker processes) down and take their solver figures."""
@@ -214,10 +224,11 @@ class FlownWorld:
         self.log.solver_stats = self.fleet.solver_stats()
         self.fleet = None
 
-    def _lose_scheduled(self, step: int) -> None:
-        """Apply the ``[[losses]]`` of ``step`` before its step is decided, if it is flown."""
-        if step <= self.n_steps:
-            self.state = scheduled_losses(self.state, self.setup.losses, step, self.setup.frame,
+    def _lose_scheduled(self, reached: int) -> None:
+        """Apply the ``[[losses]]`` due once step ``reached`` is (:func:`losses_due`)."""
+        gone = losses_due(self.loss_at, reached, self.n_steps)
+        if gone:
+            self.state = scheduled_losses(self.state, gone, reached + 1, self.setup.frame,
                                           self.up, self.log.lost, self.setup.dt_step_s)
 
 
@@ -267,18 +278,15 @@ def fly_search(
 
 
 def scheduled_losses(
-    state: TeamState, losses: dict[int, int], step: int, frame: GridFrame,
+    state: TeamState, gone: tuple[int, ...], step: int, frame: GridFrame,
     up: NDArray[np.float64], lost: dict[int, LossRecord], dt: float,
 ) -> TeamState:
-    """Remove the vehicles whose ``[[losses]]`` step is ``step``, before the step reaching it.
+    """Remove the vehicles ``gone``, lost at ``step``, before the step reaching it is decided.
 
-    As :func:`planner.simulation.run_search`: a vehicle lost at ``step`` neither flies the step
-    ``step - 1 -> step`` nor scans at ``step``; its loss is recorded in ``lost`` at the start
-    of that step, ``(step - 1) dt``, over its cell then.
+    The rule of :func:`planner.simulation.losses_by_step`: a vehicle lost at ``step`` neither flies
+    the step ``step - 1 -> step`` nor scans at ``step``; its loss is recorded in ``lost`` at the
+    start of that step, ``(step - 1) dt``, over its cell then.
     """
-    gone = [v for v, at in losses.items() if at == step]
-    if not gone:
-        return state
     for vid in gone:
         i = int(np.flatnonzero(state.ids == vid)[0])
         if state.alive[i]:

@@ -14,7 +14,7 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,7 +25,7 @@ from bridge.frames import GridFrame
 from bridge.loop.setup import FlightSetup
 from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
 from flight.fleet import StepResult
-from planner.communication import CommStats
+from planner.simulation import StepEvent
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty
 
@@ -101,35 +101,15 @@ def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
     return out
 
 
-@dataclass(frozen=True)
-class StepEvent:
-    """The map and team after a step, for callers writing rows as the run goes.
-
-    ``step``: ``t+1`` (0: the start); ``z``: (lx, ly) map after the step's scans; ``certainty``;
-    ``x, y, o``: (n,) the flown cells and headings (the state the next decision starts from);
-    ``alive``: (n,); ``counts``: (lx, ly) the step's scans (targets are sensed from them);
-    ``comms``: the step's communication measures (``communication.csv``).
-    """
-
-    step: int
-    z: NDArray[np.float64]
-    certainty: float
-    x: NDArray[np.int64]
-    y: NDArray[np.int64]
-    o: NDArray[np.int64]
-    alive: NDArray[np.bool_]
-    counts: NDArray[np.int64]
-    comms: CommStats | None = field(default=None, kw_only=True)
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FlownStepRecord(StepEvent):
     """One finished flown step, the loop's record of it: scheduled, flown, scanned, adhered.
 
+    The :class:`~planner.simulation.StepEvent` of the step (``x, y, o``: the flown cells and
+    headings; ``rewards``: each vehicle's share of what its flown scans removed, Eq. 7) with
     ``scheduled``: the team at ``t+1`` as planned; ``visit`` / ``in_box`` / ``off_plan``: (n,)
     scheduled cell flown, inside its waypoint box, re-planned from the flown state;
-    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures;
-    ``rewards``: (n,) each vehicle's share of the uncertainty its flown scans removed (Eq. 7).
+    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures.
     """
 
     scheduled: TeamState
@@ -138,7 +118,6 @@ class FlownStepRecord(StepEvent):
     off_plan: NDArray[np.bool_]
     ordered: NDArray[np.bool_]
     flown: StepTracks
-    rewards: NDArray[np.float64]
 
 
 class StepTracks:

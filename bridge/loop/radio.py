@@ -1,11 +1,11 @@
 """Limited communication in the flown loop: radio links from flown positions, local decisions.
 
 A flown run honours ``[communication]`` as the grid's local search does
-(:func:`planner.simulation.run_local_search`): after each step's flown scans every vehicle
-records its own scan (the cell under it at the scan instant) and its state, the messages are
-sent, lost and delayed by the planner's :class:`planner.exchange.Exchange`, and the next
-decision reads each vehicle's own map and aged picture (``planner.knowledge``). Only *who is in
-range* is decided here, in metres from where the aircraft really are:
+(:class:`planner.simulation.GridWorld` under limited communication): after each step's flown
+scans every vehicle records its own scan (the cell under it at the scan instant) and its state,
+the messages are sent, lost and delayed by the planner's :class:`planner.exchange.Exchange`, and
+the next decision reads each vehicle's own map and aged picture (``planner.knowledge``). Only
+*who is in range* is decided here, in metres from where the aircraft really are:
 
 - between aircraft, the 3D (slant) distance between their flown positions at the scan instant.
   A radio's reach is line of sight between antennas, so slant range is what it is limited by;
@@ -29,8 +29,8 @@ from flight.fleet import StepResult
 from planner.communication import CommStats, CommunicationSettings, Reach, perfect_stats
 from planner.decision import DecisionContext, build_context
 from planner.exchange import Exchange
-from planner.simulation import choose
 from planner.team import TeamState
+from planner.team_step import choose
 
 
 def radio_reach(

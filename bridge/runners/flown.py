@@ -24,12 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.build import build_search
+from bridge.build import SearchParts, build_search
 from bridge.config.scenario import Scenario
-from bridge.loop.closed_loop import StepEvent, fly_search, grid_only_certainty
+from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.outputs.communication import CommLog
 from bridge.outputs.flight_records import (
     FLIGHT_FILES,
     FlightRecord,
@@ -40,12 +39,11 @@ from bridge.outputs.flight_records import (
 from bridge.outputs.folder_lock import Claim
 from bridge.outputs.mission import airspace_violations
 from bridge.outputs.run_folder import Output, RunFolder
-from bridge.outputs.targets import TARGET_FILES, write_targets
-from bridge.process import raise_if_stopping, stopped_by_signal
+from bridge.outputs.run_writer import RunWriter
+from bridge.outputs.targets import TARGET_FILES
 from bridge.runners.export import mission_of_record
 from bridge.runners.grid import PLOT_FILES, begin_run, plot_run
 from flight.fleet import Executor
-from planner.uncertainty import probability_of_success
 
 
 @dataclass(frozen=True)
@@ -88,81 +86,49 @@ def run_flight(
     if profile is None:
         profile = preflight(scenario)
     with fleet_session(scenario, executor, workers, address):  # before the folder is made
-        area, C = scenario.grid, float(scenario.sensor.C)
         parts = build_search(scenario)
-        tracker = parts.targets
-        expected = [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"], FLIGHT_FILES["scheduled"],
-                    *((FLIGHT_FILES["recording"],) if recording else ()),
-                    *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
-                    *(TARGET_FILES if tracker is not None else ()),
-                    *(("train.csv",) if parts.protocol is not None else ())]
-        poc = scenario.containment
-        folder = RunFolder(out, scenario.resolved(), expected=expected, with_pos=poc is not None)
+        expected = _expected_files(parts, plots=plots, recording=recording)
+        folder = RunFolder(out, scenario.resolved(), expected=expected,
+                           with_pos=parts.containment is not None)
         label = _plot_label(scenario)
         recording_id = run_recording_id(scenario, folder.started)
-        bar = _progress_bar(parts.steps) if progress else None
         log = FlightLog()
-        comm_log = CommLog(folder.path, (area.lx, area.ly))
+        with folder:
+            writer = RunWriter(folder, scenario.grid,
+                               communication=scenario.communication is not None,
+                               sense_rng=parts.sense_rng, tracker=parts.targets,
+                               bar=_progress_bar(parts.steps) if progress else None)
+            done: dict[str, Any] = {}
 
-        def communication() -> None:
-            comm_log.close()
-            if scenario.communication is not None:
-                folder.extra["communication"] = comm_log.summary()
+            def flight() -> None:
+                begin_run(folder, scenario, parts)
+                done["record"] = fly_search(scenario, workers=workers, executor=executor,
+                                            progress=writer.on_step, log=log, profile=profile,
+                                            parts=parts)
+                done["grid"] = grid_only_certainty(scenario) if compare_grid else None
 
-        def outputs(
-            record: FlightRecord | None, grid: NDArray[np.float64] | None, partial: bool,
-        ) -> list[Output]:
-            """List the end-of-run outputs of ``record`` (None: the flight never started)."""
-            done: list[Output] = [("communication", communication)]
-            if tracker is not None:
-                done.append(("targets", lambda: folder.extra.update(
-                    targets=write_targets(folder.path, tracker))))
-            if record is not None:
-                done += _flight_outputs(folder, record, grid, scenario, label, plots=plots,
+            def outputs(partial: bool) -> list[Output]:
+                """List the end-of-run outputs (no flight ones if the flight never started)."""
+                record = (log.record() if log.started else None) if partial else done["record"]
+                if record is None:
+                    return writer.outputs()
+                grid = None if partial else done["grid"]
+                extra = _flight_outputs(folder, record, grid, scenario, label, plots=plots,
                                         recording=recording, recording_id=recording_id,
                                         partial=partial)
-                if plots:
-                    done.append(("plots", lambda: plot_run(folder.path)))
-            return done
+                return writer.outputs(extra, plot=plot_run if plots else None)
 
-        with folder:
-            ids = np.arange(scenario.team.n_vehicles, dtype=np.int64)
+            summary = writer.run(flight, outputs)
+        return FlightRunResult(folder.path, summary, done["record"])
 
-            def on_step(ev: StepEvent) -> None:
-                folder.record_step(
-                    ev.step, total_uncertainty=float(ev.z.sum()), certainty=ev.certainty,
-                    fully_searched_cells=int(np.count_nonzero(ev.z <= C)),
-                    n_cells=area.n_cells, vehicle_ids=ids, x=ev.x, y=ev.y, heading=ev.o,
-                    alive=ev.alive,
-                    pos=None if poc is None else probability_of_success(ev.z, poc),
-                )
-                folder.set_final_map(ev.z)
-                if ev.comms is not None:
-                    comm_log.add(ev.step, ev.certainty, ev.comms, *comm_log.scans(ev.counts))
-                if tracker is not None:  # targets are sensed from the flown scans
-                    tracker.observe(ev.counts, ev.step, parts.sense_rng)
-                if bar is not None and ev.step > 0:
-                    bar.update(1)
-                    bar.set_postfix(certainty=f"{ev.certainty:.3f}", live=int(ev.alive.sum()))
-                raise_if_stopping()  # a stop whose KeyboardInterrupt a solver swallowed
 
-            try:
-                begin_run(folder, scenario, parts)
-                record = fly_search(scenario, workers=workers, executor=executor,
-                                    progress=on_step, log=log, profile=profile, parts=parts)
-                grid = grid_only_certainty(scenario) if compare_grid else None
-            except BaseException as err:
-                if bar is not None:
-                    bar.close()
-                # write what finished, then let the exception carry on
-                folder.stop(err, outputs(log.record() if log.started else None, None, True))
-                if not isinstance(err, KeyboardInterrupt) and stopped_by_signal(err):
-                    raise KeyboardInterrupt from err  # the stop, as a native call passed it on
-                raise
-            if bar is not None:
-                bar.close()
-            summary = folder.close(folder.end_status, outputs=outputs(record, grid, False))
-        return FlightRunResult(folder.path, summary, record)
+def _expected_files(parts: SearchParts, *, plots: bool, recording: bool) -> list[str]:
+    """List the files a flown run of ``parts`` leaves besides the grid-only run's own."""
+    return [FLIGHT_FILES["planned"], FLIGHT_FILES["flown"], FLIGHT_FILES["scheduled"],
+            *((FLIGHT_FILES["recording"],) if recording else ()),
+            *((FLIGHT_FILES["tracks_png"], *PLOT_FILES) if plots else ()),
+            *(TARGET_FILES if parts.targets is not None else ()),
+            *(("train.csv",) if parts.protocol is not None else ())]
 
 
 def run_recording_id(scenario: Scenario, started: datetime) -> str:
