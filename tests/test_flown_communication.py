@@ -12,9 +12,9 @@ import pytest
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
 from bridge.frames import GridFrame
 from bridge.loop.closed_loop import fly_search
+from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
 from bridge.loop.radio import radio_reach
 from bridge.outputs.communication import COMM_COLUMNS, COMM_FILE
-from bridge.outputs.flight_records import TRACK_COLUMNS, FlightRecord
 from bridge.runners.flown import run_flight
 from planner.communication import CommStats, CommunicationSettings, GroundStation
 from planner.simulation import StepEvent

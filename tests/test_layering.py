@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("planner", "flight", "bridge")
 FORBIDDEN = {"planner": {"flight", "bridge"}, "flight": {"planner", "bridge"}}
 BRIDGE_ORDER = (
-    "frames", "process", "config", "outputs", "build", "loop", "env", "views", "runners", "studies",
+    "frames", "process", "config", "build", "loop", "outputs", "env", "views", "runners", "studies",
     "cli",
 )
 """bridge's subpackages (or modules) from low to high: each may import only those before it."""

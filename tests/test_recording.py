@@ -18,7 +18,7 @@ from rerun.chunk import RrdReader
 from bridge.cli.main import main
 from bridge.config.scenario import load_scenario
 from bridge.loop.closed_loop import fly_search
-from bridge.outputs.flight_records import FlightRecord
+from bridge.loop.flight_record import FlightRecord
 from bridge.runners.flown import run_recording_id
 from bridge.views.plots3d import plot_tracks_3d
 from bridge.views.recording import check_recording, write_recording

@@ -9,9 +9,9 @@ import pytest
 from numpy.typing import NDArray
 
 from bridge.config.scenario import ScenarioError, load_scenario
+from bridge.loop import separation
 from bridge.loop.preflight import preflight
-from bridge.outputs import separation
-from bridge.outputs.separation import separation_summary
+from bridge.loop.separation import separation_summary
 
 
 def tracks(pos: NDArray[np.float64], dt: float = 0.1) -> dict[str, NDArray[Any]]:

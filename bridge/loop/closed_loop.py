@@ -50,13 +50,13 @@ from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.adherence import plan_adherence, straight_first_queue
 from bridge.loop.flight_log import FlightLog, FlownStepRecord
+from bridge.loop.flight_record import FlightRecord, LossRecord
 from bridge.loop.preflight import FlightProfile
 from bridge.loop.radio import FlownRadio
 from bridge.loop.sensing import SensedStep, scan_counts, scan_looks, scan_shares, sense_step
 from bridge.loop.setup import KEEP_IN_M as KEEP_IN_M  # re-exported
 from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
 from bridge.loop.waypoints import step_orders
-from bridge.outputs.flight_records import FlightRecord, LossRecord
 from flight.fleet import Executor, Fleet
 from planner.decision import DecisionContext, build_context
 from planner.simulation import StepEvent, losses_by_step, losses_due, run_search, step_metrics

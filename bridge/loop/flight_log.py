@@ -3,7 +3,7 @@
 :func:`bridge.loop.closed_loop.fly_search` fills a :class:`FlightLog` step by step (one
 :class:`StepTracks` per step, gathered while the step's results come in), so a caller holding the
 log keeps the finished steps when a flight is interrupted or fails; :meth:`FlightLog.record`
-builds the :class:`~bridge.outputs.flight_records.FlightRecord`
+builds the :class:`~bridge.loop.flight_record.FlightRecord`
 with the summary figures (fallbacks by
 kind, realised envelope maxima, cross-track percentiles, timing).
 """
@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
+from bridge.loop.flight_record import FlightRecord, LossRecord, TrackBuffer
 from bridge.loop.setup import FlightSetup
-from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
 from flight.fleet import StepResult
 from planner.simulation import StepEvent
 from planner.team import TeamState

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from bridge.frames import GridFrame, track_heading
 from bridge.loop.flight_log import StepTracks
-from bridge.outputs.flight_records import LossRecord
+from bridge.loop.flight_record import LossRecord
 from flight.fleet import StepResult
 from planner.team import TeamState
 

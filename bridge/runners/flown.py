@@ -4,11 +4,11 @@ Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv``
 ``paths.csv`` flushed per step, ``final_map.npy``, ``summary.json``, ``communication.csv``,
 ``certainty.png``, ``paths.png``; see :mod:`bridge.outputs.run_folder`), where ``paths.csv``
 holds the *flown* cells and headings, a flown run writes ``planned_tracks.parquet`` and
-``flown_tracks.parquet`` (:data:`bridge.outputs.flight_records.TRACK_COLUMNS`),
+``flown_tracks.parquet`` (:data:`bridge.loop.flight_record.TRACK_COLUMNS`),
 ``scheduled.csv`` (the scheduled cell of every vehicle and step beside the flown one,
 :data:`~bridge.outputs.flight_records.SCHEDULED_COLUMNS`), ``run.rrd`` (rerun recording),
 ``tracks3d.png`` and a ``flight`` section in ``summary.json`` (with ``flight.separation``,
-:mod:`bridge.outputs.separation`). A run stopped by Ctrl-C, SIGTERM or an error writes all of
+:mod:`bridge.loop.separation`). A run stopped by Ctrl-C, SIGTERM or an error writes all of
 these for the steps it finished (``flight.partial``, ``flight.steps_flown``). The recording's
 id is the run's own (:func:`run_recording_id`).
 """
@@ -28,10 +28,10 @@ from bridge.build import SearchParts, build_search
 from bridge.config.scenario import Scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
+from bridge.loop.flight_record import FlightRecord
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.outputs.flight_records import (
     FLIGHT_FILES,
-    FlightRecord,
     flight_summary,
     write_scheduled,
     write_tracks,

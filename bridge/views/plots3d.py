@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
+from bridge.loop.flight_record import FlightRecord
 from bridge.outputs.atomic import replacing
-from bridge.outputs.flight_records import FlightRecord
 from bridge.views.palette import LOST_RGB, UNCERTAINTY_CMAP, uncertainty_range, vehicle_colours
 
 if TYPE_CHECKING:

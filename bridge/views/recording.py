@@ -41,8 +41,8 @@ from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Polygon
 
 from bridge.frames import GridFrame
+from bridge.loop.flight_record import FlightRecord
 from bridge.outputs.atomic import replacing
-from bridge.outputs.flight_records import FlightRecord
 from bridge.views.palette import LOST_RGB, uncertainty_colours, vehicle_colours
 
 APPLICATION_ID = "uavsearch"

@@ -1,7 +1,7 @@
 """Airspace separation of a flown run: distances between every pair of aircraft over time.
 
 Computed from the flown track table only (``time``, ``vehicle_id``, ``east``/``north``/``up``
-m, see :data:`bridge.outputs.flight_records.TRACK_COLUMNS`), on the samples the aircraft share
+m, see :data:`bridge.loop.flight_record.TRACK_COLUMNS`), on the samples the aircraft share
 (the guidance ticks, common to the team), vectorised over all pairs in blocks of time so that
 100 aircraft stay in bounded memory. Each aircraft flies its own altitude layer, so the
 horizontal separation can be nearly zero while the 3D one stays near the layer spacing: both
