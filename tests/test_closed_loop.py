@@ -15,7 +15,7 @@ from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import _reason_kind
 from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
 from bridge.loop.preflight import preflight
-from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.outputs.flight_files import FLIGHT_FILES
 from bridge.runners.flown import run_flight
 
 

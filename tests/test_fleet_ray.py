@@ -24,7 +24,7 @@ from golden_compare import file_differences
 from test_fleet import _setup
 
 from bridge.config.scenario import load_scenario
-from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.outputs.flight_files import FLIGHT_FILES
 from bridge.runners.flown import run_flight
 from flight.fleet import Executor, Fleet, WorkerTraceback
 from flight.models import TrimError

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 import bridge.runners.flown as flight_run
 from bridge.config.scenario import Scenario, load_scenario
 from bridge.loop.closed_loop import StepEvent
-from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.outputs.flight_files import FLIGHT_FILES
 from bridge.outputs.run_folder import read_metrics
 
 K = 2

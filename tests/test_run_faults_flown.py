@@ -21,7 +21,7 @@ import pytest
 from numpy.typing import NDArray
 
 from bridge.config.scenario import load_scenario
-from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.outputs.flight_files import FLIGHT_FILES
 from bridge.outputs.run_folder import read_metrics
 from bridge.runners.flown import run_flight
 from bridge.views.recording import check_recording

@@ -28,7 +28,7 @@ def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int
     """Fly a scenario that has ``[flight]`` into the claimed run folder; print what it wrote."""
     from bridge.cli.exits import stopped_status
     from bridge.loop.preflight import preflight
-    from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.outputs.flight_files import FLIGHT_FILES
     from bridge.process import stop_signal
     from bridge.runners.flown import run_flight
 
@@ -192,7 +192,7 @@ def has_display() -> bool:
 def cmd_view(args: argparse.Namespace) -> int:
     """Check a run's recording reads, then open it in the viewer (or say how); 1 if it fails."""
     from bridge.cli.exits import EXIT_FAILED
-    from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.outputs.flight_files import FLIGHT_FILES
     from bridge.views.recording import check_recording
 
     path = Path(args.run_dir)

@@ -2,7 +2,7 @@
 
 The closed loop fills one :class:`FlightRecord`; everything shown afterwards (Parquet tracks,
 the ``flight`` section of ``summary.json``, the rerun recording, the 3D PNG;
-:mod:`bridge.outputs.flight_records`) is computed from it, never from live simulator state.
+:mod:`bridge.outputs.flight_files`) is computed from it, never from live simulator state.
 
 Track tables have one row per sample and vehicle, columns :data:`TRACK_COLUMNS`: ``time`` s
 from the start of the mission, ``vehicle_id``, ``lat``/``lon`` deg, ``alt`` m, ``east``/

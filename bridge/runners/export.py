@@ -13,7 +13,7 @@ from bridge.config.places import PlacedGrid
 from bridge.config.scenario import Scenario, load_scenario
 from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
 from bridge.loop.setup import grid_frame
-from bridge.outputs.flight_records import FLIGHT_FILES
+from bridge.outputs.flight_files import FLIGHT_FILES
 from bridge.outputs.mission import MISSION_DIR, Table, write_mission
 from bridge.outputs.run_folder import RESOLVED_NAME, SUMMARY_NAME
 

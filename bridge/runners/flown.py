@@ -6,7 +6,7 @@ Besides what a grid-only run writes (``scenario.resolved.json``, ``metrics.csv``
 holds the *flown* cells and headings, a flown run writes ``planned_tracks.parquet`` and
 ``flown_tracks.parquet`` (:data:`bridge.loop.flight_record.TRACK_COLUMNS`),
 ``scheduled.csv`` (the scheduled cell of every vehicle and step beside the flown one,
-:data:`~bridge.outputs.flight_records.SCHEDULED_COLUMNS`), ``run.rrd`` (rerun recording),
+:data:`~bridge.outputs.flight_files.SCHEDULED_COLUMNS`), ``run.rrd`` (rerun recording),
 ``tracks3d.png`` and a ``flight`` section in ``summary.json`` (with ``flight.separation``,
 :mod:`bridge.loop.separation`). A run stopped by Ctrl-C, SIGTERM or an error writes all of
 these for the steps it finished (``flight.partial``, ``flight.steps_flown``). The recording's
@@ -30,7 +30,7 @@ from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import FlightLog
 from bridge.loop.flight_record import FlightRecord
 from bridge.loop.preflight import FlightProfile, preflight
-from bridge.outputs.flight_records import (
+from bridge.outputs.flight_files import (
     FLIGHT_FILES,
     flight_summary,
     write_scheduled,
