@@ -68,7 +68,7 @@ from bridge.loop.preflight import FlightProfile, preflight
 from planner.certainty import reaches
 from planner.decision import DecisionContext
 from planner.headings import MOVE_NAMES
-from planner.simulation import GridWorld, StepEvent
+from planner.simulation import GridWorld, StepEvent, World
 from planner.strategies import Strategy
 from planner.team import TeamState
 
@@ -159,7 +159,7 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         self.target = target
         self.profile: FlightProfile | None = (
             None if scenario.flight is None else preflight(scenario, source=scenario.name))
-        self.world: GridWorld | FlownWorld | None = None
+        self.world: World | None = None
         n = scenario.team.n_vehicles
         self.possible_agents = [agent_name(k) for k in range(n)]
         self.agents: list[str] = []
@@ -246,7 +246,7 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
 
     # ----- internals -----------------------------------------------------------------------
 
-    def _make_world(self, scenario: Scenario) -> tuple[GridWorld | FlownWorld, SearchParts]:
+    def _make_world(self, scenario: Scenario) -> tuple[World, SearchParts]:
         """Build the world of ``scenario``: on the grid, or flown (a ``[flight]`` section).
 
         On the grid the agents' moves are the decision: no learning from them and the shared map.

@@ -10,8 +10,9 @@ and both apply the scheduled losses by :func:`losses_by_step` (docs/model/timing
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -269,7 +270,47 @@ def run_search(
     """
     world = GridWorld(state, z_prior, params, rng, steps, estimator=estimator, losses=losses,
                       communication=communication, containment=containment)
-    yield world.start()
-    for _ in range(steps):
-        moves, _ = choose(world.context(), world.state, strategy, rng)
-        yield world.step(moves)
+    yield from drive(world, lambda: choose(world.context(), world.state, strategy, rng)[0], steps)
+
+
+class World(Protocol):
+    """What a search world offers its drivers: :class:`GridWorld` and the flown world alike.
+
+    Between steps ``state`` is the team at ``t`` (the losses reaching ``t+1`` applied) and ``z``
+    the map ``z(t)``; :meth:`context` is what the decision of step ``t`` starts from.
+    """
+
+    state: TeamState
+    z: NDArray[np.float64]
+
+    def start(self) -> StepEvent:
+        """Make the start scan at ``t = 0``."""
+        ...
+
+    def context(self) -> DecisionContext:
+        """Return the decision context of step ``t``."""
+        ...
+
+    def step(self, moves: NDArray[np.int64]) -> StepEvent:
+        """Take the moves of the decision of step ``t``: reach ``t+1`` and scan."""
+        ...
+
+    def close(self) -> None:
+        """Release what the world holds (the flown world's aircraft)."""
+        ...
+
+
+def drive(
+    world: World, decide: Callable[[], NDArray[np.int64]], steps: int
+) -> Generator[StepEvent, None, None]:
+    """Run the one search loop: start ``world``, then ``steps`` steps of ``decide()``'s moves.
+
+    Yields the event of every step (step 0 first); the world is closed however the loop ends
+    (done, the caller stops iterating and closes the generator, or an exception).
+    """
+    try:
+        yield world.start()
+        for _ in range(steps):
+            yield world.step(decide())
+    finally:
+        world.close()

@@ -38,6 +38,7 @@ carry on.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from collections.abc import Callable
@@ -59,7 +60,14 @@ from bridge.loop.setup import FlightSetup, flight_setup, vehicle_setups
 from bridge.loop.waypoints import step_orders
 from flight.fleet import Executor, Fleet
 from planner.decision import DecisionContext, build_context
-from planner.simulation import StepEvent, losses_by_step, losses_due, run_search, step_metrics
+from planner.simulation import (
+    StepEvent,
+    drive,
+    losses_by_step,
+    losses_due,
+    run_search,
+    step_metrics,
+)
 from planner.team import TeamState
 from planner.team_step import advance, decide, lose, replace_states
 from planner.uncertainty import scan, total_uncertainty
@@ -262,18 +270,15 @@ def fly_search(
     """
     world = FlownWorld(scenario, steps=steps, workers=workers, executor=executor, log=log,
                        profile=profile, parts=parts)
-    try:
-        start = world.start()
-        if progress is not None:
-            progress(start)
-        for _ in range(world.n_steps):
-            record = world.step(plan(world.state, world.z, world.parts, world.radio, world.t))
+    def decide() -> NDArray[np.int64]:
+        return plan(world.state, world.z, world.parts, world.radio, world.t)
+
+    with contextlib.closing(drive(world, decide, world.n_steps)) as events:
+        for event in events:
             if progress is not None:
-                progress(record)
-            if not record.alive.any():
+                progress(event)
+            if not event.alive.any():
                 break
-    finally:
-        world.close()
     return world.log.record()
 
 
