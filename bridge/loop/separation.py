@@ -56,18 +56,16 @@ def _intervals(pair: NDArray[np.int64], tick: NDArray[np.int64], d3: NDArray[np.
     return np.asarray(order[first], np.int64)
 
 
-def separation_summary(flown: dict[str, NDArray[Any]], min_separation_m: float
-                       ) -> dict[str, Any]:
-    """Build the ``flight.separation`` section of ``summary.json`` (JSON-ready; m, s).
+def _pair_scan(
+    pos: NDArray[np.float64], ia: NDArray[np.int64], ib: NDArray[np.int64], radius: float
+) -> tuple[NDArray[Any], ...]:
+    """Scan every pair ``(ia, ib)`` over time in blocks: closest 3D and horizontal approach.
 
-    Minimum 3D and horizontal separation over all pairs (where and when) and per pair
-    (``"a-b"``), breaches of ``min_separation_m`` and the closest-approach events.
+    Returns each pair's smallest 3D distance and its sample, the same horizontally, and every
+    sample closer than ``radius`` in 3D (pair, sample, distance).
     """
-    radius = ENCOUNTER_FACTOR * min_separation_m
-    ids, times, pos = _positions(flown)
-    n = ids.size
-    ia, ib = np.triu_indices(n, 1)
     p = ia.size
+    times_n = pos.shape[1]
     best3 = np.full(p, np.inf)
     best3_t = np.zeros(p, np.int64)
     besth = np.full(p, np.inf)
@@ -76,7 +74,7 @@ def separation_summary(flown: dict[str, NDArray[Any]], min_separation_m: float
     near_t: list[NDArray[np.int64]] = []
     near_d: list[NDArray[np.float64]] = []
     block = max(1, BLOCK_ELEMENTS // max(p, 1))
-    for t0 in range(0, times.size if p else 0, block):
+    for t0 in range(0, times_n if p else 0, block):
         d = pos[ia, t0:t0 + block] - pos[ib, t0:t0 + block]  # (p, B, 3)
         dh = np.hypot(d[..., 0], d[..., 1])
         d3 = np.hypot(dh, d[..., 2])
@@ -93,6 +91,21 @@ def separation_summary(flown: dict[str, NDArray[Any]], min_separation_m: float
     pair = np.concatenate([np.zeros(0, np.int64), *near_p]).astype(np.int64)
     tick = np.concatenate([np.zeros(0, np.int64), *near_t]).astype(np.int64)
     d3n = np.concatenate([np.zeros(0), *near_d]).astype(np.float64)
+    return best3, best3_t, besth, besth_t, pair, tick, d3n
+
+
+def separation_summary(flown: dict[str, NDArray[Any]], min_separation_m: float
+                       ) -> dict[str, Any]:
+    """Build the ``flight.separation`` section of ``summary.json`` (JSON-ready; m, s).
+
+    Minimum 3D and horizontal separation over all pairs (where and when) and per pair
+    (``"a-b"``), breaches of ``min_separation_m`` and the closest-approach events.
+    """
+    radius = ENCOUNTER_FACTOR * min_separation_m
+    ids, times, pos = _positions(flown)
+    ia, ib = np.triu_indices(ids.size, 1)
+    p = ia.size
+    best3, best3_t, besth, besth_t, pair, tick, d3n = _pair_scan(pos, ia, ib, radius)
     order = np.lexsort((tick, pair))
     pair, tick, d3n = pair[order], tick[order], d3n[order]
     events = _intervals(pair, tick, d3n)
