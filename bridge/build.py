@@ -29,15 +29,15 @@ from numpy.typing import NDArray
 from bridge.config.plugins import PluginError, PluginStrategy, StrategySetup
 from bridge.config.scenario import Scenario
 from bridge.config.strategy_kinds import REGISTRY
-from planner.analysis import reachable_cells
 from planner.communication import Communication
+from planner.distances import reachable_cells
 from planner.estimators import AloneEstimator, OccupancyEstimator, UniformCompetitorEstimator
 from planner.evidential import SensorBPA
 from planner.protocol import ProtocolSettings, TrainStep, train
-from planner.simulation import Loss, SearchParams
 from planner.strategies import PocWeightedStrategy, Strategy
 from planner.targets import DetectionModel, TargetTracker
 from planner.team import TeamState, make_team
+from planner.team_step import Loss, SearchParams
 
 
 @dataclass
@@ -48,7 +48,8 @@ class SearchParts:
     before the start scan; ``steps``: the search's length (``learning.n_eval`` with a protocol);
     ``protocol``: the Sec. 8 phases, None without ``[learning]``; ``rng`` the planner's
     generator and ``sense_rng`` the targets' sensor stream; ``communication`` the
-    ``[communication]`` settings with their own stream (None without the section).
+    ``[communication]`` settings with their own stream (None without the section);
+    ``containment``: the normalised POC map of the metrics' POS column (None without one).
     """
 
     team: TeamState
@@ -63,6 +64,7 @@ class SearchParts:
     rng: np.random.Generator
     sense_rng: np.random.Generator
     communication: Communication | None = None
+    containment: NDArray[np.float64] | None = None
     trained: list[TrainStep] | None = None
 
     def train(self) -> list[TrainStep]:
@@ -106,6 +108,7 @@ def build_search(scenario: Scenario) -> SearchParts:
         rng=rng,
         sense_rng=sense_rng,
         communication=communication,
+        containment=scenario.containment,
     )
 
 

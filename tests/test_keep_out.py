@@ -5,9 +5,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from planner.analysis import StateGraph, constrained_distances, prop3_enumeration, reachable_cells
+from planner.distances import StateGraph, constrained_distances, reachable_cells
 from planner.estimators import UniformCompetitorEstimator
-from planner.simulation import SearchParams, run_search
+from planner.lawnmower import SweepTour
+from planner.prop3 import prop3_enumeration
+from planner.simulation import run_search
 from planner.strategies import (
     CooperativeStrategy,
     GreedyStrategy,
@@ -15,8 +17,8 @@ from planner.strategies import (
     PocWeightedStrategy,
     RandomStrategy,
 )
-from planner.sweep import SweepTour
 from planner.team import make_team
+from planner.team_step import SearchParams
 from planner.uncertainty import initial_map
 from planner.viability import Area
 

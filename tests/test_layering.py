@@ -14,21 +14,24 @@ PACKAGES = ("planner", "flight", "bridge")
 FORBIDDEN = {"planner": {"flight", "bridge"}, "flight": {"planner", "bridge"}}
 BRIDGE_ROOMS: dict[str, frozenset[str]] = {
     "frames": frozenset(),
+    "process": frozenset(),
     "config": frozenset(),
-    "outputs": frozenset({"frames", "config"}),
     "build": frozenset({"config"}),
-    "loop": frozenset({"frames", "config", "outputs", "build"}),
+    "loop": frozenset({"frames", "config", "build"}),
+    "outputs": frozenset({"frames", "process", "config", "build", "loop"}),
     "validation": frozenset({"frames", "config", "build", "loop"}),
     "env": frozenset({"config", "build", "loop"}),
-    "views": frozenset({"frames", "outputs"}),
-    "runners": frozenset({"config", "outputs", "build", "loop", "views"}),
-    "studies": frozenset({"config", "outputs", "build", "loop", "validation", "runners"}),
-    "cli": frozenset({"config", "outputs", "build", "loop", "validation", "views", "runners",
-                      "studies"}),
+    "views": frozenset({"frames", "outputs", "loop"}),
+    "runners": frozenset({"process", "config", "outputs", "build", "loop", "views"}),
+    "studies": frozenset({"process", "config", "outputs", "build", "loop", "validation",
+                          "runners"}),
+    "cli": frozenset({"process", "config", "outputs", "build", "loop", "validation", "views",
+                      "runners", "studies"}),
 }
 """bridge's rooms (subpackages, or modules such as ``bridge/frames.py``), each with the other rooms
-its modules may import (a room's own modules and planner/ and flight/ always). A new room is one
-line here; the rooms must form no cycle (:func:`test_bridge_rooms_form_no_cycle`)."""
+its modules may import (a room's own modules and planner/ and flight/ always). The loop computes
+and outputs write what it computed, so outputs sit above the loop. A new room is one line here;
+the rooms must form no cycle (:func:`test_bridge_rooms_form_no_cycle`)."""
 
 
 def module_name(path: Path) -> str:

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from bridge.cli.main import main
-from bridge.outputs.claim import LOCK_NAME
+from bridge.outputs.folder_lock import LOCK_NAME
 from bridge.outputs.run_folder import read_metrics, read_paths
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,12 +49,12 @@ import planner.simulation as simulation
 import bridge.runners.grid as grid
 
 step_s, plot_s = float(sys.argv[1]), float(sys.argv[2])
-team_step, plot_run = simulation.team_step, grid.plot_run
+world_step, plot_run = simulation.GridWorld.step, grid.plot_run
 
 
 def slow_step(*args, **kwargs):
     time.sleep(step_s)
-    return team_step(*args, **kwargs)
+    return world_step(*args, **kwargs)
 
 
 def slow_plot(path):
@@ -62,7 +62,7 @@ def slow_plot(path):
     plot_run(path)
 
 
-simulation.team_step, grid.plot_run = slow_step, slow_plot
+simulation.GridWorld.step, grid.plot_run = slow_step, slow_plot
 from bridge.cli.main import main
 
 sys.exit(main(sys.argv[3:]))
@@ -356,7 +356,7 @@ def test_a_stop_whose_interrupt_was_swallowed_still_stops_at_the_next_step(
     tmp_path: Path,
 ) -> None:
     from bridge.config.scenario import load_scenario
-    from bridge.outputs.signals import StopHandler
+    from bridge.process import StopHandler
     from bridge.runners.grid import run_grid
 
     scenario, out = load_scenario(_scenario(tmp_path, steps=20)), tmp_path / "run"

@@ -5,12 +5,12 @@ runs (heavy modules imported inside, so ``--help`` stays fast). To add a command
 module and append its ``COMMAND`` to :data:`COMMANDS`.
 
 Errors reach the user as one line on stderr, never a traceback: a
-:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that cannot
-be used, :class:`~bridge.outputs.claim.OutputFolderError`) prints ``error: <message>`` and exits
-2; a run that fails part way (:class:`~bridge.cli.commands.run.RunFailed`) prints ``error:
-<what failed> (<where the finished steps are>)`` and exits 1, its run folder's
+:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that
+cannot be used, :class:`~bridge.outputs.folder_lock.OutputFolderError`) prints ``error:
+<message>`` and exits 2; a run that fails part way (:class:`~bridge.cli.commands.run.RunFailed`)
+prints ``error: <what failed> (<where the finished steps are>)`` and exits 1, its run folder's
 ``summary.json`` keeping ``"status": "failed"`` and the error text; Ctrl-C exits 130 and
-SIGTERM 143, both keeping the finished steps (:class:`~bridge.outputs.signals.StopHandler`);
+SIGTERM 143, both keeping the finished steps (:class:`~bridge.process.StopHandler`);
 any other exception (a bug) prints ``error: <type>: <message>`` and exits 1. ``--debug`` or
 ``UAVSEARCH_DEBUG=1`` re-raises instead, with the full traceback.
 """
@@ -94,7 +94,7 @@ def debugging(args: argparse.Namespace) -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``uavsearch`` console script; return the exit status."""
-    from bridge.outputs.signals import StopHandler
+    from bridge.process import StopHandler
 
     args = build_parser().parse_args(argv)
     stop = StopHandler()  # SIGTERM stops as Ctrl-C does; a second signal cannot cut it short

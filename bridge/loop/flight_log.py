@@ -1,9 +1,9 @@
 """The record of a flown run as it is flown: each finished step committed whole, summaries.
 
 :func:`bridge.loop.closed_loop.fly_search` fills a :class:`FlightLog` step by step (one
-:class:`StepFlown` per step, gathered while the step's results come in), so a caller holding the
+:class:`StepTracks` per step, gathered while the step's results come in), so a caller holding the
 log keeps the finished steps when a flight is interrupted or fails; :meth:`FlightLog.record`
-builds the :class:`~bridge.outputs.flight_records.FlightRecord`
+builds the :class:`~bridge.loop.flight_record.FlightRecord`
 with the summary figures (fallbacks by
 kind, realised envelope maxima, cross-track percentiles, timing).
 """
@@ -14,7 +14,7 @@ import math
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -22,10 +22,10 @@ from numpy.typing import NDArray
 
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
+from bridge.loop.flight_record import FlightRecord, LossRecord, TrackBuffer
 from bridge.loop.setup import FlightSetup
-from bridge.outputs.flight_records import FlightRecord, LossRecord, TrackBuffer
 from flight.vehicle import StepResult
-from planner.communication import CommStats
+from planner.simulation import StepEvent
 from planner.team import TeamState
 from planner.uncertainty import total_uncertainty
 
@@ -101,35 +101,15 @@ def _cross_track_summary(reports: list[dict[str, float]]) -> dict[str, float]:
     return out
 
 
-@dataclass(frozen=True)
-class StepEvent:
-    """The map and team after a step, for callers writing rows as the run goes.
-
-    ``step``: ``t+1`` (0: the start); ``z``: (lx, ly) map after the step's scans; ``certainty``;
-    ``x, y, o``: (n,) the flown cells and headings (the state the next decision starts from);
-    ``alive``: (n,); ``counts``: (lx, ly) the step's scans (targets are sensed from them);
-    ``comms``: the step's communication measures (``communication.csv``).
-    """
-
-    step: int
-    z: NDArray[np.float64]
-    certainty: float
-    x: NDArray[np.int64]
-    y: NDArray[np.int64]
-    o: NDArray[np.int64]
-    alive: NDArray[np.bool_]
-    counts: NDArray[np.int64]
-    comms: CommStats | None = field(default=None, kw_only=True)
-
-
-@dataclass(frozen=True)
-class FlownStep(StepEvent):
+@dataclass(frozen=True, kw_only=True)
+class FlownStepRecord(StepEvent):
     """One finished flown step, the loop's record of it: scheduled, flown, scanned, adhered.
 
+    The :class:`~planner.simulation.StepEvent` of the step (``x, y, o``: the flown cells and
+    headings; ``rewards``: each vehicle's share of what its flown scans removed, Eq. 7) with
     ``scheduled``: the team at ``t+1`` as planned; ``visit`` / ``in_box`` / ``off_plan``: (n,)
     scheduled cell flown, inside its waypoint box, re-planned from the flown state;
-    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures;
-    ``rewards``: (n,) each vehicle's share of the uncertainty its flown scans removed (Eq. 7).
+    ``ordered``: (n,) vehicles ordered to fly the step; ``flown``: its tracks and solver figures.
     """
 
     scheduled: TeamState
@@ -137,11 +117,10 @@ class FlownStep(StepEvent):
     in_box: NDArray[np.bool_]
     off_plan: NDArray[np.bool_]
     ordered: NDArray[np.bool_]
-    flown: StepFlown
-    rewards: NDArray[np.float64]
+    flown: StepTracks
 
 
-class StepFlown:
+class StepTracks:
     """What the aircraft flew in one step, gathered before the step is committed to the log."""
 
     def __init__(self, frame: GridFrame, n: int) -> None:
@@ -218,7 +197,7 @@ class FlightLog:
         self.steps = 0
         self.started = True
 
-    def add(self, step: FlownStep) -> None:
+    def add(self, step: FlownStepRecord) -> None:
         """Commit a finished step (``step.step - 1 -> step.step``); it counts once this returns."""
         t1, sched, flown = step.step, step.scheduled, step.flown
         self.z.append(step.z.copy())

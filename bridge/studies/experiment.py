@@ -76,7 +76,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.outputs.atomic import write_text
-from bridge.outputs.claim import claim_folder
+from bridge.outputs.folder_lock import claim_folder
 from bridge.studies.dispatch import Progress, dispatch, no_progress
 from bridge.studies.experiment_spec import ExperimentSpec, RunSpec, expand, load_experiment
 from bridge.studies.run_store import RUNS_DIR, SUMMARY, failed_runs, finished

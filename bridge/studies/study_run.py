@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
 from bridge.outputs.communication import CommLog
-from bridge.outputs.signals import raise_if_stopping
+from bridge.process import raise_if_stopping
 from bridge.studies.experiment_spec import RunSpec
 from bridge.studies.run_store import read_summary, run_folders, store_run
 from bridge.studies.status import ALL_LOST, ERROR_FILE, FAILED, REFUSED

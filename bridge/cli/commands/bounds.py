@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print Eq. 11 (lower) and Eq. 18 (upper) search-time bounds of a scenario as JSON."""
-    from planner.analysis import scans_to_full_search, search_time_bounds
+    from planner.search_time import scans_to_full_search, search_time_bounds
 
     scenario = load_scenario(args.scenario)
     eta, c = scenario.sensor.eta, scenario.sensor.C

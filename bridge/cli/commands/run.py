@@ -16,7 +16,7 @@ from bridge.cli.commands.command import Command
 from bridge.cli.exits import stopped_status
 from bridge.cli.messages import place_lines, result_lines, stopped_line
 from bridge.config.scenario import Scenario, ScenarioError, load_scenario
-from bridge.outputs.claim import Claim
+from bridge.outputs.folder_lock import Claim
 
 
 class RunFailed(Exception):
@@ -104,8 +104,8 @@ def _worker_count(text: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run a scenario (flown when it has ``[flight]``), write its run folder, say where."""
-    from bridge.outputs.claim import claim_folder
-    from bridge.outputs.signals import stop_signal
+    from bridge.outputs.folder_lock import claim_folder
+    from bridge.process import stop_signal
     from bridge.runners.grid import default_run_dir, run_grid
 
     if args.address is not None and args.executor != "ray":
@@ -145,8 +145,8 @@ def run(args: argparse.Namespace) -> int:
 def run_flown(args: argparse.Namespace, scenario: Scenario, claim: Claim) -> int:
     """Fly a scenario that has ``[flight]`` into the claimed run folder; print what it wrote."""
     from bridge.loop.preflight import preflight
-    from bridge.outputs.flight_records import FLIGHT_FILES
-    from bridge.outputs.signals import stop_signal
+    from bridge.outputs.flight_files import FLIGHT_FILES
+    from bridge.process import stop_signal
     from bridge.runners.flown import run_flight
 
     out = claim.path

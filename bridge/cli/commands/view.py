@@ -35,7 +35,7 @@ def has_display() -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Check a run's recording reads, then open it in the viewer (or say how); 1 if it fails."""
-    from bridge.outputs.flight_records import FLIGHT_FILES
+    from bridge.outputs.flight_files import FLIGHT_FILES
     from bridge.views.recording import check_recording
 
     path = Path(args.run_dir)
