@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from bridge.build import SearchParts, StrategySetup, build_search
-from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import InputError, Scenario, load_scenario
 from bridge.loop.closed_loop import FlownWorld
 from bridge.loop.preflight import FlightProfile, preflight
 from planner.certainty import reaches
@@ -147,13 +147,13 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
         target: float | None = DEFAULT_TARGET,
     ) -> None:
         if scenario.strategy.plan_ahead != 1:
-            raise ScenarioError(f"{scenario.name}: strategy.plan_ahead = "
+            raise InputError(f"{scenario.name}: strategy.plan_ahead = "
                                 f"{scenario.strategy.plan_ahead}: expected 1 (the env's timing "
                                 "is q = 1)")
         if window < 1 or window % 2 == 0:
-            raise ScenarioError(f"window = {window}: expected an odd number of cells >= 1")
+            raise InputError(f"window = {window}: expected an odd number of cells >= 1")
         if target is not None and not 0.0 < target <= 1.0:
-            raise ScenarioError(f"target = {target}: expected a certainty in (0, 1] or None")
+            raise InputError(f"target = {target}: expected a certainty in (0, 1] or None")
         self.scenario = scenario
         self.window = window
         self.target = target
@@ -358,7 +358,7 @@ def parallel_env(scenario: Scenario | str | Path, **overrides: Any) -> SearchEnv
         loaded = scenario.with_overrides(seed=seed, steps=steps)
     unknown = set(overrides) - {"window", "target"}
     if unknown:
-        raise ScenarioError(f"parallel_env: unknown override(s) {sorted(unknown)}; accepted: "
+        raise InputError(f"parallel_env: unknown override(s) {sorted(unknown)}; accepted: "
                             "seed, steps, window, target")
     return SearchEnv(loaded, **overrides)
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bridge.cli.main import main
-from bridge.config.scenario import ScenarioError
+from bridge.config.scenario import InputError
 from bridge.studies.benchmark import run_benchmark
 
 TINY = """
@@ -68,7 +68,7 @@ def test_benchmark_writes_the_table_and_resumes(suite: Path, tmp_path: Path,
 
 
 def test_unknown_strategy_is_refused(suite: Path, tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="--strategies gredy"):
+    with pytest.raises(InputError, match="--strategies gredy"):
         run_benchmark(suite=suite, strategies=["gredy"], seeds=1, out=tmp_path / "b")
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import InputError, Scenario, load_scenario
 from bridge.loop.closed_loop import fly_search, grid_only_certainty
 from bridge.loop.flight_log import _reason_kind
 from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
@@ -246,7 +246,7 @@ def test_bad_flight_sections_are_refused_naming_the_field(
         text += extra + "\n"
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
-    with pytest.raises(ScenarioError) as err:  # refused when read, or else before flight
+    with pytest.raises(InputError) as err:  # refused when read, or else before flight
         preflight(load_scenario(path))
     assert field in str(err.value) and accepted in str(err.value), str(err.value)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bridge.build import build_search
-from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import InputError, load_scenario, scenario_from_dict
 from planner.communication import Communication, CommunicationSettings, GroundStation
 from planner.decision import build_context
 from planner.knowledge import TeamKnowledge, disagreement
@@ -177,7 +177,7 @@ def test_station_needs_range_and_relay() -> None:
 def test_bad_communication_is_refused_in_one_line(comm: dict, field: str) -> None:
     data = load_scenario(SCENARIOS / "paper-greedy.toml").model_dump(mode="json")
     data["communication"] = comm
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         scenario_from_dict(data, source="x")
     message = str(err.value)
     assert "\n" not in message and field in message
@@ -186,7 +186,7 @@ def test_bad_communication_is_refused_in_one_line(comm: dict, field: str) -> Non
 def test_flown_scenario_takes_its_range_in_metres() -> None:
     data = load_scenario(SCENARIOS / "quickstart.toml").model_dump(mode="json")
     data["communication"] = {"range_cells": 3}
-    with pytest.raises(ScenarioError, match=r"communication\.range_cells"):
+    with pytest.raises(InputError, match=r"communication\.range_cells"):
         scenario_from_dict(data, source="x", base_dir=SCENARIOS)
     for accepted in ({}, {"range_m": 900}, {"range_cells": "unlimited", "loss": 0.2}):
         data["communication"] = accepted

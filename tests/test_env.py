@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.env import parallel_env, strategy_actions
 from bridge.runners.grid import run_grid
 
@@ -128,10 +128,10 @@ def test_reaching_the_target_terminates_everyone(tmp_path: Path) -> None:
 
 
 def test_bad_overrides_are_refused(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="unknown override"):
+    with pytest.raises(InputError, match="unknown override"):
         parallel_env(tiny(tmp_path), windw=3)
     data = {"name": "q2", "steps": 5, "area": {"lx": 5, "ly": 5}, "sensor": {"eta": 0.5, "C": 0.02},
             "team": {"count": 2, "layout": "south-edge"},
             "strategy": {"kind": "greedy", "plan_ahead": 2}}
-    with pytest.raises(ScenarioError, match="plan_ahead"):
+    with pytest.raises(InputError, match="plan_ahead"):
         parallel_env(scenario_from_dict(data))

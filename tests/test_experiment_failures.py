@@ -154,7 +154,7 @@ def test_a_transient_failure_is_retried_and_then_complete(
     path = experiment(tmp_path / "exp", {"greedy": "", "flaky": BROKEN % policy}, workers=1)
     out = run_experiment(path, out=tmp_path / "out")
     failed = summary(out, "tiny-flaky-s0")
-    assert failed["status"] == "failed" and failed["error_type"] == "ScenarioError"
+    assert failed["status"] == "failed" and failed["error_type"] == "InputError"
     assert f"ModuleNotFoundError: No module named '{FLAKY_MODULE}'" in failed["error"]
     assert [r["status"] for r in rows(out / "runs.csv")] == ["complete"] * 2 + ["failed"] * 2
     policy_module(tmp_path, monkeypatch, FLAKY_MODULE,  # the module is importable now

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from bridge.cli.main import main
-from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.loop.preflight import preflight
 from bridge.validation.turn_geometry import check_scenario
 from flight.envelope import envelope_for
@@ -62,7 +62,7 @@ def test_cells_are_sized_for_the_planning_bank_not_the_usable_one() -> None:
     assert check.min_cell_m == pytest.approx(need, rel=1e-6) and check.flyable
     # A cell the full usable bank would fly but the planned bank would not is refused.
     between = math.ceil(smallest_cell(v, bank)) + 10
-    with pytest.raises(ScenarioError, match=rf"flight.cell_size_m = {between}: expected at least "
+    with pytest.raises(InputError, match=rf"flight.cell_size_m = {between}: expected at least "
                        rf"{math.ceil(need - 1e-6)} m") as err:
         preflight(scenario_from_dict(_data(airspeed_mps=v, bank_limit_deg=20.0,
                                            cell_size_m=between)))
@@ -177,7 +177,7 @@ def _layer_answer(**flight: Any) -> str:
     """Run the pre-flight step on the quickstart with ``flight`` keys; "ok" or its message."""
     try:
         preflight(scenario_from_dict(_data(**flight)))
-    except ScenarioError as err:
+    except InputError as err:
         return str(err)
     return "ok"
 

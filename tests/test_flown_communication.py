@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import InputError, Scenario, load_scenario
 from bridge.frames import GridFrame
 from bridge.loop.closed_loop import fly_search
 from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
@@ -103,7 +103,7 @@ def test_links_are_slant_ranges_and_the_station_is_on_the_ground() -> None:
 def _refusal(tmp_path: Path, text: str) -> str:
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_scenario(path)
     message = str(err.value)
     assert "\n" not in message

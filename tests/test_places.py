@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bridge.config.places import read_polygon
-from bridge.config.scenario import ScenarioError, load_scenario
+from bridge.config.scenario import InputError, load_scenario
 from bridge.frames import GridFrame
 from bridge.runners.grid import run_grid
 from planner.viability import Area
@@ -148,14 +148,14 @@ def test_bad_places_are_refused_in_one_line_naming_the_field(tmp_path, area, fil
         geojson(tmp_path, name, rings)
     np.savetxt(tmp_path / "neg.csv", -np.ones((4, 4)), delimiter=",")
     np.savetxt(tmp_path / "zero.csv", np.zeros((4, 4)), delimiter=",")
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_scenario(write_scenario(tmp_path, area))
     message = str(err.value)
     assert "\n" not in message and f" {field}" in message, message
 
 
 def test_poc_weighting_needs_a_poc_map(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match=r"strategy\.weight"):
+    with pytest.raises(InputError, match=r"strategy\.weight"):
         load_scenario(write_scenario(tmp_path, "lx = 4\nly = 4", 'weight = "poc"'))
 
 
@@ -202,7 +202,7 @@ def test_a_poc_file_of_the_wrong_kind_is_refused_in_one_line(
 
     _write_poc_files(tmp_path)
     path = write_scenario(tmp_path, area)
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_scenario(path)
     message = str(err.value)
     assert "\n" not in message and " area.poc = " in message and expected in message, message
@@ -216,7 +216,7 @@ def test_a_keep_out_over_a_layouts_starts_is_named(tmp_path: Path) -> None:
     south = '[[8.49, 47.399], [8.53, 47.399], [8.53, 47.4015], [8.49, 47.4015]]'
     path = write_scenario(tmp_path, POLY + f"keep_out = [{{ ring = {south} }}]",
                           team='count = 3\nlayout = "south-edge"')
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         load_scenario(path)
     message = str(err.value)
     assert "\n" not in message and " team.layout (south-edge)[0] = " in message, message

@@ -11,7 +11,7 @@ import pytest
 
 from bridge.build import PluginError, build_search
 from bridge.cli.main import main
-from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.studies.experiment import run_experiment
 from planner.simulation import run_search
 
@@ -80,7 +80,7 @@ def test_plugin_runs_in_an_experiment(tmp_path: Path) -> None:
 ])
 def test_plugin_build_errors_are_one_line(plugin: str, settings: dict, needle: str) -> None:
     data = scenario({"kind": "plugin", "plugin": plugin, "settings": settings})
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         build_search(scenario_from_dict(data))
     text = str(err.value)
     assert "\n" not in text and plugin in text and needle in text
@@ -102,9 +102,9 @@ def test_plugin_faults_while_deciding_name_it(monkeypatch: pytest.MonkeyPatch) -
 
 
 def test_plugin_settings_refused_without_plugin_kind() -> None:
-    with pytest.raises(ScenarioError, match=r"strategy\.plugin"):
+    with pytest.raises(InputError, match=r"strategy\.plugin"):
         scenario_from_dict(scenario({"kind": "plugin"}))
-    with pytest.raises(ScenarioError, match=r"strategy\.settings"):
+    with pytest.raises(InputError, match=r"strategy\.settings"):
         scenario_from_dict(scenario({"kind": "greedy", "settings": {"a": 1}}))
 
 
@@ -147,7 +147,7 @@ def test_installed_plugin_errors_are_one_line(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, plugin: str, needle: str
 ) -> None:
     installed(tmp_path, monkeypatch, {"straight-bias": EXAMPLE, "broken": "no_such_module_xyz:F"})
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         build_search(scenario_from_dict(scenario({"kind": "plugin", "plugin": plugin})))
     text = str(err.value)
     assert "\n" not in text and text.startswith(f"strategy.plugin = {plugin!r}: ")
@@ -168,7 +168,7 @@ def test_an_import_path_that_is_no_strategy_class_is_refused_uncalled(
     monkeypatch.setattr(builtins, "eval", lambda *a, **k: calls.append(a))
     monkeypatch.setattr(subprocess.Popen, "__init__", lambda *a, **k: calls.append(a))
     data = scenario({"kind": "plugin", "plugin": plugin, "settings": {"command": "true"}})
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         build_search(scenario_from_dict(data))
     text = str(err.value)
     assert "\n" not in text and text.startswith(f"strategy.plugin = {plugin!r}: ")

@@ -12,7 +12,7 @@ from typing import Any, get_args
 import numpy as np
 import pytest
 
-from bridge.config.scenario import LayoutName, ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import InputError, LayoutName, load_scenario, scenario_from_dict
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -189,7 +189,7 @@ BAD: list[tuple[str, Callable[[dict[str, Any]], object], str, str]] = [
 def test_bad_input_is_refused_in_one_line_naming_the_field(
     change: Callable[[dict[str, Any]], object], field: str, accepted: str
 ) -> None:
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         scenario_from_dict(_with(change), source="bad.toml")
     message = str(info.value)
     assert "\n" not in message
@@ -199,7 +199,7 @@ def test_bad_input_is_refused_in_one_line_naming_the_field(
 
 
 def test_message_shows_the_value_given() -> None:
-    with pytest.raises(ScenarioError, match=r"sensor\.eta = 1\.5: expected a number in \(0, 1\]"):
+    with pytest.raises(InputError, match=r"sensor\.eta = 1\.5: expected a number in \(0, 1\]"):
         scenario_from_dict(_with(lambda d: d["sensor"].update(eta=1.5)))
 
 
@@ -271,20 +271,20 @@ def test_mask_file_is_read_like_a_map(tmp_path: Path, suffix: str) -> None:
 def test_mask_of_wrong_shape_is_refused(tmp_path: Path) -> None:
     np.savetxt(tmp_path / "m.csv", np.zeros((12, 8)), fmt="%d", delimiter=",")
     data = _with(lambda d: d["area"].update(prior_mask="m.csv"))
-    with pytest.raises(ScenarioError, match=r"area\.prior_mask .*shape \(ly, lx\) = \(8, 12\)"):
+    with pytest.raises(InputError, match=r"area\.prior_mask .*shape \(ly, lx\) = \(8, 12\)"):
         scenario_from_dict(data, base_dir=tmp_path)
 
 
 def test_file_problems_are_scenario_errors(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="no such scenario file"):
+    with pytest.raises(InputError, match="no such scenario file"):
         load_scenario(tmp_path / "missing.toml")
     (tmp_path / "broken.toml").write_text("steps = = 3\n")
-    with pytest.raises(ScenarioError, match="not valid TOML"):
+    with pytest.raises(InputError, match="not valid TOML"):
         load_scenario(tmp_path / "broken.toml")
     (tmp_path / "binary.toml").write_bytes(b"\xff\xfe steps = 3\n")
-    with pytest.raises(ScenarioError, match=r"not a text file .*expected a TOML or JSON"):
+    with pytest.raises(InputError, match=r"not a text file .*expected a TOML or JSON"):
         load_scenario(tmp_path / "binary.toml")
-    with pytest.raises(ScenarioError, match=r"expected a regular file .* is a folder"):
+    with pytest.raises(InputError, match=r"expected a regular file .* is a folder"):
         load_scenario(tmp_path)
 
 
@@ -325,7 +325,7 @@ def test_first_queue_of_plan_ahead_must_stay_viable() -> None:
     # heading north, from which every move leaves area-plus-margin.
     data = _with(_starts({"x": 5, "y": 6, "heading": "N"}))
     data["strategy"]["plan_ahead"] = 2
-    with pytest.raises(ScenarioError, match=r"team\.first_move = \"f\": .*first queue of 2"):
+    with pytest.raises(InputError, match=r"team\.first_move = \"f\": .*first queue of 2"):
         scenario_from_dict(data)
     data["team"]["first_move"] = "r"
     from bridge.build import build_team
@@ -377,7 +377,7 @@ def test_with_learning_the_search_is_steps_long_and_n_eval_may_only_repeat_it(
     agreeing = _with(lambda d: d.update(steps=5, learning={"mode": "cl", "n_eval": 5}))
     assert scenario_from_dict(agreeing).learning.n_eval == 5  # type: ignore[union-attr]
     clash = _with(lambda d: d.update(steps=5, learning={"mode": "cl", "n_eval": 40}))
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(InputError) as info:
         scenario_from_dict(clash, source="s")
     assert str(info.value) == (
         "s: learning.n_eval = 40: expected steps (5), the search's length, or no "

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from bridge.config.scenario import ScenarioError, load_scenario
+from bridge.config.scenario import InputError, load_scenario
 from bridge.loop import separation
 from bridge.loop.preflight import preflight
 from bridge.loop.separation import separation_summary
@@ -88,7 +88,7 @@ def test_layers_closer_than_the_minimum_separation_are_refused(tmp_path: Path) -
     text = (Path(__file__).resolve().parents[1] / "scenarios/quickstart.toml").read_text()
     path = tmp_path / "close.toml"
     path.write_text(text.replace("layer_spacing_m = 30.0", "layer_spacing_m = 20.0"))
-    with pytest.raises(ScenarioError, match=r"flight.layer_spacing_m = 20.0: expected at least 30"):
+    with pytest.raises(InputError, match=r"flight.layer_spacing_m = 20.0: expected at least 30"):
         preflight(load_scenario(path))
     path.write_text(text.replace("layer_spacing_m = 30.0",
                                  "layer_spacing_m = 20.0\nmin_separation_m = 15.0"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from bridge.build import build_search, strategy_label
-from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.config.strategy_kinds import (
     BENCHMARK_STRATEGIES,
     REGISTRY,
@@ -26,7 +26,7 @@ def scenario(strategy: dict) -> dict:
 def test_the_schema_names_the_registry_kinds() -> None:
     assert STRATEGY_KINDS == ("greedy", "cooperative", "random", "lawnmower", "claims",
                               "sequential", "plugin")
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         scenario_from_dict(scenario({"kind": "smart"}))
     assert str(err.value) == ('scenario: strategy.kind = "smart": expected one of: "greedy", '
                               '"cooperative", "random", "lawnmower", "claims", "sequential", '
@@ -63,5 +63,5 @@ def test_one_registry_entry_adds_a_strategy(monkeypatch: pytest.MonkeyPatch) -> 
                                                 parts.params, parts.rng, parts.steps)]
 
     assert certainty(eager) == certainty(scenario_from_dict(scenario({"kind": "greedy"})))
-    with pytest.raises(ScenarioError, match="no depth unless kind"):
+    with pytest.raises(InputError, match="no depth unless kind"):
         scenario_from_dict(scenario({"kind": "eager", "depth": 2}))

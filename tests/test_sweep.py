@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from bridge.cli.main import main
-from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import InputError, load_scenario, scenario_from_dict
 from bridge.config.sweep_width import camera_width, eta_of_sweep
 from bridge.runners.grid import run_grid
 
@@ -129,7 +129,7 @@ def test_bad_sensors_are_refused_in_one_line(
 ) -> None:
     data = with_sensor(name, sensor, **flight)
     path = SCENARIOS / f"{name}.toml"
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         scenario_from_dict(data, source=str(path), base_dir=SCENARIOS)
     line = str(err.value)
     assert "\n" not in line and re.search(expected, line), line

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from bridge.config.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import InputError, Scenario, load_scenario, scenario_from_dict
 from bridge.loop.closed_loop import fly_search
 from bridge.loop.preflight import preflight
 from flight.envelope import Envelope
@@ -173,7 +173,7 @@ def test_winds_the_aircraft_cannot_keep_the_schedule_in_are_refused(
         "sensor": {"eta": 0.5, "C": 0.02}, "team": {"count": 2, "layout": "south-edge"},
         "strategy": {"kind": "greedy"}, "flight": {"cell_size_m": 420.0} | flight,
     }
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(InputError) as err:
         preflight(scenario_from_dict(data))
     assert expected in str(err.value), str(err.value)
     assert "\n" not in str(err.value).strip()

@@ -5,7 +5,7 @@ runs (heavy modules imported inside, so ``--help`` stays fast). To add a command
 module and append its ``COMMAND`` to :data:`COMMANDS`.
 
 Errors reach the user as one line on stderr, never a traceback: a
-:class:`~bridge.config.errors.ScenarioError` (bad input, including an output folder that
+:class:`~bridge.config.errors.InputError` (bad input, including an output folder that
 cannot be used, :class:`~bridge.outputs.folder_lock.OutputFolderError`) prints ``error:
 <message>`` and exits 2; a run that fails part way (:class:`~bridge.cli.commands.run.RunFailed`)
 prints ``error: <what failed> (<where the finished steps are>)`` and exits 1, its run folder's
@@ -27,7 +27,7 @@ from bridge.cli.commands import benchmark, bounds, experiment, export, run, vali
 from bridge.cli.commands.command import Command
 from bridge.cli.commands.run import RunFailed
 from bridge.cli.exits import EXIT_FAILED, EXIT_USAGE, stopped_status
-from bridge.config.scenario import ScenarioError
+from bridge.config.scenario import InputError
 
 DEBUG_ENV = "UAVSEARCH_DEBUG"
 """Environment variable that, set to anything but ``""`` or ``0``, shows errors' tracebacks."""
@@ -112,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as err:
         if debugging(args):
             raise
-        if isinstance(err, ScenarioError):
+        if isinstance(err, InputError):
             print(f"error: {err}", file=sys.stderr)
             return EXIT_USAGE
         if isinstance(err, RunFailed):

@@ -11,8 +11,12 @@ from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
 
-class ScenarioError(ValueError):
-    """A scenario the schema refuses; one-line message naming field, value and what is accepted."""
+class InputError(ValueError):
+    """Bad input, refused in one line naming the field or argument, the value and what is accepted.
+
+    Raised for every input a user gives: scenario files, command-line arguments, output folders,
+    plug-ins and area files; the CLI prints it and exits 2.
+    """
 
 
 class FieldProblem(ValueError):

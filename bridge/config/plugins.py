@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.errors import ScenarioError
+from bridge.config.errors import InputError
 from planner.decision import DecisionContext
 from planner.strategies import Strategy
 from planner.team import TeamState
@@ -95,7 +95,7 @@ def _one_line(err: BaseException) -> str:
 def build_plugin(name: str, setup: StrategySetup, settings: dict[str, Any]) -> PluginStrategy:
     """Find the factory ``name`` names, check it, and build it with ``settings``.
 
-    Raises :class:`ScenarioError` (one line naming ``strategy.plugin``) when it cannot be found
+    Raises :class:`InputError` (one line naming ``strategy.plugin``) when it cannot be found
     or imported, is not a strategy factory, refuses the settings, or returns no ``decide``.
     """
     where = f"strategy.plugin = {name!r}"
@@ -103,10 +103,10 @@ def build_plugin(name: str, setup: StrategySetup, settings: dict[str, Any]) -> P
     try:
         inner = factory(setup, **settings)
     except Exception as err:
-        raise ScenarioError(f"{where}: building it with strategy.settings = {settings} failed "
+        raise InputError(f"{where}: building it with strategy.settings = {settings} failed "
                             f"({type(err).__name__}: {_one_line(err)})") from None
     if not callable(getattr(inner, "decide", None)):
-        raise ScenarioError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
+        raise InputError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
                             "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
     return PluginStrategy(name, inner)
 
@@ -118,15 +118,15 @@ def _factory(name: str, where: str) -> tuple[Any, str]:
         try:
             module = importlib.import_module(module_name)
         except Exception as err:
-            raise ScenarioError(f"{where}: cannot import {module_name} "
+            raise InputError(f"{where}: cannot import {module_name} "
                                 f"({type(err).__name__}: {_one_line(err)})") from None
         factory = getattr(module, attr, None)
         if not callable(factory):
-            raise ScenarioError(f"{where}: {module_name} has no callable {attr}")
+            raise InputError(f"{where}: {module_name} has no callable {attr}")
     else:
         attr, factory = name, _installed(name, where)
     if not (inspect.isclass(factory) and callable(getattr(factory, "decide", None))):
-        raise ScenarioError(
+        raise InputError(
             f"{where}: {attr} is {type(factory).__name__}, not a strategy factory (expected a "
             "class with a decide(ctx, state, rng) method, planner.strategies.Strategy)")
     return factory, attr
@@ -137,14 +137,14 @@ def _installed(name: str, where: str) -> Any:
     found = entry_points(group=ENTRY_POINT_GROUP).select(name=name)
     if not found:
         known = ", ".join(sorted(installed_plugins())) or "none"
-        raise ScenarioError(f"{where}: no installed strategy plug-in of that name (entry points "
+        raise InputError(f"{where}: no installed strategy plug-in of that name (entry points "
                             f"of group {ENTRY_POINT_GROUP}: {known}), nor a "
                             '"package.module:Factory"')
     point = next(iter(found))
     try:
         return point.load()
     except Exception as err:
-        raise ScenarioError(f"{where}: cannot load {point.value} "
+        raise InputError(f"{where}: cannot load {point.value} "
                             f"({type(err).__name__}: {_one_line(err)})") from None
 
 

@@ -4,7 +4,7 @@ A scenario file is TOML (or the JSON a run folder writes as ``scenario.resolved.
 top-level ``name``, ``description``, ``seed``, ``steps`` and the sections ``[area]``,
 ``[sensor]``, ``[team]``, ``[strategy]``, ``[[losses]]``, ``[targets]``, ``[flight]``,
 ``[learning]`` and ``[communication]``. Every key is checked when the file is read; a bad
-file raises :class:`ScenarioError` whose message is one line naming the field path, the
+file raises :class:`InputError` whose message is one line naming the field path, the
 value given and what is accepted. What follows from the file alone is a property of the
 validated model: the planner's ``Area`` (:attr:`Scenario.grid`), the start states, the a priori
 map, the POC map, the first moves and the loss schedule. The search itself (team, strategy,
@@ -58,7 +58,7 @@ from bridge.config.checks import (
 from bridge.config.communication import CommunicationSpec
 from bridge.config.errors import (
     FieldProblem,
-    ScenarioError,
+    InputError,
     VehicleEvent,
     check_vehicle_events,
     describe_validation_error,
@@ -241,7 +241,7 @@ class Scenario(SectionModel):
         try:
             return normalise_poc(self.area.poc_mass(), self.prior > self.sensor.C)
         except ValueError as err:
-            raise ScenarioError(f"area.poc = {show(self.area.poc)}: {err}") from None
+            raise InputError(f"area.poc = {show(self.area.poc)}: {err}") from None
 
     @cached_property
     def containment(self) -> NDArray[np.float64] | None:
@@ -345,11 +345,11 @@ def load_scenario(path: str | Path, seed: int | None = None, steps: int | None =
     """Read and validate a scenario file (``.toml``, or ``.json`` as a run folder resolves it).
 
     ``seed`` and ``steps`` override the file's values. The scenario's ``name`` defaults to the
-    file's stem. Raises :class:`ScenarioError` with a one-line message on any problem.
+    file's stem. Raises :class:`InputError` with a one-line message on any problem.
     """
     path = Path(path)
     data = read_document(path, noun="scenario", holding="a TOML or JSON scenario",
-                         error=ScenarioError)
+                         error=InputError)
     data.pop("resolved", None)  # derived values a run folder adds; recomputed on load
     data.setdefault("name", path.stem)
     if seed is not None:
@@ -364,16 +364,16 @@ def scenario_from_dict(
 ) -> Scenario:
     """Validate a parsed scenario; ``base_dir`` resolves relative file paths (the mask)."""
     if (deep := too_deep(dict(data))) is not None:
-        raise ScenarioError(
+        raise InputError(
             f"{source}: {shorten(deep)}: nested more than {MAX_DEPTH} levels deep; expected at "
             f"most {MAX_DEPTH} levels of tables and lists (the schema's deepest is 4)"
         )
     try:
         return Scenario.model_validate(dict(data), context={"base_dir": str(base_dir)})
     except ValidationError as err:
-        raise ScenarioError(f"{source}: {describe_validation_error(err, Scenario)}") from None
+        raise InputError(f"{source}: {describe_validation_error(err, Scenario)}") from None
     except FieldProblem as err:  # raised outside pydantic's wrapping (defensive)
-        raise ScenarioError(f"{source}: {err}") from None
+        raise InputError(f"{source}: {err}") from None
 
 
 __all__ = [
@@ -381,9 +381,9 @@ __all__ = [
     "LAYOUTS",
     "MOVE_NAMES",
     "STRATEGY_KINDS",
+    "InputError",
     "LayoutName",
     "Scenario",
-    "ScenarioError",
     "VehicleEvent",
     "check_vehicle_events",
     "load_scenario",

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from pydantic import Field, StrictInt, field_validator, model_validator
 
 from bridge.config.base import Coordinate, PositiveInt, SectionModel
-from bridge.config.errors import FieldProblem, ScenarioError
+from bridge.config.errors import FieldProblem, InputError
 from bridge.config.limits import MAX_STEPS, MAX_TEAM
 from planner.headings import HEADING_NAMES, MOVE_NAMES, MoveName
 from planner.layouts import south_edge_layout
@@ -98,7 +98,7 @@ class TeamSpec(SectionModel):
         if self.starts is not None:
             return len(self.starts)
         if self.count is None:  # excluded by validation
-            raise ScenarioError("team.count: missing")
+            raise InputError("team.count: missing")
         return self.count
 
     def start_states(self, area: Area) -> tuple[_Cells, _Cells, _Cells]:

@@ -5,7 +5,7 @@ Reading a scenario checks only its schema (:mod:`bridge.config.flight`); before 
 the ``[flight]`` section against them: the speed band the team shares, the wind against that
 band, the airspeed in it, the bank limit against each model's, the cell against the smallest
 flyable one (:mod:`flight.schedule`), and level trim at the step airspeeds in the lowest and
-highest layer. A refusal raises :class:`ScenarioError` with one line naming the field, the value
+highest layer. A refusal raises :class:`InputError` with one line naming the field, the value
 and what is accepted. The answer is a :class:`FlightProfile`, the one object the loop's set-up
 and the fleet read the measured quantities from (workers get it, they do not re-measure).
 """
@@ -16,7 +16,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from bridge.config.errors import FieldProblem, ScenarioError
+from bridge.config.errors import FieldProblem, InputError
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario
 from flight.autopilot_gains import Authority, measure_authority
@@ -103,17 +103,17 @@ class FlightProfile:
 def preflight(scenario: Scenario, *, source: str = "scenario") -> FlightProfile:
     """Measure ``scenario``'s models and check its ``[flight]`` against them.
 
-    Raises ScenarioError ``"<source>: flight.<field> = <value>: expected ..."`` for the first
+    Raises InputError ``"<source>: flight.<field> = <value>: expected ..."`` for the first
     problem (or when the scenario has no ``[flight]``).
     """
     spec = scenario.flight
     if spec is None:
-        raise ScenarioError(f"{source}: no [flight] section, nothing to fly")
+        raise InputError(f"{source}: no [flight] section, nothing to fly")
     try:
         a = scenario.area
         return _profile(spec, scenario.team.n_vehicles, a.lx, a.ly, a.margin)
     except FieldProblem as err:
-        raise ScenarioError(f"{source}: {err}") from None
+        raise InputError(f"{source}: {err}") from None
 
 
 def _profile(spec: FlightSpec, n: int, lx: int, ly: int, margin: int) -> FlightProfile:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bridge.config.errors import ScenarioError
+from bridge.config.errors import InputError
 from bridge.config.scenario import Scenario
 from bridge.frames import GridFrame
 from bridge.loop.preflight import FlightProfile, ModelProfile, preflight
@@ -64,11 +64,11 @@ def flight_setup(
     ``workers``: overrides ``flight.workers``; ``executor``: where the workers besides this
     process fly.
 
-    Raises ScenarioError when the scenario has no ``[flight]`` or fails the pre-flight checks.
+    Raises InputError when the scenario has no ``[flight]`` or fails the pre-flight checks.
     """
     spec = scenario.flight
     if spec is None:
-        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+        raise InputError(f"{scenario.name}: no [flight] section, nothing to fly")
     if profile is None:
         profile = preflight(scenario)
     # the model list and the failures were checked against the team when the scenario was read
@@ -103,7 +103,7 @@ def grid_frame(scenario: Scenario) -> GridFrame:
     """Place the scenario's grid: a place's corner and rotation, or ``[flight]``'s origin."""
     spec = scenario.flight
     if spec is None:
-        raise ScenarioError(f"{scenario.name}: no [flight] section, nothing to fly")
+        raise InputError(f"{scenario.name}: no [flight] section, nothing to fly")
     placed = scenario.area.placed
     lat, lon, rotation = (float(spec.origin_lat), float(spec.origin_lon), 0.0) if (
         placed is None) else (placed.origin_lat, placed.origin_lon, placed.rotation_deg)

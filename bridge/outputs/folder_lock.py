@@ -22,7 +22,7 @@ import shutil
 from pathlib import Path
 from types import TracebackType
 
-from bridge.config.errors import ScenarioError
+from bridge.config.errors import InputError
 
 LOCK_NAME = ".uavsearch.lock"
 """The lock file in a run folder being written: the writer's pid."""
@@ -34,7 +34,7 @@ MAX_SUFFIX = 10_000
 """Most suffixes tried for a free default folder name."""
 
 
-class OutputFolderError(ScenarioError):
+class OutputFolderError(InputError):
     """An output folder a run cannot use (holds a run, locked, a file, unwritable); exit 2."""
 
 

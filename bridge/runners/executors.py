@@ -15,7 +15,7 @@ import threading
 from collections.abc import Iterator
 from types import ModuleType
 
-from bridge.config.errors import ScenarioError
+from bridge.config.errors import InputError
 from bridge.process import STOP_SIGNALS
 
 RAY_EXTRA = "--executor ray needs the optional ray extra: pip install 'uavsearch[ray]'"
@@ -24,7 +24,7 @@ RAY_EXTRA = "--executor ray needs the optional ray extra: pip install 'uavsearch
 
 @contextlib.contextmanager
 def ray_session(
-    workers: int, address: str | None = None, *, missing: type[ScenarioError] = ScenarioError
+    workers: int, address: str | None = None, *, missing: type[InputError] = InputError
 ) -> Iterator[ModuleType]:
     """Yield the ``ray`` module with a session running: the current one, or one started here.
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge.config.errors import ScenarioError
+from bridge.config.errors import InputError
 from bridge.config.places import PlacedGrid
 from bridge.config.scenario import Scenario, load_scenario
 from bridge.loop.flight_record import TRACK_COLUMNS, FlightRecord
@@ -55,13 +55,13 @@ def export_run(run_dir: str | Path) -> dict[str, Path]:
 
     run = Path(run_dir)
     if not (run / FLIGHT_FILES["flown"]).is_file():
-        raise ScenarioError(f"{run}: no {FLIGHT_FILES['flown']} here; expected the folder of a "
+        raise InputError(f"{run}: no {FLIGHT_FILES['flown']} here; expected the folder of a "
                             "flown run (uavsearch run SCENARIO with a [flight] section)")
     scenario = load_scenario(run / RESOLVED_NAME)
     summary = json.loads((run / SUMMARY_NAME).read_text(encoding="utf-8"))
     flight = summary.get("flight") or {}
     if "dt_step_s" not in flight:
-        raise ScenarioError(f"{run}: summary.json has no flight section to export")
+        raise InputError(f"{run}: summary.json has no flight section to export")
     tables = {k: pq.read_table(run / FLIGHT_FILES[k]).to_pydict() for k in ("planned", "flown")}
     planned, flown = ({c: np.asarray(t[c]) for c in TRACK_COLUMNS} for t in
                       (tables["planned"], tables["flown"]))

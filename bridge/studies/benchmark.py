@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 from bridge.config.scenario import (
+    InputError,
     Scenario,
-    ScenarioError,
     load_scenario,
     scenario_from_dict,
 )
@@ -66,11 +66,11 @@ LABELS = {"sequential": "sequential (reference: centralised, n-1 exchanges/step)
 """Labels of rows that are not decentralised strategies."""
 
 def strategy_table(name: str) -> dict[str, Any]:
-    """Return the ``[strategy]`` table of a benchmark strategy name; ScenarioError if unknown."""
+    """Return the ``[strategy]`` table of a benchmark strategy name; InputError if unknown."""
     if name.startswith("plugin:"):
         return {"kind": "plugin", "plugin": name.removeprefix("plugin:")}
     if name not in STRATEGIES:
-        raise ScenarioError(f"--strategies {name}: expected one of {', '.join(STRATEGIES)} or "
+        raise InputError(f"--strategies {name}: expected one of {', '.join(STRATEGIES)} or "
                             "plugin:package.module:Factory")
     return dict(STRATEGIES[name])
 
@@ -81,10 +81,10 @@ def _safe(name: str) -> str:
 
 
 def suite_scenarios(suite: Path) -> list[Path]:
-    """List the suite's scenario files, sorted; ScenarioError when there are none."""
+    """List the suite's scenario files, sorted; InputError when there are none."""
     files = sorted(suite.glob("*.toml"))
     if not files:
-        raise ScenarioError(f"--suite {suite}: no scenario files (*.toml) there")
+        raise InputError(f"--suite {suite}: no scenario files (*.toml) there")
     return files
 
 

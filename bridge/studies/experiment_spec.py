@@ -26,7 +26,7 @@ from pydantic import (
 )
 
 from bridge.config.files import read_document
-from bridge.config.scenario import ScenarioError, load_scenario, scenario_from_dict
+from bridge.config.scenario import InputError, load_scenario, scenario_from_dict
 
 ReportKind = Literal["paper", "communication", "flyability"]
 REPORTS: tuple[str, ...] = get_args(ReportKind)
@@ -42,7 +42,7 @@ COMMUNICATION_KEYS = ("communication.range_cells", "communication.loss")
 """Scenario keys every run of an experiment with the communication report varies."""
 
 
-class ExperimentError(ScenarioError):
+class ExperimentError(InputError):
     """An experiment file the schema refuses; one-line message naming field and value."""
 
 
@@ -178,7 +178,7 @@ def _superseded(key: str, overrides: Mapping[str, Any]) -> bool:
 
 
 def expand(spec: ExperimentSpec, experiment_dir: Path) -> list[RunSpec]:
-    """All runs of the experiment, in a fixed order; raises ScenarioError for a bad override."""
+    """All runs of the experiment, in a fixed order; raises InputError for a bad override."""
     runs: list[RunSpec] = []
     seen: set[str] = set()
     keys = sorted(spec.grid)

@@ -15,7 +15,7 @@ import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, Scenario, scenario_from_dict
 from bridge.outputs.communication import CommLog
 from bridge.process import raise_if_stopping
 from bridge.studies.experiment_spec import RunSpec
@@ -224,7 +224,7 @@ def _fly(scenario: Scenario, folder: Path) -> dict[str, Any]:
 
     try:
         profile = preflight(scenario, source=scenario.name)
-    except ScenarioError as err:
+    except InputError as err:
         folder.mkdir(parents=True)
         fields: dict[str, Any] = {"status": REFUSED, "reason": str(err)}
     else:

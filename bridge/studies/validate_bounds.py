@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from bridge.config.scenario import ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.loop.preflight import preflight
 from bridge.outputs.run_folder import SUMMARY_NAME
 from bridge.studies.experiment_spec import RunSpec, expand, load_experiment
@@ -90,7 +90,7 @@ def point_row(
     scenario = scenario_from_dict(first.scenario, source=first.run_id, base_dir=first.base_dir)
     try:
         profile = preflight(scenario)
-    except ScenarioError:
+    except InputError:
         return None
     extra = mission_flights(scenario, profile, missions) if missions else None
     checks = fly_check(scenario, profile, extra=extra)

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from bridge.config.scenario import Scenario, ScenarioError, scenario_from_dict
+from bridge.config.scenario import InputError, Scenario, scenario_from_dict
 from bridge.loop.preflight import FlightProfile, preflight
 from bridge.validation.flown_routes import FlyCheck, RouteFlight, fly_check, manoeuvres
 from bridge.validation.turn_geometry import tested_in_flight
@@ -106,7 +106,7 @@ def _used_up_on(scenario: Scenario, names: set[str]) -> list[str] | None:
     """Margins used up by the routes ``names`` flown in ``scenario``; None if it is refused."""
     try:
         profile = preflight(scenario)
-    except ScenarioError:
+    except InputError:
         return None
     spec = scenario.flight
     if spec is None:

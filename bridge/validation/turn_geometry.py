@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from bridge.config.flight import FlightSpec
-from bridge.config.scenario import Scenario, ScenarioError
+from bridge.config.scenario import InputError, Scenario
 from bridge.loop.preflight import FlightProfile, preflight
 from flight.envelope import SUPPORTED_MODELS, turn_radius
 from flight.schedule import DIAGONAL, STALL_MARGIN, schedule_lag, smallest_cell
@@ -62,9 +62,9 @@ class ModelCheck:
 
 
 def flight_to_validate(scenario: Scenario) -> FlightSpec:
-    """Return ``scenario.flight``; a scenario without one is refused (ScenarioError)."""
+    """Return ``scenario.flight``; a scenario without one is refused (InputError)."""
     if scenario.flight is None:
-        raise ScenarioError(
+        raise InputError(
             f"{scenario.name}: no [flight] section to validate; expected a scenario with one "
             "(validate checks that the aircraft can fly the planner's turns; grid-only runs "
             "need no check)"
@@ -75,7 +75,7 @@ def flight_to_validate(scenario: Scenario) -> FlightSpec:
 def check_scenario(scenario: Scenario, profile: FlightProfile | None = None) -> list[ModelCheck]:
     """Geometric check of every model in ``scenario.flight`` with its pre-flight ``profile``.
 
-    Without a ``profile`` :func:`preflight` runs here (ScenarioError without ``[flight]``).
+    Without a ``profile`` :func:`preflight` runs here (InputError without ``[flight]``).
     """
     spec = flight_to_validate(scenario)
     profile = preflight(scenario) if profile is None else profile

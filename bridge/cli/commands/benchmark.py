@@ -9,7 +9,7 @@ from pathlib import Path
 from bridge.cli.commands.command import Command
 from bridge.cli.exits import study_status
 from bridge.cli.progress import study_progress
-from bridge.config.scenario import ScenarioError
+from bridge.config.scenario import InputError
 from bridge.studies.benchmark import DEFAULT_STRATEGIES, SUITE_DIR
 from flight.fleet import EXECUTORS
 
@@ -38,9 +38,9 @@ def run(args: argparse.Namespace) -> int:
     from bridge.studies.experiment import StudyOutcome
 
     if args.seeds < 1:
-        raise ScenarioError(f"--seeds = {args.seeds}: expected an integer >= 1")
+        raise InputError(f"--seeds = {args.seeds}: expected an integer >= 1")
     if args.workers is not None and args.workers < 1:
-        raise ScenarioError(f"--workers = {args.workers}: expected an integer >= 1")
+        raise InputError(f"--workers = {args.workers}: expected an integer >= 1")
     out, rows, failed = run_benchmark(
         suite=args.suite, strategies=args.strategies, seeds=args.seeds, out=args.out,
         executor=args.executor, workers=args.workers, address=args.address,

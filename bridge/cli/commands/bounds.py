@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from bridge.cli.commands.command import Command
-from bridge.config.scenario import ScenarioError, load_scenario
+from bridge.config.scenario import InputError, load_scenario
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
         bounds = search_time_bounds(scenario.grid, n, eta, c, scenario.prior)
         scans_per_cell = scans_to_full_search(eta, c)
     except ValueError as err:
-        raise ScenarioError(f"{args.scenario}: sensor: {err}") from None
+        raise InputError(f"{args.scenario}: sensor: {err}") from None
     upper = bounds["upper_bound_steps"]
     out = {
         "scenario": scenario.name,

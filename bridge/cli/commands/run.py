@@ -15,7 +15,7 @@ from pathlib import Path
 from bridge.cli.commands.command import Command
 from bridge.cli.exits import stopped_status
 from bridge.cli.messages import place_lines, result_lines, stopped_line
-from bridge.config.scenario import Scenario, ScenarioError, load_scenario
+from bridge.config.scenario import InputError, Scenario, load_scenario
 from bridge.outputs.folder_lock import Claim
 
 
@@ -109,10 +109,10 @@ def run(args: argparse.Namespace) -> int:
     from bridge.runners.grid import default_run_dir, run_grid
 
     if args.address is not None and args.executor != "ray":
-        raise ScenarioError(f"--address {args.address}: only used with --executor ray")
+        raise InputError(f"--address {args.address}: only used with --executor ray")
     scenario = load_scenario(args.scenario, seed=args.seed, steps=args.steps)
     if args.executor == "ray" and scenario.flight is None:
-        raise ScenarioError(
+        raise InputError(
             f"--executor ray: {args.scenario} has no [flight] section; a grid-only run is one "
             "process (Ray actors fly the aircraft of flown runs; uavsearch experiment "
             "--executor ray spreads whole runs)"
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             print(stopped_line(out), file=sys.stderr)
             return stopped_status(stop_signal())
-        except ScenarioError:
+        except InputError:
             raise
         except Exception as err:  # the run folder says "failed"; say so in one line
             raise run_failure(err, out) from err

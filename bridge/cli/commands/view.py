@@ -12,7 +12,7 @@ from pathlib import Path
 
 from bridge.cli.commands.command import Command
 from bridge.cli.exits import EXIT_FAILED
-from bridge.config.scenario import ScenarioError
+from bridge.config.scenario import InputError
 
 VIEW_HINT = "rerun {path}"
 """How to open a recording by hand (the rerun viewer ships with rerun-sdk), ``rerun`` on PATH."""
@@ -41,14 +41,14 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.run_dir)
     rrd = path if path.suffix == ".rrd" else path / FLIGHT_FILES["recording"]
     if not rrd.is_file():
-        raise ScenarioError(
+        raise InputError(
             f"{args.run_dir}: no recording {rrd.name} here; expected the folder of a flown run "
             "(uavsearch run SCENARIO with a [flight] section)"
         )
     try:
         recording_id = check_recording(rrd)
     except ValueError as err:
-        raise ScenarioError(f"{rrd}: not a readable rerun recording ({err})") from None
+        raise InputError(f"{rrd}: not a readable rerun recording ({err})") from None
     viewer = _viewer_command()
     if args.no_spawn or not has_display() or viewer is None:
         why = ("no display found" if not has_display() else
