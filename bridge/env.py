@@ -51,6 +51,7 @@ built-in strategy driven through the env equals ``uavsearch run`` draw for draw.
 from __future__ import annotations
 
 import importlib
+import inspect
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -148,8 +149,8 @@ class SearchEnv(ParallelEnv[str, Obs, int]):
     ) -> None:
         if scenario.strategy.plan_ahead != 1:
             raise InputError(f"{scenario.name}: strategy.plan_ahead = "
-                                f"{scenario.strategy.plan_ahead}: expected 1 (the env's timing "
-                                "is q = 1)")
+                             f"{scenario.strategy.plan_ahead}: expected 1 (the env's timing "
+                             "is q = 1)")
         if window < 1 or window % 2 == 0:
             raise InputError(f"window = {window}: expected an odd number of cells >= 1")
         if target is not None and not 0.0 < target <= 1.0:
@@ -359,7 +360,7 @@ def parallel_env(scenario: Scenario | str | Path, **overrides: Any) -> SearchEnv
     unknown = set(overrides) - {"window", "target"}
     if unknown:
         raise InputError(f"parallel_env: unknown override(s) {sorted(unknown)}; accepted: "
-                            "seed, steps, window, target")
+                         "seed, steps, window, target")
     return SearchEnv(loaded, **overrides)
 
 
@@ -383,6 +384,24 @@ Policy = Callable[[Obs, str, np.random.Generator], int]
 """A per-agent policy: ``policy(observation, agent, rng) -> action`` (0 l, 1 f, 2 r)."""
 
 
+def _policy_function(policy: str) -> Policy:
+    """Import ``"package.module:function"`` and check it is a policy, before anything calls it.
+
+    It must be a Python function taking ``(obs, agent, rng)``: a builtin such as ``os:system``,
+    a class or a function of other parameters is refused, so a scenario cannot name any callable.
+    """
+    module_name, _, attr = policy.partition(":")
+    fn = getattr(importlib.import_module(module_name), attr, None)
+    expected = f"policy = {policy!r}: expected 'package.module:function' with (obs, agent, rng)"
+    if not inspect.isfunction(fn):
+        raise ValueError(f"{expected}, got {type(fn).__name__}")
+    try:
+        inspect.signature(fn).bind(None, "uav_0", None)
+    except TypeError:
+        raise ValueError(f"{expected}, got {attr}{inspect.signature(fn)}") from None
+    return fn  # type: ignore[no-any-return]
+
+
 class PolicyStrategy:
     """Env-policy adapter: a per-agent env policy used as a strategy plug-in (q = 1).
 
@@ -393,10 +412,7 @@ class PolicyStrategy:
     """
 
     def __init__(self, setup: StrategySetup, policy: str, window: int = DEFAULT_WINDOW) -> None:
-        module_name, _, attr = policy.partition(":")
-        fn = getattr(importlib.import_module(module_name), attr, None)
-        if not callable(fn):
-            raise ValueError(f"policy = {policy!r}: expected 'package.module:function'")
+        fn = _policy_function(policy)
         if window < 1 or window % 2 == 0:
             raise ValueError(f"window = {window}: expected an odd number of cells >= 1")
         self.policy: Policy = fn

@@ -116,6 +116,20 @@ def test_env_policy_adapter_runs_a_policy_as_a_plugin() -> None:
     assert len(certainty) == 26 and certainty == sorted(certainty)
 
 
+@pytest.mark.parametrize(("policy", "why"), [
+    ("os:system", "builtin_function_or_method"), ("subprocess:Popen", "type"),
+    ("json:dumps", "dumps(obj, *, skipkeys")])
+def test_env_policy_adapter_refuses_what_is_not_a_policy_before_calling_it(
+    policy: str, why: str
+) -> None:
+    plugin = {"kind": "plugin", "plugin": "bridge.env:PolicyStrategy",
+              "settings": {"policy": policy}}
+    with pytest.raises(InputError, match=r"strategy\.plugin") as info:
+        search(scenario(plugin))
+    assert "expected 'package.module:function' with (obs, agent, rng)" in str(info.value)
+    assert why in str(info.value)
+
+
 def installed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, points: dict[str, str]) -> None:
     """Install a tiny distribution (a dist-info with entry points) on ``sys.path``."""
     info = tmp_path / "site" / "uavsearch_demo_plugins-0.1.dist-info"

@@ -104,10 +104,10 @@ def build_plugin(name: str, setup: StrategySetup, settings: dict[str, Any]) -> P
         inner = factory(setup, **settings)
     except Exception as err:
         raise InputError(f"{where}: building it with strategy.settings = {settings} failed "
-                            f"({type(err).__name__}: {_one_line(err)})") from None
+                         f"({type(err).__name__}: {_one_line(err)})") from None
     if not callable(getattr(inner, "decide", None)):
         raise InputError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
-                            "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
+                         "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
     return PluginStrategy(name, inner)
 
 
@@ -119,7 +119,7 @@ def _factory(name: str, where: str) -> tuple[Any, str]:
             module = importlib.import_module(module_name)
         except Exception as err:
             raise InputError(f"{where}: cannot import {module_name} "
-                                f"({type(err).__name__}: {_one_line(err)})") from None
+                             f"({type(err).__name__}: {_one_line(err)})") from None
         factory = getattr(module, attr, None)
         if not callable(factory):
             raise InputError(f"{where}: {module_name} has no callable {attr}")
@@ -138,14 +138,14 @@ def _installed(name: str, where: str) -> Any:
     if not found:
         known = ", ".join(sorted(installed_plugins())) or "none"
         raise InputError(f"{where}: no installed strategy plug-in of that name (entry points "
-                            f"of group {ENTRY_POINT_GROUP}: {known}), nor a "
-                            '"package.module:Factory"')
+                         f"of group {ENTRY_POINT_GROUP}: {known}), nor a "
+                         '"package.module:Factory"')
     point = next(iter(found))
     try:
         return point.load()
     except Exception as err:
         raise InputError(f"{where}: cannot load {point.value} "
-                            f"({type(err).__name__}: {_one_line(err)})") from None
+                         f"({type(err).__name__}: {_one_line(err)})") from None
 
 
 def installed_plugins() -> dict[str, str]:

@@ -56,7 +56,7 @@ def export_run(run_dir: str | Path) -> dict[str, Path]:
     run = Path(run_dir)
     if not (run / FLIGHT_FILES["flown"]).is_file():
         raise InputError(f"{run}: no {FLIGHT_FILES['flown']} here; expected the folder of a "
-                            "flown run (uavsearch run SCENARIO with a [flight] section)")
+                         "flown run (uavsearch run SCENARIO with a [flight] section)")
     scenario = load_scenario(run / RESOLVED_NAME)
     summary = json.loads((run / SUMMARY_NAME).read_text(encoding="utf-8"))
     flight = summary.get("flight") or {}

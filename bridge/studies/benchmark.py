@@ -71,7 +71,7 @@ def strategy_table(name: str) -> dict[str, Any]:
         return {"kind": "plugin", "plugin": name.removeprefix("plugin:")}
     if name not in STRATEGIES:
         raise InputError(f"--strategies {name}: expected one of {', '.join(STRATEGIES)} or "
-                            "plugin:package.module:Factory")
+                         "plugin:package.module:Factory")
     return dict(STRATEGIES[name])
 
 
