@@ -399,7 +399,7 @@ def _policy_function(policy: str) -> Policy:
         inspect.signature(fn).bind(None, "uav_0", None)
     except TypeError:
         raise ValueError(f"{expected}, got {attr}{inspect.signature(fn)}") from None
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 class PolicyStrategy:
