@@ -1,9 +1,9 @@
 """A run that fails does not stop its experiment: it is recorded, tabulated, reported, retried.
 
 The failures are real, not mocked: a strategy plug-in misconfigured so that it raises at its
-first decision (``bridge.env:PolicyStrategy`` with ``builtins:len`` as the policy: ``len`` is
-callable, so the scenario builds, and raises ``TypeError`` when asked for a move, which the
-plug-in wrapper reports as a ``PluginError`` mid-run), a policy module that is not importable
+first decision (``bridge.env:PolicyStrategy`` with ``os.path:join`` as the policy: a Python
+function that binds ``(obs, agent, rng)``, so the scenario builds, and raises ``TypeError`` when
+asked for a move, which the plug-in wrapper reports as a ``PluginError`` mid-run), a policy module that is not importable
 where the run runs (then is), and a policy that kills its worker process (``os._exit``).
 """
 
@@ -40,7 +40,7 @@ BROKEN = ('{ strategy = { kind = "plugin", plugin = "bridge.env:PolicyStrategy",
           'settings = { policy = "%s" } } }')
 """A variant's ``set`` flying a per-agent policy through the env-policy adapter."""
 
-FAILS_AT_FIRST_DECISION = BROKEN % "builtins:len"
+FAILS_AT_FIRST_DECISION = BROKEN % "os.path:join"
 
 ALL_LOST = '{ losses = [{ vehicle = 0, step = 3 }, { vehicle = 1, step = 3 }, ' \
            '{ vehicle = 2, step = 4 }] }'
@@ -248,7 +248,7 @@ def test_a_flown_run_failing_in_flight_is_listed_in_the_flyability_report(
 ) -> None:
     base = Path(__file__).resolve().parents[1] / "scenarios" / "flyability-base.toml"
     strategy = ('{ kind = "plugin", plugin = "bridge.env:PolicyStrategy", '
-                'settings = { policy = "builtins:len" } }')
+                'settings = { policy = "os.path:join" } }')
     path = tmp_path / "flown.toml"
     path.write_text(FLOWN % (base, strategy), encoding="utf-8")
     out = tmp_path / "out"
