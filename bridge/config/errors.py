@@ -188,3 +188,12 @@ def _inner_model(annotation: Any) -> type[BaseModel] | None:
             if found is not None:
                 return found
     return None
+
+
+def one_line(err: BaseException, limit: int | None = None) -> str:
+    """Render an exception's text on one line, cut to ``limit`` characters with "..." if given.
+
+    An exception with no text gives ``"(no message)"``, so a message never ends in a bare colon.
+    """
+    text = " ".join(str(err).split()) or "(no message)"
+    return text if limit is None or len(text) <= limit else text[: limit - 3] + "..."

@@ -14,7 +14,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from bridge.config.errors import one_line
 from bridge.config.limits import MAX_DEPTH, MAX_SCENARIO_BYTES, show_bytes
+
+SHORT = 120
+"""Characters of a reader's error kept in a refusal of a file (the rest is the reader's detail)."""
 
 
 def read_document(
@@ -44,7 +48,7 @@ def read_document(
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
         raise error(
-            f"{path}: not valid {path.suffix.lstrip('.').upper()}: {one_line(err)}"
+            f"{path}: not valid {path.suffix.lstrip('.').upper()}: {one_line(err, SHORT)}"
         ) from None
     except RecursionError:
         raise error(
@@ -77,12 +81,6 @@ def read_bounded(path: Path, limit: int) -> bytes:
     if len(data) > limit:
         raise ValueError(f"{path} grew beyond {show_bytes(limit)} while read")
     return data
-
-
-def one_line(err: BaseException) -> str:
-    """Put an error's text on one line, shortened."""
-    text = " ".join(str(err).split())
-    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def deep_line(text: str) -> str:

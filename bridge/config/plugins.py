@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bridge.config.errors import InputError
+from bridge.config.errors import InputError, one_line
 from planner.decision import DecisionContext
 from planner.strategies import Strategy
 from planner.team import TeamState
@@ -71,7 +71,7 @@ class PluginStrategy:
             moves = np.asarray(raw, dtype=np.int64).reshape(-1)
         except Exception as err:
             raise PluginError(f"strategy plugin {self.name} failed in decide: "
-                              f"{type(err).__name__}: {_one_line(err)}") from err
+                              f"{type(err).__name__}: {one_line(err)}") from err
         if moves.shape != (ctx.n,):
             raise PluginError(f"strategy plugin {self.name} returned {np.shape(raw)} moves, "
                               f"expected ({ctx.n},) (one per vehicle)")
@@ -87,11 +87,6 @@ class PluginStrategy:
         return moves
 
 
-def _one_line(err: BaseException) -> str:
-    """Render an exception's text on one line."""
-    return " ".join(str(err).split()) or "(no message)"
-
-
 def build_plugin(name: str, setup: StrategySetup, settings: dict[str, Any]) -> PluginStrategy:
     """Find the factory ``name`` names, check it, and build it with ``settings``.
 
@@ -104,7 +99,7 @@ def build_plugin(name: str, setup: StrategySetup, settings: dict[str, Any]) -> P
         inner = factory(setup, **settings)
     except Exception as err:
         raise InputError(f"{where}: building it with strategy.settings = {settings} failed "
-                         f"({type(err).__name__}: {_one_line(err)})") from None
+                         f"({type(err).__name__}: {one_line(err)})") from None
     if not callable(getattr(inner, "decide", None)):
         raise InputError(f"{where}: {attr}(...) returned {type(inner).__name__}, which has "
                          "no decide(ctx, state, rng) method (planner.strategies.Strategy)")
@@ -119,7 +114,7 @@ def _factory(name: str, where: str) -> tuple[Any, str]:
             module = importlib.import_module(module_name)
         except Exception as err:
             raise InputError(f"{where}: cannot import {module_name} "
-                             f"({type(err).__name__}: {_one_line(err)})") from None
+                             f"({type(err).__name__}: {one_line(err)})") from None
         factory = getattr(module, attr, None)
         if not callable(factory):
             raise InputError(f"{where}: {module_name} has no callable {attr}")
@@ -145,7 +140,7 @@ def _installed(name: str, where: str) -> Any:
         return point.load()
     except Exception as err:
         raise InputError(f"{where}: cannot load {point.value} "
-                         f"({type(err).__name__}: {_one_line(err)})") from None
+                         f"({type(err).__name__}: {one_line(err)})") from None
 
 
 def installed_plugins() -> dict[str, str]:

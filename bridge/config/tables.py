@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationInfo
 
-from bridge.config.errors import FieldProblem
-from bridge.config.files import check_regular, one_line
+from bridge.config.errors import FieldProblem, one_line
+from bridge.config.files import SHORT, check_regular
 from bridge.config.limits import MAX_FLYABLE_CELLS, MAX_MASK_BYTES
 
 
@@ -45,7 +45,7 @@ def read_mask(path: Path) -> NDArray[np.int64]:
     try:
         table = _read_table(path)
     except (OSError, ValueError, EOFError) as err:
-        raise problem(f"a readable table of 0/1 ({one_line(err)})") from None
+        raise problem(f"a readable table of 0/1 ({one_line(err, SHORT)})") from None
     if table.ndim != 2:
         raise FieldProblem(
             "prior_mask", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)"
@@ -61,7 +61,7 @@ def read_poc_table(path: Path) -> NDArray[np.float64]:
         table = np.asarray(_read_table(path), dtype=np.float64)
     except (OSError, ValueError, EOFError) as err:
         raise FieldProblem("poc", str(path),
-                           f"a readable numeric table ({one_line(err)})") from None
+                           f"a readable numeric table ({one_line(err, SHORT)})") from None
     if table.ndim != 2:
         raise FieldProblem("poc", f"a {table.ndim}-d array", "a 2-d table of shape (ly, lx)")
     return np.asarray(table[::-1, :].T, dtype=np.float64)

@@ -16,7 +16,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from bridge.config.errors import FieldProblem, InputError
+from bridge.config.errors import FieldProblem, InputError, one_line
 from bridge.config.flight import FlightSpec
 from bridge.config.scenario import Scenario
 from flight.autopilot_gains import Authority, measure_authority
@@ -163,8 +163,7 @@ def _flying(folder: str | None) -> str:
 
 def _unflyable(name: str, folder: str | None, err: Exception) -> FieldProblem:
     """Refuse a model JSBSim cannot load or trim, naming it and the models that fly."""
-    text = " ".join(str(err).split())
-    why = text if len(text) <= 300 else text[:297] + "..."  # room for JSBSim's file path
+    why = one_line(err, 300)  # room for JSBSim's file path
     return FieldProblem(
         "flight.aircraft", name,
         f"a model that loads and trims in level flight ({name}: {why}); these fly: "

@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from bridge.config.errors import one_line
 from bridge.config.scenario import InputError, Scenario, scenario_from_dict
 from bridge.outputs.communication import CommLog
 from bridge.process import raise_if_stopping
@@ -184,11 +185,6 @@ def failure_fields(run: RunSpec, folder: Path, err: Exception) -> dict[str, Any]
             unflown = {k: v for k, v in fields.items() if k != "flight"}  # figures: none
             fields["flyability"] = flyability_row(unflown, scenario)
     return fields
-
-
-def one_line(err: BaseException) -> str:
-    """Render an exception's message on one line (``"(no message)"`` when it has none)."""
-    return " ".join(str(err).split()) or "(no message)"
 
 
 def _scenario_or_none(run: RunSpec) -> Scenario | None:
