@@ -9,6 +9,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 from numpy.typing import NDArray
+from scaffold import flight_toml
 
 torch.set_num_threads(1)  # tests check behaviour; one thread each avoids contention on 2 cores
 
@@ -19,43 +20,10 @@ def pytest_terminal_summary(terminalreporter: Any, config: pytest.Config) -> Non
     if isinstance(seed, int):
         terminalreporter.write_line(f"random test order: rerun it with --randomly-seed={seed}")
 
-TINY_FLIGHT = """
-name = "{name}"
-seed = {seed}
-steps = {steps}
-[area]
-lx = {lx}
-ly = {ly}
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = {count}
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-[flight]
-cell_size_m = {cell}
-"""
-
-
 @pytest.fixture(scope="session")
 def tiny_flight_toml() -> Callable[..., str]:
-    """Text of a greedy flown search of ``count`` c172x over ``lx x ly`` cells of ``cell`` m.
-
-    Defaults: two aircraft on 4 x 3 cells of 300 m, seed 5; ``flight`` ends the ``[flight]``.
-    """
-
-    def make(
-        name: str, steps: int, ly: int = 3, flight: str = "", cell: float = 300, *,
-        lx: int = 4, count: int = 2, seed: int = 5,
-    ) -> str:
-        text = TINY_FLIGHT.format(
-            name=name, steps=steps, lx=lx, ly=ly, cell=cell, count=count, seed=seed
-        )
-        return text + flight
-
-    return make
+    """Text of a greedy flown search of c172x (:func:`scaffold.flight_toml`)."""
+    return flight_toml
 
 
 @pytest.fixture(scope="session")

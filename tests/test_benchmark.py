@@ -8,27 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scaffold import grid_toml
 
 from bridge.cli.main import main
 from bridge.config.scenario import InputError
 from bridge.studies.benchmark import run_benchmark
 
-TINY = """
-name = "{name}"
-steps = 120
-[area]
-lx = 7
-ly = 5
-[sensor]
-eta = 0.5
-C = 0.1
-[team]
-count = 3
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-{extra}
-"""
+TINY = grid_toml("{name}", 120, lx=7, ly=5, C=0.1, extra="{extra}\n")
 
 
 @pytest.fixture

@@ -8,28 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
+from scaffold import grid_toml
 
 from bridge.config.scenario import InputError, scenario_from_dict
 from bridge.env import parallel_env, strategy_actions
 from bridge.runners.grid import run_grid
 
-TINY = """
-name = "tiny-env"
-seed = 3
-steps = {steps}
-[area]
-lx = 7
-ly = 5
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 3
-layout = "south-edge"
-[strategy]
-kind = "{kind}"
-{extra}
-"""
+TINY = grid_toml("tiny-env", "{steps}", lx=7, seed=3, kind="{kind}", extra="{extra}\n")
 
 
 def tiny(tmp_path: Path, kind: str = "greedy", steps: int = 30, extra: str = "") -> Path:

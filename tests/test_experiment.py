@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from scaffold import grid_toml
 
 from bridge.studies.experiment import run_experiment
 from bridge.studies.experiment_spec import ExperimentError, expand, load_experiment
@@ -156,22 +157,7 @@ def test_ray_executor_matches_local(local_run: Path, tmp_path: Path) -> None:
     assert ray_runs == {k: v for k, v in _summaries(local_run).items() if k in ray_runs}
 
 
-TINY_BASE = """\
-name = "tiny"
-seed = 0
-steps = 10
-[area]
-lx = 6
-ly = 5
-[sensor]
-eta = 0.5
-C = 0.1
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-"""
+TINY_BASE = grid_toml("tiny", 10, seed=0, count=2, C=0.1)
 
 TINY_EXPERIMENT = """\
 name = "tiny"

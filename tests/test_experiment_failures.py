@@ -3,8 +3,9 @@
 The failures are real, not mocked: a strategy plug-in misconfigured so that it raises at its
 first decision (``bridge.env:PolicyStrategy`` with ``os.path:join`` as the policy: a Python
 function that binds ``(obs, agent, rng)``, so the scenario builds, and raises ``TypeError`` when
-asked for a move, which the plug-in wrapper reports as a ``PluginError`` mid-run), a policy module that is not importable
-where the run runs (then is), and a policy that kills its worker process (``os._exit``).
+asked for a move, which the plug-in wrapper reports as a ``PluginError`` mid-run), a policy module
+that is not importable where the run runs (then is), and a policy that kills its worker process
+(``os._exit``).
 """
 
 from __future__ import annotations
@@ -14,27 +15,14 @@ import json
 from pathlib import Path
 
 import pytest
+from scaffold import grid_toml
 
 from bridge.cli.main import main
 from bridge.studies.experiment import run_experiment
 from bridge.studies.report import write_report
 from bridge.studies.status import ERROR_FILE
 
-BASE = """
-name = "tiny"
-steps = 10
-[area]
-lx = 6
-ly = 5
-[sensor]
-eta = 0.5
-C = 0.02
-[team]
-count = 3
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-"""
+BASE = grid_toml("tiny", 10)
 
 BROKEN = ('{ strategy = { kind = "plugin", plugin = "bridge.env:PolicyStrategy", '
           'settings = { policy = "%s" } } }')

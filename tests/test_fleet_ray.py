@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -21,6 +19,7 @@ from types import ModuleType
 
 import pytest
 from golden_compare import file_differences
+from scaffold import start_cli
 from test_fleet import _setup
 
 from bridge.config.scenario import load_scenario
@@ -94,13 +93,9 @@ def test_sigterm_to_a_run_on_ray_actors_keeps_its_outputs_and_stats(
     path, out = tmp_path / "tiny.toml", tmp_path / "run"
     path.write_text(tiny_flight_toml("tiny-ray-term", 40), encoding="utf-8")
     address = ray_on.get_runtime_context().gcs_address
-    exe = Path(sys.executable).with_name("uavsearch")
-    proc = subprocess.Popen([str(exe), "run", str(path), "--out", str(out), "--quiet",
-                             "--no-plots", "--workers", "2", "--executor", "ray",
-                             "--address", address],
-                            env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)  # fmt: skip
+    proc = start_cli(["run", str(path), "--out", str(out), "--quiet", "--no-plots", "--workers",
+                      "2", "--executor", "ray", "--address", address], tmp_path,
+                     start_new_session=True)
     deadline = time.monotonic() + 120
     metrics = out / "metrics.csv"
     while not (metrics.exists() and len(metrics.read_text().splitlines()) >= 2 + 2):

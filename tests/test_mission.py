@@ -1,8 +1,6 @@
 """Exports of a flown run read back with independent readers, matching the tracks within 1 m."""
 
 import json
-import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -11,6 +9,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import shapely
+from scaffold import cli
 from shapely.geometry import shape
 
 from bridge.config.scenario import load_scenario
@@ -28,9 +27,8 @@ QGC_ITEM_KEYS = {"type", "autoContinue", "command", "doJumpId", "frame", "params
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("place") / "run"
-    exe = Path(sys.executable).with_name("uavsearch")
-    subprocess.run([str(exe), "run", str(SCENARIO), "--steps", "8", "--quiet", "--no-plots",
-                    "--out", str(out)], check=True, capture_output=True, cwd=ROOT)
+    cli(["run", str(SCENARIO), "--steps", "8", "--quiet", "--no-plots", "--out", str(out)],
+        check=True)
     return out
 
 
@@ -190,7 +188,6 @@ def test_acmi_reads_back_with_roll_pitch_heading(run: Path) -> None:
 
 def test_export_rewrites_the_same_mission(run: Path) -> None:
     before = {p.name: p.read_bytes() for p in (run / "mission").iterdir()}
-    exe = Path(sys.executable).with_name("uavsearch")
-    subprocess.run([str(exe), "export", str(run)], check=True, capture_output=True)
+    cli(["export", str(run)], check=True)
     after = {p.name: p.read_bytes() for p in (run / "mission").iterdir()}
     assert before == after

@@ -19,29 +19,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scaffold import cli, cli_env, grid_toml
 
 from bridge.cli.main import main
 from bridge.outputs.folder_lock import LOCK_NAME
 from bridge.outputs.run_folder import read_metrics, read_paths
 
-ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-name = "tiny"
-seed = 4
-steps = {steps}
-[area]
-lx = 6
-ly = 5
-[sensor]
-eta = 0.5
-C = 0.1
-[team]
-count = 2
-layout = "south-edge"
-[strategy]
-kind = "greedy"
-{extra}"""
+TINY = grid_toml("tiny", "{steps}", seed=4, count=2, C=0.1, extra="{extra}")
 
 SLOW_RUN = """\
 import sys, time
@@ -76,8 +61,6 @@ def _scenario(tmp_path: Path, steps: int = 6, extra: str = "") -> Path:
     return path
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
 def _start(tmp_path: Path, args: list[str], step_s: float = 0.15,
@@ -87,7 +70,7 @@ def _start(tmp_path: Path, args: list[str], step_s: float = 0.15,
     script.write_text(SLOW_RUN, encoding="utf-8")
     return subprocess.Popen(
         [sys.executable, str(script), str(step_s), str(plot_s), *args], cwd=tmp_path,
-        env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
 
@@ -121,9 +104,7 @@ def _finish(proc: subprocess.Popen[str]) -> tuple[int, str]:
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    exe = Path(sys.executable).with_name("uavsearch")
-    return subprocess.run([str(exe), *args], cwd=cwd, env=_env(), capture_output=True,
-                          text=True, timeout=120)
+    return cli(args, cwd)
 
 
 def _assert_stopped_whole(out: Path, signal_name: str) -> dict[str, Any]:
