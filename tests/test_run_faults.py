@@ -25,7 +25,6 @@ from bridge.cli.main import main
 from bridge.outputs.folder_lock import LOCK_NAME
 from bridge.outputs.run_folder import read_metrics, read_paths
 
-
 TINY = grid_toml("tiny", "{steps}", seed=4, count=2, C=0.1, extra="{extra}")
 
 SLOW_RUN = """\
