@@ -108,21 +108,37 @@ def paths_figure(run_dir: str | Path, vehicles: Sequence[int] | None = None) -> 
     vehicle has its colour of :mod:`bridge.views.palette` and a legend entry (with its model
     when flown). ``vehicles`` picks vehicle ids to draw (default all).
     """
+    from matplotlib.lines import Line2D
+
     run_dir = Path(run_dir)
     resolved = _read_json(run_dir / RESOLVED_NAME)
     lx, ly, m = resolved["area"]["lx"], resolved["area"]["ly"], resolved["area"]["margin"]
-    map_file = run_dir / "final_map.npy"
-    z = np.load(map_file) if map_file.exists() else np.full((lx, ly), np.nan)
     paths = read_paths(run_dir)
     ids = np.unique(paths["vehicle_id"]) if vehicles is None else np.asarray(vehicles)
-
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Rectangle
-
     fig = _new_figure(6.4, map_height_in(lx + 2 * m, ly + 2 * m))
     ax = fig.add_subplot()
-    from matplotlib.colors import LogNorm
+    _draw_final_map(fig, ax, run_dir, resolved)
+    colours = vehicle_colours(int(ids.max(initial=-1)) + 1)[ids] / 255.0
+    lw = 1.2 if paths["step"].max(initial=0) * len(ids) < 1000 else 0.6
+    models = flown_models(resolved, ids)
+    vehicles_key, lost_label = [], "lost"
+    for colour, vid in zip(colours, ids.tolist(), strict=True):
+        vehicles_key.append(Line2D([], [], color=colour, lw=2.0, label=(
+            f"{vid} ({models[vid]})" if vid in models else str(vid))))
+        if _draw_path(ax, paths, vid, colour, lw, lost_label):
+            lost_label = "_nolegend_"  # one legend entry for every lost vehicle
+    _finish_paths(fig, ax, run_dir, resolved, len(ids), vehicles_key)
+    return fig
 
+
+def _draw_final_map(fig: Figure, ax: Any, run_dir: Path, resolved: dict[str, Any]) -> None:
+    """Draw the final map on a log scale with its colour bar (C marked), area and margin."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.patches import Rectangle
+
+    lx, ly, m = resolved["area"]["lx"], resolved["area"]["ly"], resolved["area"]["margin"]
+    map_file = run_dir / "final_map.npy"
+    z = np.load(map_file) if map_file.exists() else np.full((lx, ly), np.nan)
     c = float(resolved["sensor"]["C"])
     floor, top = uncertainty_range(c)
     image = ax.imshow(
@@ -137,39 +153,34 @@ def paths_figure(run_dir: str | Path, vehicles: Sequence[int] | None = None) -> 
     bar.ax.axhline(c, color="white", lw=1.5)
     bar.ax.text(1.05, c, " C", transform=bar.ax.get_yaxis_transform(), va="center", fontsize=8)
     ax.add_patch(Rectangle((-0.5, -0.5), lx, ly, fill=False, ec="black", lw=1.2))
-    ax.add_patch(
-        Rectangle(
-            (-m - 0.5, -m - 0.5),
-            lx + 2 * m,
-            ly + 2 * m,
-            fill=False,
-            ec="0.4",
-            lw=1.0,
-            ls="--",
-            label=f"flyable margin ({m} cell)",
-        )
-    )
-    colours = vehicle_colours(int(ids.max(initial=-1)) + 1)[ids] / 255.0
-    lw = 1.2 if paths["step"].max(initial=0) * len(ids) < 1000 else 0.6
-    lost_label = "lost"
-    models = flown_models(resolved, ids)
-    vehicles_key = []
-    for colour, vid in zip(colours, ids.tolist(), strict=True):
-        vehicles_key.append(Line2D([], [], color=colour, lw=2.0, label=(
-            f"{vid} ({models[vid]})" if vid in models else str(vid))))
-        rows = paths["vehicle_id"] == vid
-        step, x, y, alive = (paths[k][rows] for k in ("step", "x", "y", "alive"))
-        order = np.argsort(step)
-        x, y, alive = x[order], y[order], alive[order].astype(bool)
-        live = alive if alive.any() else np.ones_like(alive)
-        last = int(np.flatnonzero(live)[-1])
-        ax.plot(x[: last + 1], y[: last + 1], "-", color=colour, lw=lw, alpha=0.8)
-        ax.plot(x[0], y[0], "o", color=colour, ms=5, mec="black", mew=0.5)
-        if alive[-1]:
-            ax.plot(x[last], y[last], "^", color=colour, ms=6, mec="black", mew=0.5)
-        else:
-            ax.plot(x[last], y[last], "x", color="red", ms=9, mew=2.0, label=lost_label)
-            lost_label = "_nolegend_"
+    ax.add_patch(Rectangle((-m - 0.5, -m - 0.5), lx + 2 * m, ly + 2 * m, fill=False, ec="0.4",
+                           lw=1.0, ls="--", label=f"flyable margin ({m} cell)"))
+
+
+def _draw_path(
+    ax: Any, paths: dict[str, NDArray[Any]], vid: int, colour: Any, lw: float, lost_label: str
+) -> bool:
+    """Draw vehicle ``vid``'s path, start and end (a red cross if lost); whether it was lost."""
+    rows = paths["vehicle_id"] == vid
+    step, x, y, alive = (paths[k][rows] for k in ("step", "x", "y", "alive"))
+    order = np.argsort(step)
+    x, y, alive = x[order], y[order], alive[order].astype(bool)
+    live = alive if alive.any() else np.ones_like(alive)
+    last = int(np.flatnonzero(live)[-1])
+    ax.plot(x[: last + 1], y[: last + 1], "-", color=colour, lw=lw, alpha=0.8)
+    ax.plot(x[0], y[0], "o", color=colour, ms=5, mec="black", mew=0.5)
+    if alive[-1]:
+        ax.plot(x[last], y[last], "^", color=colour, ms=6, mec="black", mew=0.5)
+        return False
+    ax.plot(x[last], y[last], "x", color="red", ms=9, mew=2.0, label=lost_label)
+    return True
+
+
+def _finish_paths(
+    fig: Figure, ax: Any, run_dir: Path, resolved: dict[str, Any], n: int, vehicles_key: list[Any]
+) -> None:
+    """Add the targets, limits, labels, title and the two legends (symbols; vehicles)."""
+    lx, ly, m = resolved["area"]["lx"], resolved["area"]["ly"], resolved["area"]["margin"]
     targets_file = run_dir / "targets.csv"
     if targets_file.exists():
         t = np.loadtxt(targets_file, delimiter=",", skiprows=1, usecols=(1, 2), ndmin=2)
@@ -181,12 +192,11 @@ def paths_figure(run_dir: str | Path, vehicles: Sequence[int] | None = None) -> 
     ax.set_aspect("equal")
     ax.set_xlabel("x (cells, east)")
     ax.set_ylabel("y (cells, north)")
-    ax.set_title(f"{resolved.get('name', run_dir.name)}: paths of {len(ids)} vehicles")
+    ax.set_title(f"{resolved.get('name', run_dir.name)}: paths of {n} vehicles")
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8, frameon=False)
     fig.legend(handles=vehicles_key, loc="outside right upper", fontsize=7, title="vehicles",
                title_fontsize=7, ncol=1 + (len(vehicles_key) - 1) // 25)
-    return fig
 
 
 def flown_models(resolved: dict[str, Any], ids: NDArray[np.int64]) -> dict[int, str]:
