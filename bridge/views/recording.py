@@ -113,6 +113,22 @@ def _write(
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     rec.save(str(path), default_blueprint=_blueprint())
     _log_map_view(rec, rr, record, area_ll, keep_outs_ll)
+    _log_area(rec, rr, record)
+    ids = [int(i) for i in record.ids]
+    palette = vehicle_colours(max(ids, default=-1) + 1)
+    colours = {vid: palette[vid] for vid in ids}
+    flown = {vid: _vehicle_rows(record.flown, vid) for vid in ids}
+    planned = {vid: _vehicle_rows(record.planned, vid) for vid in ids}
+    for vid in ids:
+        _log_aircraft(rec, rr, flown[vid], vid, colours[vid], record.frame.cell_size_m)
+    _log_steps(rec, rr, record, flown, planned, colours)
+    _log_separation(rec, rr, record, flown)
+    rec.flush()
+    rec.disconnect()
+
+
+def _log_area(rec: Any, rr: Any, record: FlightRecord) -> None:
+    """Log the 3D view's coordinates and the outlines of the area and of area plus margin."""
     frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
     e0, e1, n0, n1 = frame.flyable_bounds()
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -124,35 +140,37 @@ def _write(
         ),
         static=True,
     )
+
+
+def _log_aircraft(
+    rec: Any, rr: Any, rows: dict[str, NDArray[Any]], vid: int, colour: NDArray[np.uint8],
+    s: float,
+) -> None:
+    """Log vehicle ``vid``'s flown positions as one column over flight time, and its style."""
+    if rows["time"].size:
+        rr.send_columns(
+            f"world/vehicles/{vid}/aircraft",
+            indexes=[rr.TimeColumn("flight_time", duration=rows["time"])],
+            columns=rr.Points3D.columns(
+                positions=np.stack([rows["east"], rows["north"], rows["up"]], axis=1),
+            ),
+            recording=rec,
+        )
+    rec.log(f"world/vehicles/{vid}/aircraft",
+            rr.Points3D.from_fields(colors=colour, radii=0.08 * s), static=True)
+
+
+def _log_steps(
+    rec: Any, rr: Any, record: FlightRecord, flown: dict[int, dict[str, NDArray[Any]]],
+    planned: dict[int, dict[str, NDArray[Any]]], colours: dict[int, NDArray[np.uint8]],
+) -> None:
+    """Log every step: the map, certainty, the step's waypoints, the tracks and the losses."""
+    frame, area, s = record.frame, record.frame.area, record.frame.cell_size_m
     gx, gy = np.meshgrid(np.arange(area.lx), np.arange(area.ly), indexing="ij")
     ce, cn = frame.cell_centre(gx.ravel(), gy.ravel())
     centres = np.stack([ce, cn, np.zeros_like(ce)], axis=1)
     half = np.tile([0.47 * s, 0.47 * s, 0.5], (centres.shape[0], 1))
-
-    ids = [int(i) for i in record.ids]
-    palette = vehicle_colours(max(ids, default=-1) + 1)
-    colours = {vid: palette[vid] for vid in ids}
-    flown = {vid: _vehicle_rows(record.flown, vid) for vid in ids}
-    planned = {vid: _vehicle_rows(record.planned, vid) for vid in ids}
     dt = record.dt_step_s
-
-    for vid in ids:
-        rows = flown[vid]
-        if rows["time"].size:
-            rr.send_columns(
-                f"world/vehicles/{vid}/aircraft",
-                indexes=[rr.TimeColumn("flight_time", duration=rows["time"])],
-                columns=rr.Points3D.columns(
-                    positions=np.stack([rows["east"], rows["north"], rows["up"]], axis=1),
-                ),
-                recording=rec,
-            )
-        rec.log(
-            f"world/vehicles/{vid}/aircraft",
-            rr.Points3D.from_fields(colors=colours[vid], radii=0.08 * s),
-            static=True,
-        )
-
     for t in range(record.steps + 1):
         rec.set_time("step", sequence=t)
         rec.set_time("flight_time", duration=t * dt)
@@ -167,7 +185,7 @@ def _write(
         wu = frame.layer_altitude(np.flatnonzero(live))
         rec.log("world/waypoints", rr.Points3D(np.stack([wx, wy, wu], axis=1),
                                                radii=0.06 * s, colors=[255, 255, 255]))
-        for vid in ids:
+        for vid in flown:
             _log_step_tracks(rec, rr, flown[vid], planned[vid], vid, colours[vid], t, dt, s)
         for loss in record.losses:
             if loss.step == t:
@@ -178,9 +196,6 @@ def _write(
                                 labels=[f"{loss.vehicle_id}: {loss.reason} "
                                         f"at {loss.time_s:.1f} s"]),
                 )
-    _log_separation(rec, rr, record, flown)
-    rec.flush()
-    rec.disconnect()
 
 
 def _log_step_tracks(
