@@ -141,9 +141,10 @@ class Deviation:
     worst: str = ""
 
     def add(self, quantity: str, where: str, expected: float, actual: float) -> None:
-        """Count one value pair; remember the worst by relative deviation."""
+        """Count one value pair; remember the worst (a NaN or inf mismatch is the worst)."""
         self.values += 1
         tol = tolerance(quantity)
+        pair = f"{where}: {expected!r} -> {actual!r}"
         if not tol.holds(expected, actual):
             self.failed += 1
         if math.isfinite(expected) and math.isfinite(actual):
@@ -151,7 +152,9 @@ class Deviation:
             rel = d / abs(expected) if expected else (math.inf if d else 0.0)
             self.abs = max(self.abs, d)
             if rel > self.rel:
-                self.rel, self.worst = rel, f"{where}: {expected!r} -> {actual!r}"
+                self.rel, self.worst = rel, pair
+        elif not tol.holds(expected, actual):
+            self.rel, self.worst = math.inf, pair
 
 
 @dataclass
@@ -207,8 +210,8 @@ def _flat(value: Any, path: str = "") -> Iterator[tuple[str, str, Any]]:
                     yield q, where, leaf
     elif isinstance(value, list):
         for i, v in enumerate(value):
-            for q, where, leaf in _flat(v, f"{path}[]"):
-                yield q, where.replace("[]", f"[{i}]", 1) if "[]" in where else where, leaf
+            for q, where, leaf in _flat(v, f"{path}[{i}]"):
+                yield q.replace(f"{path}[{i}]", f"{path}[]", 1), where, leaf
         if not value:
             yield path, path, []
     else:
@@ -295,7 +298,7 @@ def file_differences(expected: Path, actual: Path) -> str | None:
         return "missing on one side"
     c = Comparison()
     _compare_file(c, "", expected.name, expected, actual)
-    moved = [d for d in c.floats.values() if d.abs or d.rel]
+    moved = [d for d in c.floats.values() if d.abs or d.rel or d.failed]  # failed: NaN, inf
     if not (c.discrete or moved):
         return None
     worst = max(moved, key=lambda d: d.rel, default=None)

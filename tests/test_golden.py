@@ -77,8 +77,8 @@ def test_a_tenth_of_a_percent_on_one_autopilot_gain_fails_the_comparison(
     produce("quickstart", plain, extra=short)
     produce("quickstart", nudged, env=variant_env({}, GAIN_NUDGE, tmp_path / "site"),
             extra=short)
-    assert compare("quickstart", plain, nudged).discrete == []  # the same cells were flown
     c = compare("quickstart", plain, nudged)
+    assert c.discrete == []  # the same cells were flown
     moved = {q for q, d in c.floats.items() if d.failed}
     assert any(q.startswith("flown_tracks.parquet:") for q in moved), c.problems()
     assert any(q.startswith("summary.json:flight.") for q in moved), c.problems()
